@@ -1,0 +1,104 @@
+//! Command-line options (clap derive).
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use noe::scenario::{Form, Model};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "noe",
+    version,
+    about = "Nap-of-the-earth flight planning for several aircraft by indirect shooting",
+    long_about = "noe plans coordinated terrain-following, terrain-masking flight for several \
+constant-speed aircraft (Twigg, Calise & Johnson, AIAA 2005-7098). Each candidate is an extremal \
+of the minimum principle fixed by a few initial values (s, psi1, psi2); populations of candidates \
+are integrated in parallel, on the GPU or on the CPU.\n\nScenarios are TOML files (see scenarios/)."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Integrate given candidates and print one JSON object per candidate.
+    Eval(EvalArgs),
+    /// Measure population throughput (RK4 candidate-steps per second).
+    Bench(BenchArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The CPU kernels (rayon over candidates).
+    Cpu,
+    /// The WGSL kernels through wgpu; fails when no adapter exists.
+    Gpu,
+    /// The GPU when an adapter exists, else the CPU (says so on stderr).
+    Auto,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ModelArgs {
+    /// Equations of motion (default: the scenario's `model`).
+    #[arg(long, value_enum)]
+    pub model: Option<Model>,
+    /// Costate form (reference) or the paper's reduced 7-ODE form (simplified, two vehicles).
+    #[arg(long, value_enum)]
+    pub form: Option<Form>,
+    /// RK4 step in seconds (default: the scenario's integration.dt).
+    #[arg(long)]
+    pub dt: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Scenario TOML file.
+    pub scenario: PathBuf,
+    /// CSV of candidates with header `s,psi1,psi2`, `lambda_x1,psi1,psi2` (radians) or `psi1`.
+    #[arg(long)]
+    pub params: PathBuf,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Kernel precision (the GPU runs f32).
+    #[arg(long, value_enum, default_value = "f64")]
+    pub precision: Precision,
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: Backend,
+    /// Write each candidate's sampled trajectory as DIR/candidate_N.csv (t,vehicle,x,y,h,psi).
+    #[arg(long, value_name = "DIR")]
+    pub trace: Option<PathBuf>,
+    /// Keep every N-th step in traces.
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub trace_every: u64,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scenario TOML file.
+    pub scenario: PathBuf,
+    /// Candidates per batch.
+    #[arg(long, default_value_t = 65536)]
+    pub population: usize,
+    /// RK4 steps per candidate (t_max is set to steps × dt and arrivals are ignored).
+    #[arg(long, default_value_t = 1000)]
+    pub steps: u64,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: Backend,
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: Precision,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// CPU threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}

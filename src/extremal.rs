@@ -1,0 +1,516 @@
+//! Integration of one extremal: fixed-step RK4, arrival events located inside the step and
+//! the step split there (PROBLEM.md §7), collisions, the terrain edge and t_max, with c1, c2
+//! and the minimum separation accumulated over the continuous trajectory.
+
+use crate::dynamics::{Dynamics, Eval, Fault, State, C1, C2, NS};
+use crate::real::Real;
+use crate::scenario::{Form, Scenario, MAX_VEHICLES};
+
+/// How a candidate's flight ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Every vehicle reached its closest approach (or capture radius) to its target.
+    Ok,
+    /// Two vehicles came closer than the collision radius.
+    Collided,
+    /// The heading became undefined (|λ|e = 0, or the paper form's cos ψ1 → 0).
+    Singular,
+    /// A vehicle flew off the terrain grid.
+    LeftTerrain,
+    /// t_max passed before every vehicle arrived.
+    Timeout,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Collided => "collided",
+            Status::Singular => "singular",
+            Status::LeftTerrain => "left_terrain",
+            Status::Timeout => "timeout",
+        }
+    }
+    /// Numeric code shared with the WGSL kernel (`shaders/shared/types.wgsl`).
+    pub fn code(self) -> u32 {
+        self as u32
+    }
+    pub fn from_code(c: u32) -> Option<Self> {
+        [Status::Ok, Status::Collided, Status::Singular, Status::LeftTerrain, Status::Timeout]
+            .get(c as usize)
+            .copied()
+    }
+    fn from_fault(f: Fault) -> Self {
+        match f {
+            Fault::LeftTerrain => Status::LeftTerrain,
+            Fault::Singular => Status::Singular,
+        }
+    }
+}
+
+/// Integration settings (from the scenario, overridable on the command line).
+#[derive(Clone, Copy, Debug)]
+pub struct Settings {
+    pub dt: f64,
+    pub t_max: f64,
+    pub capture_radius: f64,
+    pub collision_radius: f64,
+}
+
+impl Settings {
+    pub fn from_scenario(s: &Scenario) -> Self {
+        Settings {
+            dt: s.integration.dt,
+            t_max: s.integration.t_max,
+            capture_radius: s.integration.capture_radius,
+            collision_radius: s.integration.collision_radius,
+        }
+    }
+}
+
+/// The result of one candidate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outcome {
+    pub status: Status,
+    pub n: usize,
+    /// Arrival time of each vehicle (t at the end of its flight when it did not arrive).
+    pub arrival: [f64; MAX_VEHICLES],
+    pub arrived: [bool; MAX_VEHICLES],
+    /// Range to the target at arrival (or at the end).
+    pub miss: [f64; MAX_VEHICLES],
+    /// Smallest separation while at least two vehicles fly (∞ for one vehicle).
+    pub min_separation: f64,
+    pub c1: f64,
+    pub c2: f64,
+    pub final_pos: [[f64; 2]; MAX_VEHICLES],
+    /// Horizontal path length of each vehicle.
+    pub path_length: [f64; MAX_VEHICLES],
+    /// Accepted RK4 steps (event sub-steps included).
+    pub steps: u64,
+    /// Hamiltonian of the vehicles still flying just after the first arrival (costate form;
+    /// NaN when there was none). Zero here is the transversality condition for J.
+    pub h_after_first_arrival: f64,
+}
+
+impl Outcome {
+    fn new(n: usize) -> Self {
+        Outcome {
+            status: Status::Ok,
+            n,
+            arrival: [0.0; MAX_VEHICLES],
+            arrived: [false; MAX_VEHICLES],
+            miss: [0.0; MAX_VEHICLES],
+            min_separation: f64::INFINITY,
+            c1: 0.0,
+            c2: 0.0,
+            final_pos: [[0.0; 2]; MAX_VEHICLES],
+            path_length: [0.0; MAX_VEHICLES],
+            steps: 0,
+            h_after_first_arrival: f64::NAN,
+        }
+    }
+    /// Latest arrival time.
+    pub fn tf(&self) -> f64 {
+        self.arrival[..self.n].iter().copied().fold(0.0, f64::max)
+    }
+}
+
+/// Receives the trajectory as it is integrated (for traces); `()` records nothing.
+pub trait Recorder<T: Real> {
+    const ACTIVE: bool;
+    fn record(&mut self, _t: f64, _dy: &Dynamics<T>, _y: &State<T>, _e: &Eval<T>, _active: &[bool; MAX_VEHICLES]) {}
+}
+impl<T: Real> Recorder<T> for () {
+    const ACTIVE: bool = false;
+}
+
+/// One sampled point of a trace.
+#[derive(Clone, Copy, Debug)]
+pub struct TracePoint {
+    pub t: f64,
+    pub vehicle: usize,
+    pub x: f64,
+    pub y: f64,
+    pub h: f64,
+    pub psi: f64,
+}
+
+/// Records every `every`-th step of every flying vehicle (events always).
+pub struct Trace {
+    pub every: u64,
+    pub points: Vec<TracePoint>,
+    count: u64,
+}
+
+impl Trace {
+    pub fn new(every: u64) -> Self {
+        Trace { every: every.max(1), points: Vec::new(), count: 0 }
+    }
+    fn push<T: Real>(&mut self, t: f64, dy: &Dynamics<T>, y: &State<T>, e: &Eval<T>, active: &[bool; MAX_VEHICLES]) {
+        for i in 0..dy.n {
+            if active[i] {
+                let [x, yy] = dy.position(y, i);
+                let h = dy.terrain.height(x, yy).unwrap_or(f64::NAN);
+                let psi = e.heading[i][1].to_f64().atan2(e.heading[i][0].to_f64());
+                self.points.push(TracePoint { t, vehicle: i, x, y: yy, h, psi });
+            }
+        }
+    }
+    /// Records an event point regardless of decimation.
+    pub fn force<T: Real>(&mut self, t: f64, dy: &Dynamics<T>, y: &State<T>, e: &Eval<T>, active: &[bool; MAX_VEHICLES]) {
+        self.push(t, dy, y, e, active);
+    }
+}
+
+impl<T: Real> Recorder<T> for Trace {
+    const ACTIVE: bool = true;
+    fn record(&mut self, t: f64, dy: &Dynamics<T>, y: &State<T>, e: &Eval<T>, active: &[bool; MAX_VEHICLES]) {
+        if self.count % self.every == 0 {
+            self.push(t, dy, y, e, active);
+        }
+        self.count += 1;
+    }
+}
+
+/// y + h k, componentwise.
+#[inline(always)]
+fn axpy<T: Real>(y: &State<T>, h: T, k: &State<T>) -> State<T> {
+    let mut o = *y;
+    for j in 0..NS {
+        o[j] = y[j] + h * k[j];
+    }
+    o
+}
+
+/// One classical RK4 step from (y, k1 = f(y)).
+#[inline]
+pub fn rk4_step<T: Real>(
+    dy: &Dynamics<T>,
+    y: &State<T>,
+    k1: &State<T>,
+    h: T,
+    active: &[bool; MAX_VEHICLES],
+) -> Result<State<T>, Fault> {
+    let half = h * T::c(0.5);
+    let k2 = dy.eval(&axpy(y, half, k1), active)?.d;
+    let k3 = dy.eval(&axpy(y, half, &k2), active)?.d;
+    let k4 = dy.eval(&axpy(y, h, &k3), active)?.d;
+    let sixth = h / T::c(6.0);
+    let mut o = *y;
+    for j in 0..NS {
+        o[j] = y[j] + sixth * (k1[j] + T::c(2.0) * (k2[j] + k3[j]) + k4[j]);
+    }
+    Ok(o)
+}
+
+/// Cubic Hermite interpolation of a 2-D point over a step of length h, at fraction τ:
+/// the point and its time derivative.
+#[inline(always)]
+pub fn hermite<T: Real>(p0: [T; 2], v0: [T; 2], p1: [T; 2], v1: [T; 2], h: T, tau: T) -> ([T; 2], [T; 2]) {
+    let (t2, t3) = (tau * tau, tau * tau * tau);
+    let (two, three) = (T::c(2.0), T::c(3.0));
+    let h00 = two * t3 - three * t2 + T::one();
+    let h10 = t3 - two * t2 + tau;
+    let h01 = three * t2 - two * t3;
+    let h11 = t3 - t2;
+    let six = T::c(6.0);
+    let d00 = six * (t2 - tau);
+    let d10 = three * t2 - T::c(4.0) * tau + T::one();
+    let d01 = six * (tau - t2);
+    let d11 = three * t2 - two * tau;
+    let mut p = [T::zero(); 2];
+    let mut v = [T::zero(); 2];
+    for k in 0..2 {
+        p[k] = h00 * p0[k] + h10 * h * v0[k] + h01 * p1[k] + h11 * h * v1[k];
+        v[k] = (d00 * p0[k] + d01 * p1[k]) / h + d10 * v0[k] + d11 * v1[k];
+    }
+    (p, v)
+}
+
+/// A root of f on [0, hi] with f(0) < 0 ≤ f(hi), by the Illinois false-position method.
+#[inline]
+pub fn bracket_root<T: Real>(f: impl Fn(T) -> T, f0: T, hi: T, fhi: T) -> T {
+    let (mut a, mut fa, mut b, mut fb) = (T::zero(), f0, hi, fhi);
+    let tol = T::epsilon() * T::c(8.0);
+    let mut side = 0i32;
+    for _ in 0..60 {
+        if b - a <= tol {
+            break;
+        }
+        let denom = fb - fa;
+        let mut c = if denom > T::zero() { (a * fb - b * fa) / denom } else { (a + b) * T::c(0.5) };
+        if !(c > a && c < b) {
+            c = (a + b) * T::c(0.5);
+        }
+        let fc = f(c);
+        if fc < T::zero() {
+            a = c;
+            fa = fc;
+            if side == -1 {
+                fb = fb * T::c(0.5);
+            }
+            side = -1;
+        } else {
+            b = c;
+            fb = fc;
+            if side == 1 {
+                fa = fa * T::c(0.5);
+            }
+            side = 1;
+        }
+        if fc == T::zero() {
+            return c;
+        }
+    }
+    // The right end keeps f ≥ 0: the event has happened there.
+    b
+}
+
+#[inline(always)]
+fn dot<T: Real>(a: [T; 2], b: [T; 2]) -> T {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// Integrates one candidate from its initial state.
+pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &Settings, rec: &mut R) -> Outcome {
+    let n = dy.n;
+    let mut out = Outcome::new(n);
+    let mut active = [false; MAX_VEHICLES];
+    active[..n].fill(true);
+    let mut y = y0;
+    let mut t = 0.0f64;
+    let rc2 = T::c(set.capture_radius * set.capture_radius);
+    let rcol = T::c(set.collision_radius);
+    let rcol2 = rcol * rcol;
+    let mut first_arrival_seen = false;
+
+    let finish = |out: &mut Outcome, y: &State<T>, t: f64, active: &[bool; MAX_VEHICLES], status: Status| {
+        out.status = status;
+        for i in 0..n {
+            if active[i] {
+                out.arrival[i] = t;
+                let p = [y[4 * i] - dy.target[i][0], y[4 * i + 1] - dy.target[i][1]];
+                out.miss[i] = dot(p, p).sqrt().to_f64();
+                out.final_pos[i] = dy.position(y, i);
+            }
+        }
+        out.c1 = y[C1].to_f64();
+        out.c2 = y[C2].to_f64();
+    };
+
+    let mut e = match dy.eval(&y, &active) {
+        Ok(e) => e,
+        Err(f) => {
+            finish(&mut out, &y, t, &active, Status::from_fault(f));
+            return out;
+        }
+    };
+    for i in 0..n {
+        for j in i + 1..n {
+            let d = [
+                dy.start_offset[i][j][0] + y[4 * i] - y[4 * j],
+                dy.start_offset[i][j][1] + y[4 * i + 1] - y[4 * j + 1],
+            ];
+            out.min_separation = out.min_separation.min(dot(d, d).sqrt().to_f64());
+        }
+    }
+    if R::ACTIVE {
+        rec.record(t, dy, &y, &e, &active);
+    }
+    let pos = |y: &State<T>, i: usize| [y[4 * i], y[4 * i + 1]];
+    let vel = |e: &Eval<T>, i: usize| [e.d[4 * i], e.d[4 * i + 1]];
+
+    loop {
+        let remaining = set.t_max - t;
+        if remaining <= set.dt * 1e-9 {
+            finish(&mut out, &y, t, &active, Status::Timeout);
+            return out;
+        }
+        let hf = set.dt.min(remaining);
+        let h = T::c(hf);
+        let trial = rk4_step(dy, &y, &e.d, h, &active).and_then(|y1| dy.eval(&y1, &active).map(|e1| (y1, e1)));
+        let (y1, e1) = match trial {
+            Ok(v) => v,
+            Err(f) => {
+                finish(&mut out, &y, t, &active, Status::from_fault(f));
+                return out;
+            }
+        };
+
+        // Arrivals: the earliest event fraction in (0, 1].
+        let mut tau_ev = T::c(2.0);
+        let mut who = usize::MAX;
+        for i in 0..n {
+            if !active[i] {
+                continue;
+            }
+            let tg = dy.target[i];
+            let r0 = [y[4 * i] - tg[0], y[4 * i + 1] - tg[1]];
+            let r1 = [y1[4 * i] - tg[0], y1[4 * i + 1] - tg[1]];
+            let (v0, v1) = (vel(&e, i), vel(&e1, i));
+            let mut tau = None;
+            if rc2 > T::zero() && dot(r0, r0) > rc2 && dot(r1, r1) <= rc2 {
+                let f = |s: T| {
+                    let (p, _) = hermite(r0, v0, r1, v1, h, s);
+                    rc2 - dot(p, p)
+                };
+                tau = Some(bracket_root(f, rc2 - dot(r0, r0), T::one(), rc2 - dot(r1, r1)));
+            }
+            let (g0, g1) = (dot(r0, v0), dot(r1, v1));
+            if tau.is_none() && g0 < T::zero() && g1 >= T::zero() {
+                let f = |s: T| {
+                    let (p, v) = hermite(r0, v0, r1, v1, h, s);
+                    dot(p, v)
+                };
+                tau = Some(bracket_root(f, g0, T::one(), g1));
+            }
+            if let Some(tau) = tau {
+                if tau < tau_ev {
+                    tau_ev = tau;
+                    who = i;
+                }
+            }
+        }
+        let lim = if who == usize::MAX { T::one() } else { tau_ev };
+
+        // Separation over [0, lim] of the step, from the Hermite interpolant of each pair.
+        let mut tau_col = T::c(2.0);
+        for i in 0..n {
+            if !active[i] {
+                continue;
+            }
+            for j in i + 1..n {
+                if !active[j] {
+                    continue;
+                }
+                let off = dy.start_offset[i][j];
+                let (pi0, pj0, pi1, pj1) = (pos(&y, i), pos(&y, j), pos(&y1, i), pos(&y1, j));
+                let d0 = [off[0] + pi0[0] - pj0[0], off[1] + pi0[1] - pj0[1]];
+                let d1 = [off[0] + pi1[0] - pj1[0], off[1] + pi1[1] - pj1[1]];
+                let (vi0, vj0, vi1, vj1) = (vel(&e, i), vel(&e, j), vel(&e1, i), vel(&e1, j));
+                let w0 = [vi0[0] - vj0[0], vi0[1] - vj0[1]];
+                let w1 = [vi1[0] - vj1[0], vi1[1] - vj1[1]];
+                let (dl, wl) = if lim < T::one() { hermite(d0, w0, d1, w1, h, lim) } else { (d1, w1) };
+                let (mut dmin2, mut at) = (dot(dl, dl), lim);
+                let (g0, gl) = (dot(d0, w0), dot(dl, wl));
+                if g0 < T::zero() && gl > T::zero() {
+                    let f = |s: T| {
+                        let (p, v) = hermite(d0, w0, d1, w1, h, s);
+                        dot(p, v)
+                    };
+                    let tm = bracket_root(f, g0, lim, gl);
+                    let (p, _) = hermite(d0, w0, d1, w1, h, tm);
+                    if dot(p, p) < dmin2 {
+                        dmin2 = dot(p, p);
+                        at = tm;
+                    }
+                }
+                out.min_separation = out.min_separation.min(dmin2.sqrt().to_f64());
+                if dmin2 < rcol2 {
+                    let f = |s: T| {
+                        let (p, _) = hermite(d0, w0, d1, w1, h, s);
+                        rcol2 - dot(p, p)
+                    };
+                    let d02 = dot(d0, d0);
+                    let tc = if d02 <= rcol2 { T::zero() } else { bracket_root(f, rcol2 - d02, at, rcol2 - dmin2) };
+                    tau_col = tau_col.min(tc);
+                }
+            }
+        }
+
+        if tau_col <= T::one() {
+            // Ends at the collision, integrated to it.
+            let yc = if tau_col > T::zero() { rk4_step(dy, &y, &e.d, h * tau_col, &active).unwrap_or(y) } else { y };
+            t += hf * tau_col.to_f64();
+            finish(&mut out, &yc, t, &active, Status::Collided);
+            return out;
+        }
+
+        if who != usize::MAX {
+            // Split the step at the arrival: integrate to the event, remove the vehicle.
+            let he = h * tau_ev;
+            let ye = match rk4_step(dy, &y, &e.d, he, &active) {
+                Ok(v) => v,
+                Err(f) => {
+                    finish(&mut out, &y, t, &active, Status::from_fault(f));
+                    return out;
+                }
+            };
+            let te = t + hf * tau_ev.to_f64();
+            let mut ye = ye;
+            if R::ACTIVE {
+                if let Ok(ee) = dy.eval(&ye, &active) {
+                    rec.record(te, dy, &ye, &ee, &active);
+                }
+            }
+            for i in 0..n {
+                if active[i] {
+                    out.path_length[i] += path_increment(&e, i, dy, &ye, &active, he);
+                }
+            }
+            let r = [ye[4 * who] - dy.target[who][0], ye[4 * who + 1] - dy.target[who][1]];
+            out.arrival[who] = te;
+            out.arrived[who] = true;
+            out.miss[who] = dot(r, r).sqrt().to_f64();
+            out.final_pos[who] = dy.position(&ye, who);
+            if dy.form == Form::Paper {
+                match dy.paper_hamiltonian_after_arrival(&ye, &active, who) {
+                    Ok(hp) => ye[crate::dynamics::PAPER_H] = hp,
+                    Err(f) => {
+                        finish(&mut out, &ye, te, &active, Status::from_fault(f));
+                        return out;
+                    }
+                }
+            }
+            active[who] = false;
+            out.steps += 1;
+            y = ye;
+            t = te;
+            if !active.iter().any(|&a| a) {
+                finish(&mut out, &y, t, &active, Status::Ok);
+                return out;
+            }
+            e = match dy.eval(&y, &active) {
+                Ok(v) => v,
+                Err(f) => {
+                    finish(&mut out, &y, t, &active, Status::from_fault(f));
+                    return out;
+                }
+            };
+            if !first_arrival_seen {
+                first_arrival_seen = true;
+                if dy.form == Form::Costate {
+                    out.h_after_first_arrival = dy.hamiltonian(&y, &active).map(|v| v.to_f64()).unwrap_or(f64::NAN);
+                } else {
+                    out.h_after_first_arrival = y[crate::dynamics::PAPER_H].to_f64();
+                }
+            }
+            continue;
+        }
+
+        for i in 0..n {
+            if active[i] {
+                let (a, b) = (vel(&e, i), vel(&e1, i));
+                out.path_length[i] += 0.5 * hf * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64();
+            }
+        }
+        y = y1;
+        e = e1;
+        t += hf;
+        out.steps += 1;
+        if R::ACTIVE {
+            rec.record(t, dy, &y, &e, &active);
+        }
+    }
+}
+
+/// Path length over a partial step, by the trapezoid rule on the horizontal speed.
+fn path_increment<T: Real>(e0: &Eval<T>, i: usize, dy: &Dynamics<T>, ye: &State<T>, active: &[bool; MAX_VEHICLES], he: T) -> f64 {
+    let a = [e0.d[4 * i], e0.d[4 * i + 1]];
+    let b = match dy.eval(ye, active) {
+        Ok(ee) => [ee.d[4 * i], ee.d[4 * i + 1]],
+        Err(_) => a,
+    };
+    0.5 * he.to_f64() * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64()
+}

@@ -1,0 +1,19 @@
+//! noe (nap-of-the-earth): coordinated terrain-following, terrain-masking flight planning for
+//! several constant-speed aircraft by indirect shooting (Twigg, Calise, Johnson, AIAA
+//! 2005-7098), with the contract in `shared/PROBLEM.md`.
+//!
+//! Data path: [`scenario`] → [`terrain`] → [`params`] (population) → [`dynamics`] +
+//! [`extremal`] (the kernel) → outputs.
+
+pub mod dynamics;
+pub mod error;
+pub mod extremal;
+pub mod params;
+pub mod population;
+pub mod problem;
+pub mod cpu;
+pub mod real;
+pub mod scenario;
+pub mod terrain;
+
+pub use error::{Error, Result};

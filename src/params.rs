@@ -1,0 +1,181 @@
+//! The shooting unknowns (PROBLEM.md §6): the paper's (λx1, ψ1, ψ2) and the compact
+//! (s, ψ1, ψ2), converted both ways, and the initial state they define.
+
+use crate::dynamics::{Dynamics, State, C1, NS, PAPER_LX1};
+use crate::error::{Error, Result};
+use crate::real::Real;
+use crate::scenario::{Form, Model, Scenario, MAX_VEHICLES};
+use crate::terrain::Terrain;
+
+/// Compact parameters: costate shares on the simplex and initial headings (radians).
+/// Vehicle i starts with |λi|e = shares[i] · L0 / Vi.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Params {
+    pub n: usize,
+    pub shares: [f64; MAX_VEHICLES],
+    pub psi: [f64; MAX_VEHICLES],
+}
+
+impl Params {
+    /// One vehicle: s = 1 and a heading.
+    pub fn alone(psi: f64) -> Self {
+        let mut p = Params { n: 1, shares: [0.0; MAX_VEHICLES], psi: [0.0; MAX_VEHICLES] };
+        p.shares[0] = 1.0;
+        p.psi[0] = psi;
+        p
+    }
+    /// Two vehicles: shares (s, 1 − s).
+    pub fn pair(s: f64, psi1: f64, psi2: f64) -> Self {
+        let mut p = Params { n: 2, shares: [0.0; MAX_VEHICLES], psi: [0.0; MAX_VEHICLES] };
+        p.shares[0] = s;
+        p.shares[1] = 1.0 - s;
+        p.psi[0] = psi1;
+        p.psi[1] = psi2;
+        p
+    }
+    pub fn s(&self) -> f64 {
+        self.shares[0]
+    }
+
+    /// Checks shares and headings; a message names the bad one.
+    pub fn validate(&self) -> Result<()> {
+        for i in 0..self.n {
+            if !self.psi[i].is_finite() {
+                return Err(Error::BadParameter {
+                    name: ["psi1", "psi2", "psi3", "psi4"][i],
+                    value: self.psi[i],
+                    expected: "must be a finite angle in radians".into(),
+                });
+            }
+        }
+        if self.n > 1 {
+            let s = self.shares[0];
+            if !(s > 0.0 && s < 1.0) {
+                return Err(Error::BadParameter {
+                    name: "s",
+                    value: s,
+                    expected: "must lie in (0, 1): each vehicle needs a positive costate share".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the parameter maps need at t = 0: the running cost L0 and each start's e-basis.
+#[derive(Clone, Debug)]
+pub struct StartGeometry {
+    pub n: usize,
+    pub l0: f64,
+    pub speed: [f64; MAX_VEHICLES],
+    pub e1: [[f64; 2]; MAX_VEHICLES],
+    pub e2: [[f64; 2]; MAX_VEHICLES],
+}
+
+impl StartGeometry {
+    pub fn new(s: &Scenario, terrain: &Terrain, model: Model) -> Result<Self> {
+        let dy = Dynamics::<f64>::new(s, terrain, model, Form::Costate);
+        let n = s.vehicles.len();
+        let mut active = [false; MAX_VEHICLES];
+        active[..n].fill(true);
+        let y = [0.0; NS];
+        let l0 = dy.running_cost(&y, &active).map_err(|_| {
+            Error::Terrain("a start lies off the terrain grid".into())
+        })?;
+        let mut g = StartGeometry {
+            n,
+            l0,
+            speed: [0.0; MAX_VEHICLES],
+            e1: [[0.0; 2]; MAX_VEHICLES],
+            e2: [[0.0; 2]; MAX_VEHICLES],
+        };
+        for i in 0..n {
+            let ts = dy.terrain_at::<false>(i, 0.0, 0.0).ok_or_else(|| {
+                Error::Terrain(format!("start of vehicle {} lies off the terrain grid", i + 1))
+            })?;
+            let (e1, e2) = dy.basis(ts.hx, ts.hy);
+            g.e1[i] = e1;
+            g.e2[i] = e2;
+            g.speed[i] = s.vehicles[i].speed;
+        }
+        Ok(g)
+    }
+
+    /// Initial costate λi (horizontal components) of vehicle i.
+    pub fn costate(&self, p: &Params, i: usize) -> [f64; 2] {
+        let m = p.shares[i] * self.l0 / self.speed[i];
+        let (a, b) = (-m * p.psi[i].cos(), -m * p.psi[i].sin());
+        // Solve (λ·e1, λ·e2) = (a, b); e1 = (e1x, 0).
+        let (e1, e2) = (self.e1[i], self.e2[i]);
+        let lx = a / e1[0];
+        let ly = (b - lx * e2[0]) / e2[1];
+        [lx, ly]
+    }
+
+    /// The paper's λx1 for compact parameters.
+    pub fn lambda_x1(&self, p: &Params) -> f64 {
+        self.costate(p, 0)[0]
+    }
+
+    /// Compact parameters from the paper's (λx1, ψ1, ψ2).
+    pub fn from_paper(&self, lambda_x1: f64, psi1: f64, psi2: f64) -> Result<Params> {
+        for (name, v) in [("lambda_x1", lambda_x1), ("psi1", psi1), ("psi2", psi2)] {
+            if !v.is_finite() {
+                return Err(Error::BadParameter { name, value: v, expected: "must be finite".into() });
+            }
+        }
+        let c = psi1.cos();
+        if c.abs() < 1e-12 {
+            return Err(Error::BadParameter {
+                name: "psi1",
+                value: psi1,
+                expected: "cos ψ1 = 0: λx1 cannot fix |λ1| there (the paper form's singularity); use s instead".into(),
+            });
+        }
+        // a = λx1 e1x = −|λ1|e cos ψ1.
+        let m1 = -lambda_x1 * self.e1[0][0] / c;
+        let s = m1 * self.speed[0] / self.l0;
+        if self.n == 1 {
+            if (s - 1.0).abs() > 1e-9 {
+                return Err(Error::BadParameter {
+                    name: "lambda_x1",
+                    value: lambda_x1,
+                    expected: format!("alone, H(0) = 0 fixes λx1 = {}", -self.l0 * c / (self.speed[0] * self.e1[0][0])),
+                });
+            }
+            return Ok(Params::alone(psi1));
+        }
+        let p = Params::pair(s, psi1, psi2);
+        if !(s > 0.0 && s < 1.0) {
+            return Err(Error::BadParameter {
+                name: "lambda_x1",
+                value: lambda_x1,
+                expected: format!(
+                    "gives s = {s:.6}; with ψ1 = {psi1} it must have the sign of −cos ψ1 and |λx1| < {:.6}",
+                    (self.l0 / self.speed[0] * c / self.e1[0][0]).abs()
+                ),
+            });
+        }
+        Ok(p)
+    }
+
+    /// The initial state of a candidate, in the chosen form.
+    pub fn initial_state<T: Real>(&self, p: &Params, form: Form) -> State<T> {
+        let mut y = [T::zero(); NS];
+        for i in 0..self.n {
+            match form {
+                Form::Costate => {
+                    let l = self.costate(p, i);
+                    y[4 * i + 2] = T::c(l[0]);
+                    y[4 * i + 3] = T::c(l[1]);
+                }
+                Form::Paper => y[4 * i + 2] = T::c(p.psi[i]),
+            }
+        }
+        if form == Form::Paper {
+            y[PAPER_LX1] = T::c(self.lambda_x1(p));
+        }
+        debug_assert_eq!(y[C1], T::zero());
+        y
+    }
+}

@@ -1,0 +1,47 @@
+//! The floating-point types the kernels are generic over (f32 mirrors the GPU, f64 polishes).
+
+use std::fmt::Debug;
+
+/// A kernel scalar: `f32` (the GPU's precision) or `f64` (the reference and the polish).
+pub trait Real:
+    num_traits::Float + num_traits::FloatConst + Debug + Default + Send + Sync + 'static
+{
+    /// Converts a constant; exact for f64, rounded to nearest for f32.
+    fn c(x: f64) -> Self;
+    fn to_f64(self) -> f64;
+    /// The terrain's B-spline coefficients stored in this precision.
+    fn coeffs(t: &crate::terrain::Terrain) -> &[Self];
+    const NAME: &'static str;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn c(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {
+        &t.coeffs_f64
+    }
+    const NAME: &'static str = "f64";
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn c(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {
+        &t.coeffs_f32
+    }
+    const NAME: &'static str = "f32";
+}

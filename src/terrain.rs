@@ -1,0 +1,333 @@
+//! Terrain: a regular height grid in the local level frame (x north, y east) and its interpolant.
+//!
+//! The interpolant is an *interpolating uniform cubic B-spline*: the samples are prefiltered
+//! into B-spline coefficients once, and evaluation is a 4×4 tensor product of cubic B-spline
+//! weights. Why this and not bicubic (Catmull-Rom) patches: the LTP costate equations contain
+//! the terrain Hessian, and a B-spline is C² — height, slope and curvature are all continuous —
+//! so the right-hand side of the ODE is continuous and RK4 keeps its order across cell
+//! boundaries; Catmull-Rom is only C¹ and its curvature jumps at every grid line. The same 16
+//! coefficients and weights are used by the WGSL kernel (`shaders/shared/terrain.wgsl`).
+//!
+//! Boundary: the end coefficients satisfy zero second difference (c₋₁ = 2c₀ − c₁), which makes
+//! c₀ = f₀ and reproduces linear terrain (a plane) exactly, up to the edges.
+
+use crate::error::{Error, Result};
+use crate::real::Real;
+
+/// Height and its first and second derivatives at a point, in the grid's length unit.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TerrainSample<T> {
+    pub h: T,
+    pub hx: T,
+    pub hy: T,
+    pub hxx: T,
+    pub hxy: T,
+    pub hyy: T,
+}
+
+/// A regular grid of heights with its B-spline coefficients, in f64 and f32.
+#[derive(Clone, Debug)]
+pub struct Terrain {
+    /// Local coordinates of sample (0, 0).
+    pub x0: f64,
+    pub y0: f64,
+    /// Spacing along x (north) and y (east).
+    pub dx: f64,
+    pub dy: f64,
+    /// Samples along x and y.
+    pub nx: usize,
+    pub ny: usize,
+    /// Heights, `heights[ix * ny + iy]`.
+    pub heights: Vec<f64>,
+    /// Padded coefficients, `(nx + 2) × (ny + 2)`, index `(ix + 1) * (ny + 2) + (iy + 1)`.
+    pub coeffs_f64: Vec<f64>,
+    pub coeffs_f32: Vec<f32>,
+    /// True when every sample is the same height: gradients are then exactly zero.
+    pub is_flat: bool,
+    /// Where the grid came from, for reports.
+    pub source: String,
+}
+
+/// Solves the interpolation conditions along one line: `(c[i-1] + 4c[i] + c[i+1]) / 6 = f[i]`
+/// with c₀ = f₀, cₙ₋₁ = fₙ₋₁; writes c₋₁..cₙ (n + 2 values) into `out`.
+fn prefilter_line(f: &[f64], out: &mut [f64], scratch: &mut Vec<f64>) {
+    let n = f.len();
+    debug_assert_eq!(out.len(), n + 2);
+    let c = &mut out[1..n + 1];
+    c[0] = f[0];
+    c[n - 1] = f[n - 1];
+    if n > 2 {
+        // Thomas algorithm on the interior unknowns c[1..n-1]: 4 on the diagonal, 1 off it.
+        let m = n - 2;
+        scratch.clear();
+        scratch.resize(m, 0.0);
+        let mut rhs: Vec<f64> = (1..n - 1).map(|i| 6.0 * f[i]).collect();
+        rhs[0] -= c[0];
+        rhs[m - 1] -= c[n - 1];
+        let mut beta = 4.0;
+        rhs[0] /= beta;
+        for k in 1..m {
+            scratch[k] = 1.0 / beta;
+            beta = 4.0 - scratch[k];
+            rhs[k] = (rhs[k] - rhs[k - 1]) / beta;
+        }
+        for k in (0..m - 1).rev() {
+            rhs[k] -= scratch[k + 1] * rhs[k + 1];
+        }
+        c[1..n - 1].copy_from_slice(&rhs);
+    }
+    out[0] = 2.0 * out[1] - out[2];
+    out[n + 1] = 2.0 * out[n] - out[n - 1];
+}
+
+/// Cubic B-spline weights and their first and second derivatives at fraction `t` ∈ [0, 1].
+#[inline(always)]
+pub fn bspline_weights<T: Real>(t: T) -> ([T; 4], [T; 4], [T; 4]) {
+    let one = T::one();
+    let s = one - t;
+    let t2 = t * t;
+    let t3 = t2 * t;
+    let sixth = T::c(1.0 / 6.0);
+    let half = T::c(0.5);
+    let three = T::c(3.0);
+    let w = [
+        s * s * s * sixth,
+        (three * t3 - T::c(6.0) * t2 + T::c(4.0)) * sixth,
+        (-three * t3 + three * t2 + three * t + one) * sixth,
+        t3 * sixth,
+    ];
+    let dw = [
+        -s * s * half,
+        (three * t2 - T::c(4.0) * t) * half,
+        (-three * t2 + T::c(2.0) * t + one) * half,
+        t2 * half,
+    ];
+    let d2w = [s, three * t - T::c(2.0), -three * t + one, t];
+    (w, dw, d2w)
+}
+
+impl Terrain {
+    /// Builds the interpolant from a grid of heights (`heights[ix * ny + iy]`).
+    pub fn from_grid(
+        x0: f64,
+        y0: f64,
+        dx: f64,
+        dy: f64,
+        nx: usize,
+        ny: usize,
+        heights: Vec<f64>,
+        source: impl Into<String>,
+    ) -> Result<Self> {
+        if nx < 4 || ny < 4 {
+            return Err(Error::Terrain(format!(
+                "grid is {nx}×{ny} samples; at least 4×4 are needed for the cubic interpolant (make the region larger or the spacing smaller)"
+            )));
+        }
+        if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
+            return Err(Error::Terrain(format!(
+                "grid spacing ({dx}, {dy}) must be positive and finite"
+            )));
+        }
+        if heights.len() != nx * ny {
+            return Err(Error::Terrain(format!(
+                "{} heights for a {nx}×{ny} grid",
+                heights.len()
+            )));
+        }
+        if let Some(i) = heights.iter().position(|h| !h.is_finite()) {
+            return Err(Error::Terrain(format!(
+                "height at sample ({}, {}) is {}; fill voids before building the interpolant",
+                i / ny,
+                i % ny,
+                heights[i]
+            )));
+        }
+        let (px, py) = (nx + 2, ny + 2);
+        // Along x for every iy: tmp[(ix+1) * ny + iy].
+        let mut tmp = vec![0.0; px * ny];
+        let mut line = vec![0.0; nx];
+        let mut out = vec![0.0; px];
+        let mut scratch = Vec::new();
+        for iy in 0..ny {
+            for ix in 0..nx {
+                line[ix] = heights[ix * ny + iy];
+            }
+            prefilter_line(&line, &mut out, &mut scratch);
+            for (k, &c) in out.iter().enumerate() {
+                tmp[k * ny + iy] = c;
+            }
+        }
+        // Along y for every padded ix.
+        let mut coeffs = vec![0.0; px * py];
+        let mut outy = vec![0.0; py];
+        for kx in 0..px {
+            prefilter_line(&tmp[kx * ny..(kx + 1) * ny], &mut outy, &mut scratch);
+            coeffs[kx * py..(kx + 1) * py].copy_from_slice(&outy);
+        }
+        let is_flat = heights.iter().all(|&h| h == heights[0]);
+        let coeffs_f32 = coeffs.iter().map(|&c| c as f32).collect();
+        Ok(Terrain {
+            x0,
+            y0,
+            dx,
+            dy,
+            nx,
+            ny,
+            heights,
+            coeffs_f64: coeffs,
+            coeffs_f32,
+            is_flat,
+            source: source.into(),
+        })
+    }
+
+    /// Samples a height function on a grid covering `[x_min, x_max] × [y_min, y_max]`.
+    pub fn from_fn(
+        x_min: f64,
+        x_max: f64,
+        y_min: f64,
+        y_max: f64,
+        spacing: f64,
+        source: impl Into<String>,
+        f: impl Fn(f64, f64) -> f64,
+    ) -> Result<Self> {
+        if !(spacing > 0.0 && spacing.is_finite()) {
+            return Err(Error::Terrain(format!(
+                "spacing {spacing} must be positive"
+            )));
+        }
+        let nx = ((x_max - x_min) / spacing).ceil() as usize + 1;
+        let ny = ((y_max - y_min) / spacing).ceil() as usize + 1;
+        let mut heights = Vec::with_capacity(nx * ny);
+        for ix in 0..nx {
+            for iy in 0..ny {
+                heights.push(f(x_min + ix as f64 * spacing, y_min + iy as f64 * spacing));
+            }
+        }
+        Self::from_grid(x_min, y_min, spacing, spacing, nx, ny, heights, source)
+    }
+
+    pub fn x_max(&self) -> f64 {
+        self.x0 + (self.nx - 1) as f64 * self.dx
+    }
+    pub fn y_max(&self) -> f64 {
+        self.y0 + (self.ny - 1) as f64 * self.dy
+    }
+
+    /// Whether a point of the local frame lies on the grid (edges included).
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        x >= self.x0 && x <= self.x_max() && y >= self.y0 && y <= self.y_max()
+    }
+
+    /// Grid coordinates (fractional sample indices) of a local point.
+    pub fn grid_coords(&self, x: f64, y: f64) -> (f64, f64) {
+        ((x - self.x0) / self.dx, (y - self.y0) / self.dy)
+    }
+
+    /// Evaluates the interpolant at grid coordinates (u, v); `None` outside the grid.
+    /// With `HESS = false` the second derivatives are left zero (cheaper).
+    #[inline(always)]
+    pub fn sample_grid<T: Real, const HESS: bool>(&self, u: T, v: T) -> Option<TerrainSample<T>> {
+        let umax = T::c((self.nx - 1) as f64);
+        let vmax = T::c((self.ny - 1) as f64);
+        // Written so that NaN also fails.
+        if !(u >= T::zero() && u <= umax && v >= T::zero() && v <= vmax) {
+            return None;
+        }
+        let iu = u.floor().min(umax - T::one());
+        let iv = v.floor().min(vmax - T::one());
+        let (tu, tv) = (u - iu, v - iv);
+        let (iu, iv) = (iu.to_f64() as usize, iv.to_f64() as usize);
+        let (wu, dwu, d2wu) = bspline_weights(tu);
+        let (wv, dwv, d2wv) = bspline_weights(tv);
+        let c = T::coeffs(self);
+        let py = self.ny + 2;
+        // Padded index of coefficient (iu - 1 + a, iv - 1 + b) is (iu + a) * py + (iv + b).
+        let mut s = TerrainSample::<T>::default();
+        for a in 0..4 {
+            let row = &c[(iu + a) * py + iv..(iu + a) * py + iv + 4];
+            let (mut r0, mut r1, mut r2) = (T::zero(), T::zero(), T::zero());
+            for b in 0..4 {
+                r0 = r0 + wv[b] * row[b];
+                r1 = r1 + dwv[b] * row[b];
+                if HESS {
+                    r2 = r2 + d2wv[b] * row[b];
+                }
+            }
+            s.h = s.h + wu[a] * r0;
+            s.hx = s.hx + dwu[a] * r0;
+            s.hy = s.hy + wu[a] * r1;
+            if HESS {
+                s.hxx = s.hxx + d2wu[a] * r0;
+                s.hxy = s.hxy + dwu[a] * r1;
+                s.hyy = s.hyy + wu[a] * r2;
+            }
+        }
+        let idx = T::c(1.0 / self.dx);
+        let idy = T::c(1.0 / self.dy);
+        s.hx = s.hx * idx;
+        s.hy = s.hy * idy;
+        if HESS {
+            s.hxx = s.hxx * idx * idx;
+            s.hxy = s.hxy * idx * idy;
+            s.hyy = s.hyy * idy * idy;
+        }
+        Some(s)
+    }
+
+    /// Evaluates the interpolant (with Hessian) at a local point in f64.
+    pub fn sample(&self, x: f64, y: f64) -> Option<TerrainSample<f64>> {
+        let (u, v) = self.grid_coords(x, y);
+        self.sample_grid::<f64, true>(u, v)
+    }
+
+    /// Height at a local point, `None` off the grid.
+    pub fn height(&self, x: f64, y: f64) -> Option<f64> {
+        self.sample(x, y).map(|s| s.h)
+    }
+
+    /// Smallest and largest sample.
+    pub fn min_max(&self) -> (f64, f64) {
+        self.heights
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &h| {
+                (lo.min(h), hi.max(h))
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolates_the_samples() {
+        let t = Terrain::from_fn(0.0, 90.0, 0.0, 70.0, 10.0, "test", |x, y| {
+            (x * 0.05).sin() * 30.0 + (y * 0.07).cos() * 20.0
+        })
+        .unwrap();
+        for ix in 0..t.nx {
+            for iy in 0..t.ny {
+                let h = t.sample_grid::<f64, false>(ix as f64, iy as f64).unwrap().h;
+                let want = t.heights[ix * t.ny + iy];
+                assert!((h - want).abs() < 1e-10, "({ix},{iy}): {h} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn reproduces_a_plane_to_the_edges() {
+        let t = Terrain::from_fn(-50.0, 50.0, 0.0, 80.0, 10.0, "plane", |x, y| {
+            3.0 + 0.2 * x - 0.1 * y
+        })
+        .unwrap();
+        for &(x, y) in &[(-50.0, 0.0), (-47.3, 3.1), (0.0, 40.0), (49.9, 79.9), (50.0, 80.0)] {
+            let s = t.sample(x, y).unwrap();
+            assert!((s.h - (3.0 + 0.2 * x - 0.1 * y)).abs() < 1e-11);
+            assert!((s.hx - 0.2).abs() < 1e-12 && (s.hy + 0.1).abs() < 1e-12);
+            assert!(s.hxx.abs() < 1e-12 && s.hxy.abs() < 1e-12 && s.hyy.abs() < 1e-12);
+        }
+        assert!(t.sample(50.01, 10.0).is_none());
+        assert!(t.sample(f64::NAN, 10.0).is_none());
+    }
+}
