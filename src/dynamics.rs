@@ -43,6 +43,12 @@ pub struct Eval<T> {
     pub lag: T,
 }
 
+impl<T: Real> Eval<T> {
+    pub fn zero() -> Self {
+        Eval { d: [T::zero(); NS], heading: [[T::zero(); 2]; MAX_VEHICLES], lag: T::zero() }
+    }
+}
+
 /// |cos ψ1| below which the paper form reports `singular` (ψ1 within 0.057° of ±90°):
 /// there λx1 and cos ψ1 both pass through zero and |λ1| = −λx1/cos ψ1 is 0/0.
 pub const PAPER_COS_TOL: f64 = 1e-3;
@@ -162,9 +168,17 @@ impl<'a, T: Real> Dynamics<'a, T> {
     /// The right-hand side. `active[i]` is false for vehicles that have arrived.
     #[inline]
     pub fn eval(&self, y: &State<T>, active: &[bool; MAX_VEHICLES]) -> Result<Eval<T>, Fault> {
+        let mut e = Eval::zero();
+        self.eval_into(y, active, &mut e)?;
+        Ok(e)
+    }
+
+    /// The right-hand side written into `e` (the hot path: no large values are moved).
+    #[inline(always)]
+    pub fn eval_into(&self, y: &State<T>, active: &[bool; MAX_VEHICLES], e: &mut Eval<T>) -> Result<(), Fault> {
         match self.form {
-            Form::Costate => self.eval_costate(y, active),
-            Form::Paper => self.eval_paper(y, active),
+            Form::Costate => self.eval_costate(y, active, e),
+            Form::Paper => self.eval_paper(y, active, e),
         }
     }
 
@@ -200,9 +214,10 @@ impl<'a, T: Real> Dynamics<'a, T> {
         self.w * sum
     }
 
-    fn eval_costate(&self, y: &State<T>, active: &[bool; MAX_VEHICLES]) -> Result<Eval<T>, Fault> {
-        let mut d = [T::zero(); NS];
-        let mut heading = [[T::zero(); 2]; MAX_VEHICLES];
+    #[inline(always)]
+    fn eval_costate(&self, y: &State<T>, active: &[bool; MAX_VEHICLES], e: &mut Eval<T>) -> Result<(), Fault> {
+        let Eval { d, heading, lag } = e;
+        *d = [T::zero(); NS];
         let mut dl = [[T::zero(); 2]; MAX_VEHICLES];
         let mut mask = T::zero();
         for i in 0..self.n {
@@ -216,11 +231,12 @@ impl<'a, T: Real> Dynamics<'a, T> {
             let (e1, e2) = self.basis(p, q);
             let a = lx * e1[0] + ly * e1[1];
             let b = lx * e2[0] + ly * e2[1];
-            let m = (a * a + b * b).sqrt();
-            if !(m > T::zero()) || !m.is_finite() {
+            let m2 = a * a + b * b;
+            if !(m2 > T::zero()) || !m2.is_finite() {
                 return Err(Fault::Singular);
             }
-            let (c, s) = (-a / m, -b / m);
+            let inv_m = T::one() / m2.sqrt();
+            let (c, s) = (-a * inv_m, -b * inv_m);
             heading[i] = [c, s];
             let v = self.speed[i];
             d[4 * i] = v * (c * e1[0] + s * e2[0]);
@@ -243,13 +259,15 @@ impl<'a, T: Real> Dynamics<'a, T> {
         let time_and_mask = (T::one() - self.k) + self.k * mask;
         d[C1] = time_and_mask;
         d[C2] = coll;
-        Ok(Eval { d, heading, lag: time_and_mask + coll })
+        *lag = time_and_mask + coll;
+        Ok(())
     }
 
-    fn eval_paper(&self, y: &State<T>, active: &[bool; MAX_VEHICLES]) -> Result<Eval<T>, Fault> {
+    #[inline(always)]
+    fn eval_paper(&self, y: &State<T>, active: &[bool; MAX_VEHICLES], e: &mut Eval<T>) -> Result<(), Fault> {
         debug_assert!(self.n == 2 && self.model == Model::Simplified);
-        let mut d = [T::zero(); NS];
-        let mut heading = [[T::zero(); 2]; MAX_VEHICLES];
+        let Eval { d, heading, lag: lag_out } = e;
+        *d = [T::zero(); NS];
         let mut dl = [[T::zero(); 2]; MAX_VEHICLES];
         let mut mask = T::zero();
         for i in 0..2 {
@@ -297,7 +315,8 @@ impl<'a, T: Real> Dynamics<'a, T> {
         }
         d[C1] = time_and_mask;
         d[C2] = coll;
-        Ok(Eval { d, heading, lag })
+        *lag_out = lag;
+        Ok(())
     }
 
     /// The running cost L at a state (positions only).
@@ -338,7 +357,8 @@ impl<'a, T: Real> Dynamics<'a, T> {
 
     /// H = L + Σ λi·vi for the costate form (0 along an extremal while all fly).
     pub fn hamiltonian(&self, y: &State<T>, active: &[bool; MAX_VEHICLES]) -> Result<T, Fault> {
-        let e = self.eval_costate(y, active)?;
+        let mut e = Eval::zero();
+        self.eval_costate(y, active, &mut e)?;
         let mut h = e.lag;
         for i in 0..self.n {
             if active[i] {

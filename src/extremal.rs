@@ -173,14 +173,44 @@ impl<T: Real> Recorder<T> for Trace {
     }
 }
 
-/// y + h k, componentwise.
+/// One classical RK4 step from (y, k1 = f(y)), written into `out`.
 #[inline(always)]
-fn axpy<T: Real>(y: &State<T>, h: T, k: &State<T>) -> State<T> {
-    let mut o = *y;
+pub fn rk4_into<T: Real>(
+    dy: &Dynamics<T>,
+    y: &State<T>,
+    k1: &State<T>,
+    h: T,
+    active: &[bool; MAX_VEHICLES],
+    out: &mut State<T>,
+) -> Result<(), Fault> {
+    let half = h * T::c(0.5);
+    let mut e = Eval::zero();
+    let mut acc = *k1;
+    let mut ys = [T::zero(); NS];
+    axpy_into(y, half, k1, &mut ys);
+    dy.eval_into(&ys, active, &mut e)?;
+    for j in 0..NS {
+        acc[j] = acc[j] + T::c(2.0) * e.d[j];
+    }
+    axpy_into(y, half, &e.d, &mut ys);
+    dy.eval_into(&ys, active, &mut e)?;
+    for j in 0..NS {
+        acc[j] = acc[j] + T::c(2.0) * e.d[j];
+    }
+    axpy_into(y, h, &e.d, &mut ys);
+    dy.eval_into(&ys, active, &mut e)?;
+    let sixth = h / T::c(6.0);
+    for j in 0..NS {
+        out[j] = y[j] + sixth * (acc[j] + e.d[j]);
+    }
+    Ok(())
+}
+
+#[inline(always)]
+fn axpy_into<T: Real>(y: &State<T>, h: T, k: &State<T>, o: &mut State<T>) {
     for j in 0..NS {
         o[j] = y[j] + h * k[j];
     }
-    o
 }
 
 /// One classical RK4 step from (y, k1 = f(y)).
@@ -192,15 +222,8 @@ pub fn rk4_step<T: Real>(
     h: T,
     active: &[bool; MAX_VEHICLES],
 ) -> Result<State<T>, Fault> {
-    let half = h * T::c(0.5);
-    let k2 = dy.eval(&axpy(y, half, k1), active)?.d;
-    let k3 = dy.eval(&axpy(y, half, &k2), active)?.d;
-    let k4 = dy.eval(&axpy(y, h, &k3), active)?.d;
-    let sixth = h / T::c(6.0);
-    let mut o = *y;
-    for j in 0..NS {
-        o[j] = y[j] + sixth * (k1[j] + T::c(2.0) * (k2[j] + k3[j]) + k4[j]);
-    }
+    let mut o = [T::zero(); NS];
+    rk4_into(dy, y, k1, h, active, &mut o)?;
     Ok(o)
 }
 
@@ -319,6 +342,8 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
         rec.record(t, dy, &y, &e, &active);
     }
     let pos = |y: &State<T>, i: usize| [y[4 * i], y[4 * i + 1]];
+    let mut y1 = [T::zero(); NS];
+    let mut e1 = Eval::zero();
     let vel = |e: &Eval<T>, i: usize| [e.d[4 * i], e.d[4 * i + 1]];
 
     loop {
@@ -329,14 +354,10 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
         }
         let hf = set.dt.min(remaining);
         let h = T::c(hf);
-        let trial = rk4_step(dy, &y, &e.d, h, &active).and_then(|y1| dy.eval(&y1, &active).map(|e1| (y1, e1)));
-        let (y1, e1) = match trial {
-            Ok(v) => v,
-            Err(f) => {
-                finish(&mut out, &y, t, &active, Status::from_fault(f));
-                return out;
-            }
-        };
+        if let Err(f) = rk4_into(dy, &y, &e.d, h, &active, &mut y1).and_then(|_| dy.eval_into(&y1, &active, &mut e1)) {
+            finish(&mut out, &y, t, &active, Status::from_fault(f));
+            return out;
+        }
 
         // Arrivals: the earliest event fraction in (0, 1].
         let mut tau_ev = T::c(2.0);
@@ -429,16 +450,54 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
 
         if who != usize::MAX {
             // Split the step at the arrival: integrate to the event, remove the vehicle.
-            let he = h * tau_ev;
-            let ye = match rk4_step(dy, &y, &e.d, he, &active) {
-                Ok(v) => v,
-                Err(f) => {
+            // The Hermite estimate of the event time is O(h³) (it uses the interpolant's
+            // derivative); Newton steps on the event function of the RK4 sub-step state
+            // bring it to the integrator's own order.
+            let tg = dy.target[who];
+            let r0 = [y[4 * who] - tg[0], y[4 * who + 1] - tg[1]];
+            let r1 = [y1[4 * who] - tg[0], y1[4 * who + 1] - tg[1]];
+            let (v0, v1) = (vel(&e, who), vel(&e1, who));
+            let capture = rc2 > T::zero() && dot(r1, r1) <= rc2;
+            let event = |r: [T; 2], v: [T; 2]| if capture { dot(r, r) - rc2 } else { dot(r, v) };
+            let slope = |s: T| {
+                let ds = T::c(1e-3);
+                let g = |s: T| {
+                    let (p, v) = hermite(r0, v0, r1, v1, h, s);
+                    event(p, v)
+                };
+                (g(s + ds) - g(s - ds)) / (ds + ds)
+            };
+            let mut ye = y;
+            let mut ok = false;
+            for _ in 0..3 {
+                let fault = rk4_into(dy, &y, &e.d, h * tau_ev, &active, &mut ye).and_then(|_| dy.eval_into(&ye, &active, &mut e1));
+                if let Err(f) = fault {
                     finish(&mut out, &y, t, &active, Status::from_fault(f));
                     return out;
                 }
-            };
+                let g = event([ye[4 * who] - tg[0], ye[4 * who + 1] - tg[1]], vel(&e1, who));
+                let sl = slope(tau_ev);
+                if !(sl > T::zero()) {
+                    ok = true;
+                    break;
+                }
+                let next = (tau_ev - g / sl).max(T::zero()).min(T::one());
+                let done = (next - tau_ev).abs() <= T::epsilon() * T::c(4.0);
+                tau_ev = next;
+                if done {
+                    ok = true;
+                    break;
+                }
+            }
+            if !ok {
+                // Not converged in three Newton steps: keep the last estimate's state.
+                if let Err(f) = rk4_into(dy, &y, &e.d, h * tau_ev, &active, &mut ye) {
+                    finish(&mut out, &y, t, &active, Status::from_fault(f));
+                    return out;
+                }
+            }
+            let he = h * tau_ev;
             let te = t + hf * tau_ev.to_f64();
-            let mut ye = ye;
             if R::ACTIVE {
                 if let Ok(ee) = dy.eval(&ye, &active) {
                     rec.record(te, dy, &ye, &ee, &active);
@@ -482,8 +541,12 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
                 first_arrival_seen = true;
                 if dy.form == Form::Costate {
                     out.h_after_first_arrival = dy.hamiltonian(&y, &active).map(|v| v.to_f64()).unwrap_or(f64::NAN);
-                } else {
+                } else if active[1] {
                     out.h_after_first_arrival = y[crate::dynamics::PAPER_H].to_f64();
+                } else {
+                    // Vehicle 1 flies on alone: H = L − |λ1| V1 with |λ1| = −λx1 / cos ψ1.
+                    let m1 = -y[crate::dynamics::PAPER_LX1] / e.heading[0][0];
+                    out.h_after_first_arrival = (e.lag - m1 * dy.speed[0]).to_f64();
                 }
             }
             continue;
@@ -495,8 +558,8 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
                 out.path_length[i] += 0.5 * hf * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64();
             }
         }
-        y = y1;
-        e = e1;
+        std::mem::swap(&mut y, &mut y1);
+        std::mem::swap(&mut e, &mut e1);
         t += hf;
         out.steps += 1;
         if R::ACTIVE {

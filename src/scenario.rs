@@ -112,6 +112,8 @@ struct RawTerrain {
     gy: Option<f64>,
     #[serde(default)]
     hills: Vec<RawHill>,
+    /// Explicit region [x_min, x_max, y_min, y_max] instead of the starts and targets ± margin.
+    extent: Option<[f64; 4]>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -202,6 +204,7 @@ pub struct Scenario {
     pub terrain_spec: TerrainSpec,
     pub spacing: f64,
     pub margin: f64,
+    pub extent: Option<[f64; 4]>,
     pub vehicles: Vec<Vehicle>,
 }
 
@@ -247,6 +250,14 @@ impl Scenario {
             message: e.to_string().trim_end().to_string(),
         })?;
         let c = Check { path };
+        if let Some(e) = raw.terrain.extent {
+            for v in e {
+                c.range("terrain.extent", v, true, "must be finite")?;
+            }
+            if !(e[0] < e[1] && e[2] < e[3]) {
+                return Err(c.msg(format!("terrain.extent = {e:?}: expected [x_min, x_max, y_min, y_max] with x_min < x_max and y_min < y_max")));
+            }
+        }
         let k = c.range("cost.K", raw.cost.k, (0.0..=1.0).contains(&raw.cost.k), "must lie in [0, 1]")?;
         let w = c.range("cost.W", raw.cost.w, raw.cost.w >= 0.0, "must be ≥ 0 (squared length of the wanted separation)")?;
         let h_ref = raw.cost.h_ref.unwrap_or(0.0);
@@ -388,12 +399,16 @@ impl Scenario {
             terrain_spec,
             spacing,
             margin,
+            extent: raw.terrain.extent,
             vehicles,
         })
     }
 
     /// The region the synthetic terrain covers: the starts and targets plus the margin.
     pub fn region(&self) -> (f64, f64, f64, f64) {
+        if let Some(e) = self.extent {
+            return (e[0], e[1], e[2], e[3]);
+        }
         let mut r = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         for v in &self.vehicles {
             for p in [v.start, v.target] {

@@ -1,0 +1,70 @@
+#![allow(dead_code)]
+//! Shared helpers for the integration tests.
+
+use std::path::{Path, PathBuf};
+
+use noe::problem::{Overrides, Problem};
+use noe::scenario::Scenario;
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn scenario_path(name: &str) -> PathBuf {
+    root().join("scenarios").join(format!("{name}.toml"))
+}
+
+pub fn load(name: &str, o: Overrides) -> Problem {
+    Problem::load(&scenario_path(name), o).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// A problem from scenario text (for variants made inside a test).
+pub fn from_text(text: &str, o: Overrides) -> Problem {
+    let s = Scenario::parse(text, Path::new("<test>")).unwrap_or_else(|e| panic!("{e}"));
+    Problem::new(s, o).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Scenario text of a named file with `from` replaced by `to` (panics when absent).
+pub fn variant(name: &str, edits: &[(&str, &str)]) -> String {
+    let mut s = std::fs::read_to_string(scenario_path(name)).unwrap();
+    for (from, to) in edits {
+        assert!(s.contains(from), "{from} not in {name}");
+        s = s.replacen(from, to, 1);
+    }
+    s
+}
+
+pub const HILLS_LTP: &str = r#"
+units = "ft"
+model = "ltp"
+[cost]
+K = 0.3
+W = 810000.0
+h_scale = 100.0
+[integration]
+dt = 0.005
+t_max = 40.0
+[terrain]
+kind = "hills"
+spacing = 25.0
+margin = 800.0
+[[terrain.hills]]
+x = 900.0
+y = 1100.0
+height = 120.0
+sigma = 250.0
+[[terrain.hills]]
+x = 500.0
+y = 800.0
+height = 80.0
+sigma_x = 150.0
+sigma_y = 300.0
+[[vehicles]]
+start = [800.0, 1700.0]
+target = [800.0, 100.0]
+speed = 80.0
+[[vehicles]]
+start = [500.0, 1700.0]
+target = [1000.0, 740.0]
+speed = 90.0
+"#;

@@ -1,0 +1,422 @@
+//! Physics checks of the core engine (issue: core engine). Each test can fail when the
+//! equations or the integrator are wrong; tolerances are stated where they are used.
+
+mod common;
+
+use common::*;
+use noe::dynamics::{ltp_a_b, ltp_basis_gradients, Dynamics, Eval, State, NS};
+use noe::extremal::{integrate, Outcome, Recorder, Status};
+use noe::params::Params;
+use noe::population::random_population;
+use noe::problem::{Overrides, Problem};
+use noe::scenario::{Form, Model, MAX_VEHICLES};
+use proptest::prelude::*;
+
+fn run(pb: &Problem, p: &Params) -> Outcome {
+    integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut ())
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
+}
+
+#[test]
+fn ltp_equals_simplified_on_flat_ground() {
+    let simp = load("collision-avoidance", Overrides { model: Some(Model::Simplified), ..Default::default() });
+    let ltp = load("collision-avoidance", Overrides { model: Some(Model::Ltp), ..Default::default() });
+    let pop = random_population(&simp.geom, 64, 7);
+    for p in &pop {
+        let (a, b) = (run(&simp, p), run(&ltp, p));
+        assert_eq!(a.status, b.status, "{p:?}");
+        for i in 0..2 {
+            // f64 throughout; only rounding may differ: 1e-12 relative.
+            assert!(rel(a.arrival[i], b.arrival[i]) <= 1e-12, "{p:?}: {a:?} vs {b:?}");
+            assert!(rel(a.miss[i], b.miss[i]) <= 1e-12 || (a.miss[i] - b.miss[i]).abs() < 1e-9);
+            for k in 0..2 {
+                assert!(rel(a.final_pos[i][k], b.final_pos[i][k]) <= 1e-12);
+            }
+        }
+        assert!(rel(a.c1, b.c1) <= 1e-12 && rel(a.c2, b.c2) <= 1e-12);
+        assert!(rel(a.min_separation, b.min_separation) <= 1e-12);
+    }
+}
+
+/// A terrain of hills for the derivative checks.
+fn hills() -> Problem {
+    from_text(HILLS_LTP, Overrides::default())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The interpolant's gradient and Hessian against central differences of its height.
+    /// Step 1e-3 ft on a 25 ft grid: truncation ~ (1e-3)² × h''' ≈ 1e-9, rounding
+    /// ~ 1e-16 × 100 / 1e-3 = 1e-11; tolerance 1e-6 in slope, 1e-6 ft⁻¹ in curvature.
+    #[test]
+    fn terrain_derivatives_match_central_differences(x in 0.0f64..1500.0, y in 200.0f64..2000.0) {
+        let pb = hills();
+        let t = &pb.terrain;
+        let s = t.sample(x, y).unwrap();
+        let e = 1e-3;
+        let hx = (t.height(x + e, y).unwrap() - t.height(x - e, y).unwrap()) / (2.0 * e);
+        let hy = (t.height(x, y + e).unwrap() - t.height(x, y - e).unwrap()) / (2.0 * e);
+        prop_assert!((s.hx - hx).abs() < 1e-6, "hx {} vs {}", s.hx, hx);
+        prop_assert!((s.hy - hy).abs() < 1e-6, "hy {} vs {}", s.hy, hy);
+        let g = |x: f64, y: f64| { let s = t.sample(x, y).unwrap(); (s.hx, s.hy) };
+        let (gxp, gxm, gyp, gym) = (g(x + e, y), g(x - e, y), g(x, y + e), g(x, y - e));
+        prop_assert!((s.hxx - (gxp.0 - gxm.0) / (2.0 * e)).abs() < 1e-6);
+        prop_assert!((s.hxy - (gxp.1 - gxm.1) / (2.0 * e)).abs() < 1e-6);
+        prop_assert!((s.hxy - (gyp.0 - gym.0) / (2.0 * e)).abs() < 1e-6);
+        prop_assert!((s.hyy - (gyp.1 - gym.1) / (2.0 * e)).abs() < 1e-6);
+    }
+
+    /// ∇a and ∇b of PROBLEM.md §4 against central differences of a(λ, p(x,y), q(x,y)) and b.
+    #[test]
+    fn ltp_basis_gradients_match_central_differences(
+        x in 100.0f64..1400.0, y in 300.0f64..1900.0, lx in -1.0f64..1.0, ly in -1.0f64..1.0,
+    ) {
+        let pb = hills();
+        let t = &pb.terrain;
+        let s = t.sample(x, y).unwrap();
+        let (ga, gb) = ltp_basis_gradients(lx, ly, &s);
+        let e = 1e-3;
+        let ab = |x: f64, y: f64| { let s = t.sample(x, y).unwrap(); ltp_a_b(lx, ly, s.hx, s.hy) };
+        let (xp, xm, yp, ym) = (ab(x + e, y), ab(x - e, y), ab(x, y + e), ab(x, y - e));
+        let tol = 1e-7 * (1.0 + lx.abs() + ly.abs());
+        prop_assert!((ga[0] - (xp.0 - xm.0) / (2.0 * e)).abs() < tol, "a_x {} vs {}", ga[0], (xp.0 - xm.0) / (2.0 * e));
+        prop_assert!((ga[1] - (yp.0 - ym.0) / (2.0 * e)).abs() < tol);
+        prop_assert!((gb[0] - (xp.1 - xm.1) / (2.0 * e)).abs() < tol, "b_x {} vs {}", gb[0], (xp.1 - xm.1) / (2.0 * e));
+        prop_assert!((gb[1] - (yp.1 - ym.1) / (2.0 * e)).abs() < tol);
+    }
+
+    /// The partials a_p, b_p, b_q themselves, on steep slopes (|p|, |q| ≤ 3), through
+    /// a terrain that is a plane of those slopes.
+    #[test]
+    fn ltp_partials_match_central_differences(p in -3.0f64..3.0, q in -3.0f64..3.0, lx in -1.0f64..1.0, ly in -1.0f64..1.0) {
+        // With fxx = 1, fxy = 0, fyy = 0: ∇a = (a_p, 0), ∇b = (b_p, 0); with fxy = 1: (0, a_p), (b_q, b_p).
+        let mut s = noe::terrain::TerrainSample { h: 0.0, hx: p, hy: q, hxx: 1.0, hxy: 0.0, hyy: 0.0 };
+        let (ga, gb) = ltp_basis_gradients(lx, ly, &s);
+        s.hxx = 0.0; s.hxy = 1.0;
+        let (_, gb2) = ltp_basis_gradients(lx, ly, &s);
+        let e = 1e-5;
+        let (ap, bp) = { let (a1, b1) = ltp_a_b(lx, ly, p + e, q); let (a0, b0) = ltp_a_b(lx, ly, p - e, q); ((a1 - a0) / (2.0 * e), (b1 - b0) / (2.0 * e)) };
+        let bq = { let (_, b1) = ltp_a_b(lx, ly, p, q + e); let (_, b0) = ltp_a_b(lx, ly, p, q - e); (b1 - b0) / (2.0 * e) };
+        prop_assert!((ga[0] - ap).abs() < 1e-8, "a_p {} vs {}", ga[0], ap);
+        prop_assert!((gb[0] - bp).abs() < 1e-8, "b_p {} vs {}", gb[0], bp);
+        prop_assert!((gb2[0] - bq).abs() < 1e-8, "b_q {} vs {}", gb2[0], bq);
+    }
+
+    /// The costate equations are −∂H/∂p at fixed headings (envelope theorem): checked for
+    /// both models over hills, with masking and the collision term, by central differences
+    /// of H in each vehicle's position.
+    #[test]
+    fn costate_rates_are_minus_dh_dp(
+        s in 0.1f64..0.9, psi1 in -3.1f64..3.1, psi2 in -3.1f64..3.1,
+        dx in -300.0f64..300.0, dy in -300.0f64..300.0, ltp in proptest::bool::ANY,
+    ) {
+        let model = if ltp { Model::Ltp } else { Model::Simplified };
+        let pb = from_text(HILLS_LTP, Overrides { model: Some(model), ..Default::default() });
+        let d = pb.dynamics::<f64>();
+        let mut y: State<f64> = pb.geom.initial_state(&Params::pair(s, psi1, psi2), Form::Costate);
+        y[0] += dx; y[1] += dy; // move vehicle 1 off its start
+        let active = [true, true, false, false];
+        let e = d.eval(&y, &active).unwrap();
+        // H at fixed headings, as a function of the positions.
+        let h_fixed = |yy: &State<f64>| -> f64 {
+            let mut h = d.running_cost(yy, &active).unwrap();
+            for i in 0..2 {
+                let ts = d.terrain_at::<false>(i, yy[4 * i], yy[4 * i + 1]).unwrap();
+                let (e1, e2) = d.basis(ts.hx, ts.hy);
+                let [c, sn] = e.heading[i];
+                let v = [d.speed[i] * (c * e1[0] + sn * e2[0]), d.speed[i] * (c * e1[1] + sn * e2[1])];
+                h += yy[4 * i + 2] * v[0] + yy[4 * i + 3] * v[1];
+            }
+            h
+        };
+        let step = 1e-3;
+        for k in [0usize, 1, 4, 5] {
+            let (mut yp, mut ym) = (y, y);
+            yp[k] += step; ym[k] -= step;
+            let fd = -(h_fixed(&yp) - h_fixed(&ym)) / (2.0 * step);
+            let got = e.d[k + 2];
+            let tol = 1e-6 * (1.0 + got.abs());
+            prop_assert!((got - fd).abs() < tol, "slot {k}: λ̇ {got} vs −∂H/∂p {fd}");
+        }
+    }
+}
+
+/// Records max |H| while all fly, and the drift of H after the first arrival.
+struct HamiltonianLog<'a> {
+    dy: &'a Dynamics<'a, f64>,
+    max_all: f64,
+    after: Option<(f64, f64)>, // (value at first point, max drift)
+    min_sep_ok: bool,
+}
+impl Recorder<f64> for HamiltonianLog<'_> {
+    const ACTIVE: bool = true;
+    fn record(&mut self, _t: f64, _d: &Dynamics<f64>, y: &State<f64>, _e: &Eval<f64>, active: &[bool; MAX_VEHICLES]) {
+        let h = self.dy.hamiltonian(y, active).unwrap();
+        if active[..self.dy.n].iter().all(|&a| a) {
+            self.max_all = self.max_all.max(h.abs());
+        } else if active.iter().any(|&a| a) {
+            match &mut self.after {
+                None => self.after = Some((h, 0.0)),
+                Some((h0, drift)) => *drift = drift.max((h - *h0).abs()),
+            }
+        }
+        let _ = self.min_sep_ok;
+    }
+}
+
+fn hamiltonian_check(pb: &Problem, count: usize) {
+    let d = pb.dynamics::<f64>();
+    let mut checked = 0;
+    for p in random_population(&pb.geom, 400, 3) {
+        let o = run(pb, &p);
+        if o.status != Status::Ok || o.min_separation < 50.0 {
+            continue;
+        }
+        let mut log = HamiltonianLog { dy: &d, max_all: 0.0, after: None, min_sep_ok: true };
+        integrate(&d, pb.geom.initial_state(&p, pb.form), &pb.settings, &mut log);
+        let bound = 1e-8 * pb.geom.l0;
+        assert!(log.max_all <= bound, "{p:?}: max |H| = {:e} > {bound:e}", log.max_all);
+        let (_, drift) = log.after.expect("a second vehicle flew on");
+        assert!(drift <= bound, "{p:?}: H drift after the first arrival {drift:e} > {bound:e}");
+        checked += 1;
+        if checked == count {
+            return;
+        }
+    }
+    panic!("only {checked} candidates with separation ≥ 50 ft were found");
+}
+
+#[test]
+fn hamiltonian_vanishes_along_extremals_case1() {
+    hamiltonian_check(&load("collision-avoidance", Overrides { dt: Some(1e-3), ..Default::default() }), 5);
+}
+
+#[test]
+fn hamiltonian_vanishes_along_extremals_ltp_hills() {
+    hamiltonian_check(&from_text(HILLS_LTP, Overrides { dt: Some(1e-3), ..Default::default() }), 5);
+}
+
+/// Smallest |cos ψ1| while vehicle 1 flies.
+struct MinCos(f64);
+impl Recorder<f64> for MinCos {
+    const ACTIVE: bool = true;
+    fn record(&mut self, _t: f64, _d: &Dynamics<f64>, _y: &State<f64>, e: &Eval<f64>, active: &[bool; MAX_VEHICLES]) {
+        if active[0] {
+            self.0 = self.0.min(e.heading[0][0].abs());
+        }
+    }
+}
+
+/// Candidates of case 1 whose trajectory stays clear of cos ψ1 = 0 (|cos ψ1| ≥ 0.2: the
+/// paper form divides λx1's error by cos ψ1) and of the collision singularity (≥ 50 ft).
+fn paper_candidates(pb: &Problem) -> Vec<Params> {
+    let d = pb.dynamics::<f64>();
+    random_population(&pb.geom, 600, 11)
+        .into_iter()
+        .filter(|p| {
+            let mut m = MinCos(1.0);
+            let o = integrate(&d, pb.geom.initial_state(p, Form::Costate), &pb.settings, &mut m);
+            o.status == Status::Ok && o.min_separation > 50.0 && m.0 >= 0.2
+        })
+        .take(8)
+        .collect()
+}
+
+/// Both positions at time `at` (a grid time for every dt used), if reached while both fly.
+struct PositionsAt(f64, Option<[f64; 4]>);
+impl Recorder<f64> for PositionsAt {
+    const ACTIVE: bool = true;
+    fn record(&mut self, t: f64, d: &Dynamics<f64>, y: &State<f64>, _e: &Eval<f64>, active: &[bool; MAX_VEHICLES]) {
+        if (t - self.0).abs() < 1e-9 && active[0] && active[1] {
+            let (p, q) = (d.position(y, 0), d.position(y, 1));
+            self.1 = Some([p[0], p[1], q[0], q[1]]);
+        }
+    }
+}
+
+/// Largest position difference between the two forms at t = 1 s (before any arrival).
+fn max_form_difference(pb: &Problem, dt: f64, cands: &[Params]) -> f64 {
+    let over = |form| Problem::new(pb.scenario.clone(), Overrides { form: Some(form), dt: Some(dt), ..Default::default() }).unwrap();
+    let (c, p) = (over(Form::Costate), over(Form::Paper));
+    let mut worst: f64 = 0.0;
+    for q in cands {
+        let at = |pb: &Problem| {
+            let mut r = PositionsAt(1.0, None);
+            integrate(&pb.dynamics::<f64>(), pb.geom.initial_state(q, pb.form), &pb.settings, &mut r);
+            r.1.expect("both fly at t = 1 s")
+        };
+        let (a, b) = (at(&c), at(&p));
+        for k in 0..4 {
+            worst = worst.max((a[k] - b[k]).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn paper_form_matches_costate_form_and_converges() {
+    let pb = load("collision-avoidance", Overrides::default());
+    let cands: Vec<Params> = paper_candidates(&pb)
+        .into_iter()
+        .filter(|p| {
+            let o = run(&pb, p);
+            o.arrival[0] > 1.1 && o.arrival[1] > 1.1
+        })
+        .collect();
+    assert!(cands.len() >= 3, "only {} candidates away from the singularity", cands.len());
+    let dt = pb.settings.dt;
+    // Final states (arrival events included) agree within 1e-4 ft at the default dt.
+    let (c, p) = (pb.clone(), Problem::new(pb.scenario.clone(), Overrides { form: Some(Form::Paper), ..Default::default() }).unwrap());
+    for q in &cands {
+        let (a, b) = (run(&c, q), run(&p, q));
+        assert_eq!(a.status, b.status);
+        for i in 0..2 {
+            for k in 0..2 {
+                assert!((a.final_pos[i][k] - b.final_pos[i][k]).abs() <= 1e-4, "{q:?}: {a:?} vs {b:?}");
+            }
+        }
+    }
+    // On the common step grid the difference is RK4's: ×1/16 per halving.
+    // Seen: ratios 10.4, 12.4 above the default dt (pre-asymptotic, the collision term is
+    // stiff at 300 ft), 14.3 and 15.2 from the default dt down.
+    let seq: Vec<f64> = [1.0, 0.5, 0.25].iter().map(|k| max_form_difference(&pb, k * dt, &cands)).collect();
+    eprintln!("form difference at t = 1 s for dt × 1, 1/2, 1/4: {seq:?}");
+    assert!(seq[0] <= 1e-4, "forms differ by {:e} ft at dt = {dt}", seq[0]);
+    for w in seq.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!((13.0..=19.0).contains(&ratio), "difference {:e} → {:e} when dt halves: ratio {ratio:.2}, RK4 gives ≈ 16", w[0], w[1]);
+    }
+}
+
+const ONE_FLAT: &str = r#"
+[cost]
+K = 0.0
+W = 0.0
+[integration]
+dt = 0.01
+t_max = 100.0
+[terrain]
+kind = "flat"
+spacing = 50.0
+margin = 200.0
+[[vehicles]]
+start = [100.0, 200.0]
+target = [1300.0, 700.0]
+speed = 85.0
+"#;
+
+#[test]
+fn one_vehicle_flies_a_straight_line_on_flat_ground() {
+    let pb = from_text(ONE_FLAT, Overrides::default());
+    let psi = (500.0f64).atan2(1200.0);
+    let o = run(&pb, &Params::alone(psi));
+    let range = 1200.0f64.hypot(500.0);
+    assert_eq!(o.status, Status::Ok);
+    assert!((o.arrival[0] - range / 85.0).abs() < 1e-9, "arrival {} vs {}", o.arrival[0], range / 85.0);
+    assert!(o.miss[0] < 1e-8, "miss {}", o.miss[0]);
+    assert!((o.path_length[0] - range).abs() < 1e-7);
+    // And off-line: a heading 0.1 rad off never turns (no costate dynamics when K = W = 0).
+    let o = run(&pb, &Params::alone(psi + 0.1));
+    let closest = range * 0.1f64.sin();
+    assert!((o.miss[0] - closest).abs() < 1e-8, "miss {} vs {}", o.miss[0], closest);
+    assert!((o.arrival[0] - range * 0.1f64.cos() / 85.0).abs() < 1e-9);
+}
+
+#[test]
+fn ltp_climb_along_a_plane_takes_the_closed_form_time() {
+    let g = 0.3;
+    let text = ONE_FLAT
+        .replace("kind = \"flat\"", &format!("kind = \"plane\"\nh0 = 50.0\ngx = {g}\ngy = 0.0"))
+        .replace("target = [1300.0, 700.0]", "target = [1300.0, 200.0]");
+    let pb = from_text(&text, Overrides { model: Some(Model::Ltp), ..Default::default() });
+    let o = run(&pb, &Params::alone(0.0));
+    assert_eq!(o.status, Status::Ok);
+    // Horizontal speed V/√(1+g²) along the gradient.
+    let want = 1200.0 * (1.0f64 + g * g).sqrt() / 85.0;
+    assert!((o.arrival[0] - want).abs() < 1e-9, "arrival {} vs {want}", o.arrival[0]);
+    assert!(o.miss[0] < 1e-8);
+    // The simplified model ignores the slope: range / V.
+    let s = from_text(&text, Overrides { model: Some(Model::Simplified), ..Default::default() });
+    assert!((run(&s, &Params::alone(0.0)).arrival[0] - 1200.0 / 85.0).abs() < 1e-9);
+}
+
+fn dt_halving(pb: &Problem) {
+    let half = Problem::new(pb.scenario.clone(), Overrides { model: Some(pb.model), form: Some(pb.form), dt: Some(pb.settings.dt / 2.0) }).unwrap();
+    let mut checked = 0;
+    for p in random_population(&pb.geom, 300, 5) {
+        let a = run(pb, &p);
+        if a.status != Status::Ok || a.min_separation < 50.0 {
+            continue;
+        }
+        let b = run(&half, &p);
+        assert_eq!(a.status, b.status);
+        for i in 0..a.n {
+            assert!((a.arrival[i] - b.arrival[i]).abs() <= 1e-4, "{}: {p:?} arrival {} vs {}", pb.scenario.name, a.arrival[i], b.arrival[i]);
+            assert!((a.miss[i] - b.miss[i]).abs() <= 1e-3, "{}: {p:?} miss {} vs {}", pb.scenario.name, a.miss[i], b.miss[i]);
+        }
+        checked += 1;
+        if checked == 6 {
+            return;
+        }
+    }
+    assert!(checked >= 3, "{}: only {checked} candidates kept ≥ 50 ft", pb.scenario.name);
+}
+
+#[test]
+fn dt_halving_changes_little_at_the_default_step() {
+    for name in ["collision-avoidance", "passing", "collision-avoidance-w1000", "passing-overtake", "coordinated-arrival"] {
+        for model in [Model::Simplified, Model::Ltp] {
+            dt_halving(&load(name, Overrides { model: Some(model), ..Default::default() }));
+        }
+    }
+}
+
+#[test]
+fn compact_and_paper_parameters_convert_both_ways() {
+    for model in [Model::Simplified, Model::Ltp] {
+        let pb = load("coordinated-arrival", Overrides { model: Some(model), ..Default::default() });
+        for p in random_population(&pb.geom, 50, 9) {
+            if p.psi[0].cos().abs() < 1e-3 {
+                continue;
+            }
+            let lx = pb.geom.lambda_x1(&p);
+            let back = pb.geom.from_paper(lx, p.psi[0], p.psi[1]).unwrap();
+            assert!((back.s() - p.s()).abs() < 1e-12, "{p:?} → {lx} → {back:?}");
+            // The initial state satisfies H(0) = 0 and the minimum principle.
+            let d = pb.dynamics::<f64>();
+            let y = pb.geom.initial_state::<f64>(&p, Form::Costate);
+            let active = [true, true, false, false];
+            let h = d.hamiltonian(&y, &active).unwrap();
+            assert!(h.abs() < 1e-12 * pb.geom.l0, "H(0) = {h}");
+            let e = d.eval(&y, &active).unwrap();
+            for i in 0..2 {
+                assert!((e.heading[i][0] - p.psi[i].cos()).abs() < 1e-12 && (e.heading[i][1] - p.psi[i].sin()).abs() < 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn paper_form_reports_singular_at_cos_psi1_zero() {
+    let pb = load("collision-avoidance", Overrides { form: Some(Form::Paper), ..Default::default() });
+    // ψ1 = −1.2 turns through −90° within 0.25 s (seen in the costate form's trace).
+    let o = run(&pb, &Params::pair(0.3, -1.2, -1.1));
+    assert_eq!(o.status, Status::Singular);
+    let c = load("collision-avoidance", Overrides::default());
+    assert_ne!(run(&c, &Params::pair(0.3, -1.2, -1.1)).status, Status::Singular);
+    let _ = NS;
+}
+
+#[test]
+fn leaving_the_grid_is_reported() {
+    let pb = from_text(ONE_FLAT, Overrides::default());
+    // Straight away from the target, out of the 200 ft margin.
+    let psi = (500.0f64).atan2(1200.0) + std::f64::consts::PI;
+    let o = run(&pb, &Params::alone(psi));
+    assert_eq!(o.status, Status::LeftTerrain);
+    assert!(!o.arrived[0]);
+}
