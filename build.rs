@@ -1,1 +1,37 @@
-fn main(){}
+//! Expands `#import`s of every kernel in `shaders/` and validates it with naga, so that a
+//! broken shader fails the build (as `vello_shaders/build.rs` does).
+
+#[path = "src/gpu/preprocess.rs"]
+mod preprocess;
+
+use std::path::PathBuf;
+
+fn main() {
+    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("shaders");
+    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
+    println!("cargo:rerun-if-changed=shaders");
+    println!("cargo:rerun-if-changed=src/gpu/preprocess.rs");
+    let mut kernels: Vec<_> = std::fs::read_dir(&root)
+        .expect("shaders/ exists")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "wgsl"))
+        .collect();
+    kernels.sort();
+    for path in kernels {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let full = match preprocess::preprocess(&text, &root) {
+            Ok(s) => s,
+            Err(e) => panic!("shaders/{name}: {e}"),
+        };
+        let module = match naga::front::wgsl::parse_str(&full) {
+            Ok(m) => m,
+            Err(e) => panic!("shaders/{name} does not parse:\n{}", e.emit_to_string_with_path(&full, &name)),
+        };
+        let mut v = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default());
+        if let Err(e) = v.validate(&module) {
+            panic!("shaders/{name} does not validate:\n{}", e.emit_to_string_with_path(&full, &name));
+        }
+        std::fs::write(out.join(&name), full).unwrap();
+    }
+}

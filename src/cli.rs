@@ -2,7 +2,8 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand};
+pub use noe::evaluator::{BackendKind as Backend, Precision};
 use noe::scenario::{Form, Model};
 
 #[derive(Parser, Debug)]
@@ -28,22 +29,6 @@ pub enum Command {
     Bench(BenchArgs),
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Precision {
-    F32,
-    F64,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Backend {
-    /// The CPU kernels (rayon over candidates).
-    Cpu,
-    /// The WGSL kernels through wgpu; fails when no adapter exists.
-    Gpu,
-    /// The GPU when an adapter exists, else the CPU (says so on stderr).
-    Auto,
-}
-
 #[derive(Args, Debug, Clone)]
 pub struct ModelArgs {
     /// Equations of motion (default: the scenario's `model`).
@@ -66,9 +51,10 @@ pub struct EvalArgs {
     pub params: PathBuf,
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Kernel precision (the GPU runs f32).
+    /// Kernel precision on the CPU (the GPU always runs f32).
     #[arg(long, value_enum, default_value = "f64")]
     pub precision: Precision,
+    /// Where the candidates are integrated.
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: Backend,
     /// Write each candidate's sampled trajectory as DIR/candidate_N.csv (t,vehicle,x,y,h,psi).
@@ -86,13 +72,22 @@ pub struct BenchArgs {
     /// Candidates per batch.
     #[arg(long, default_value_t = 65536)]
     pub population: usize,
-    /// RK4 steps per candidate (t_max is set to steps × dt and arrivals are ignored).
+    /// Most RK4 steps per candidate (t_max = steps × dt); candidates that arrive, collide or
+    /// leave the terrain stop early, and only the steps run are counted.
     #[arg(long, default_value_t = 1000)]
     pub steps: u64,
+    /// Where the candidates are integrated.
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
+    /// Kernel precision on the CPU (the GPU always runs f32).
     #[arg(long, value_enum, default_value = "f32")]
     pub precision: Precision,
+    /// GPU: most RK4 iterations per candidate in one dispatch.
+    #[arg(long, default_value_t = 512)]
+    pub budget: u32,
+    /// Repeat the timed batch this many times and report the best.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: u32,
     #[command(flatten)]
     pub model: ModelArgs,
     /// CPU threads (default: all cores).

@@ -88,6 +88,11 @@ pub struct Outcome {
     pub path_length: [f64; MAX_VEHICLES],
     /// Accepted RK4 steps (event sub-steps included).
     pub steps: u64,
+    /// Rate of the range rate at each arrival over the speed squared, d²r²/dt² / (2 |v|²):
+    /// 1 for a straight pass, → 0 at a grazing local minimum, where the arrival time is
+    /// ill-conditioned (f32 headings, ~1e-7 rad, then move it by ~1e-7 r/(rate · V)).
+    /// NaN where not measured (no arrival, or the GPU).
+    pub arrival_rate: [f64; MAX_VEHICLES],
     /// Hamiltonian of the vehicles still flying just after the first arrival (costate form;
     /// NaN when there was none). Zero here is the transversality condition for J.
     pub h_after_first_arrival: f64,
@@ -107,9 +112,25 @@ impl Outcome {
             final_pos: [[0.0; 2]; MAX_VEHICLES],
             path_length: [0.0; MAX_VEHICLES],
             steps: 0,
+            arrival_rate: [f64::NAN; MAX_VEHICLES],
             h_after_first_arrival: f64::NAN,
         }
     }
+    /// Equality with NaN equal to NaN (bit for bit), for determinism checks.
+    pub fn same_bits(&self, o: &Outcome) -> bool {
+        let f = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        self.status == o.status
+            && self.n == o.n
+            && self.arrived == o.arrived
+            && self.steps == o.steps
+            && f(&self.arrival, &o.arrival)
+            && f(&self.miss, &o.miss)
+            && f(&self.path_length, &o.path_length)
+            && f(&self.arrival_rate, &o.arrival_rate)
+            && f(&[self.min_separation, self.c1, self.c2, self.h_after_first_arrival], &[o.min_separation, o.c1, o.c2, o.h_after_first_arrival])
+            && self.final_pos.iter().zip(&o.final_pos).all(|(a, b)| f(a, b))
+    }
+
     /// Latest arrival time.
     pub fn tf(&self) -> f64 {
         self.arrival[..self.n].iter().copied().fold(0.0, f64::max)
@@ -173,15 +194,22 @@ impl<T: Real> Recorder<T> for Trace {
     }
 }
 
-/// One classical RK4 step from (y, k1 = f(y)), written into `out`.
+/// One classical RK4 step from (y, k1 = f(y)), written into `out`. The update y + δ is a
+/// compensated (Kahan) sum: `comp` carries the rounding lost by earlier updates and
+/// `out_comp` receives the new one. In f32 the rounding of y + δ (|δ| ≈ 4e-4 |y| per step)
+/// dominates the error by three orders of magnitude over the stages' own; compensation
+/// removes its accumulation.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn rk4_into<T: Real>(
     dy: &Dynamics<T>,
     y: &State<T>,
+    comp: &State<T>,
     k1: &State<T>,
     h: T,
     active: &[bool; MAX_VEHICLES],
     out: &mut State<T>,
+    out_comp: &mut State<T>,
 ) -> Result<(), Fault> {
     let half = h * T::c(0.5);
     let mut e = Eval::zero();
@@ -201,7 +229,10 @@ pub fn rk4_into<T: Real>(
     dy.eval_into(&ys, active, &mut e)?;
     let sixth = h / T::c(6.0);
     for j in 0..NS {
-        out[j] = y[j] + sixth * (acc[j] + e.d[j]);
+        let d = sixth * (acc[j] + e.d[j]) - comp[j];
+        let s = y[j] + d;
+        out_comp[j] = (s - y[j]) - d;
+        out[j] = s;
     }
     Ok(())
 }
@@ -222,31 +253,32 @@ pub fn rk4_step<T: Real>(
     h: T,
     active: &[bool; MAX_VEHICLES],
 ) -> Result<State<T>, Fault> {
-    let mut o = [T::zero(); NS];
-    rk4_into(dy, y, k1, h, active, &mut o)?;
+    let (mut o, mut c) = ([T::zero(); NS], [T::zero(); NS]);
+    rk4_into(dy, y, &[T::zero(); NS], k1, h, active, &mut o, &mut c)?;
     Ok(o)
 }
 
 /// Cubic Hermite interpolation of a 2-D point over a step of length h, at fraction τ:
-/// the point and its time derivative.
+/// the point and its time derivative. Written in p1 − p0 (exact in floating point for
+/// nearby points) because h00 p0 + h01 p1 and (d00 p0 + d01 p1)/h cancel catastrophically
+/// in f32: 1500 ft from the target the latter lost 0.05 ft/s and moved an event by 0.09 of
+/// a step.
 #[inline(always)]
 pub fn hermite<T: Real>(p0: [T; 2], v0: [T; 2], p1: [T; 2], v1: [T; 2], h: T, tau: T) -> ([T; 2], [T; 2]) {
     let (t2, t3) = (tau * tau, tau * tau * tau);
     let (two, three) = (T::c(2.0), T::c(3.0));
-    let h00 = two * t3 - three * t2 + T::one();
     let h10 = t3 - two * t2 + tau;
     let h01 = three * t2 - two * t3;
     let h11 = t3 - t2;
-    let six = T::c(6.0);
-    let d00 = six * (t2 - tau);
     let d10 = three * t2 - T::c(4.0) * tau + T::one();
-    let d01 = six * (tau - t2);
+    let d01 = T::c(6.0) * (tau - t2);
     let d11 = three * t2 - two * tau;
     let mut p = [T::zero(); 2];
     let mut v = [T::zero(); 2];
     for k in 0..2 {
-        p[k] = h00 * p0[k] + h10 * h * v0[k] + h01 * p1[k] + h11 * h * v1[k];
-        v[k] = (d00 * p0[k] + d01 * p1[k]) / h + d10 * v0[k] + d11 * v1[k];
+        let dp = p1[k] - p0[k];
+        p[k] = p0[k] + h01 * dp + h * (h10 * v0[k] + h11 * v1[k]);
+        v[k] = d01 * dp / h + d10 * v0[k] + d11 * v1[k];
     }
     (p, v)
 }
@@ -302,6 +334,9 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
     let mut active = [false; MAX_VEHICLES];
     active[..n].fill(true);
     let mut y = y0;
+    // Time as (time of the last event) + (steps since) × dt, as the WGSL kernel keeps it.
+    let mut t_base = 0.0f64;
+    let mut since = 0u64;
     let mut t = 0.0f64;
     let rc2 = T::c(set.capture_radius * set.capture_radius);
     let rcol = T::c(set.collision_radius);
@@ -344,18 +379,42 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
     let pos = |y: &State<T>, i: usize| [y[4 * i], y[4 * i + 1]];
     let mut y1 = [T::zero(); NS];
     let mut e1 = Eval::zero();
+    let mut comp = [T::zero(); NS];
+    let mut comp1 = [T::zero(); NS];
     let vel = |e: &Eval<T>, i: usize| [e.d[4 * i], e.d[4 * i + 1]];
 
     loop {
+        t = t_base + since as f64 * set.dt;
         let remaining = set.t_max - t;
         if remaining <= set.dt * 1e-9 {
-            finish(&mut out, &y, t, &active, Status::Timeout);
+            finish(&mut out, &y, t.min(set.t_max), &active, Status::Timeout);
             return out;
         }
         let hf = set.dt.min(remaining);
         let h = T::c(hf);
-        if let Err(f) = rk4_into(dy, &y, &e.d, h, &active, &mut y1).and_then(|_| dy.eval_into(&y1, &active, &mut e1)) {
-            finish(&mut out, &y, t, &active, Status::from_fault(f));
+        if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h, &active, &mut y1, &mut comp1).and_then(|_| dy.eval_into(&y1, &active, &mut e1)) {
+            if f == Fault::LeftTerrain {
+                // Locate the exit inside the step (bisection on the sub-step length), so
+                // the end time and state are continuous in the parameters.
+                let (mut lo, mut hi) = (T::zero(), T::one());
+                let mut ylo = y;
+                for _ in 0..30 {
+                    let mid = (lo + hi) * T::c(0.5);
+                    if mid <= lo || mid >= hi {
+                        break;
+                    }
+                    let inside = rk4_into(dy, &y, &comp, &e.d, h * mid, &active, &mut y1, &mut comp1).and_then(|_| dy.eval_into(&y1, &active, &mut e1));
+                    if inside.is_ok() {
+                        lo = mid;
+                        ylo = y1;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                finish(&mut out, &ylo, t + hf * lo.to_f64(), &active, Status::LeftTerrain);
+            } else {
+                finish(&mut out, &y, t, &active, Status::from_fault(f));
+            }
             return out;
         }
 
@@ -390,6 +449,60 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
                 if tau < tau_ev {
                     tau_ev = tau;
                     who = i;
+                }
+            }
+        }
+        // Refine the arrival time first, so that the separation below is taken up to it.
+        let mut ye = y;
+        let mut comp_e = comp;
+        let mut last_slope = T::zero();
+        if who != usize::MAX {
+            let mut ee = Eval::zero();
+            // Split the step at the arrival: integrate to the event, remove the vehicle.
+            // The Hermite estimate of the event time is O(h³) (it uses the interpolant's
+            // derivative); Newton steps on the event function of the RK4 sub-step state
+            // bring it to the integrator's own order.
+            let tg = dy.target[who];
+            let r0 = [y[4 * who] - tg[0], y[4 * who + 1] - tg[1]];
+            let r1 = [y1[4 * who] - tg[0], y1[4 * who + 1] - tg[1]];
+            let (v0, v1) = (vel(&e, who), vel(&e1, who));
+            let capture = rc2 > T::zero() && dot(r1, r1) <= rc2;
+            let event = |r: [T; 2], v: [T; 2]| if capture { rc2 - dot(r, r) } else { dot(r, v) };
+            let slope = |s: T| {
+                let ds = T::c(1e-3);
+                let g = |s: T| {
+                    let (p, v) = hermite(r0, v0, r1, v1, h, s);
+                    event(p, v)
+                };
+                (g(s + ds) - g(s - ds)) / (ds + ds)
+            };
+            let mut ok = false;
+            for _ in 0..3 {
+                let fault = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e).and_then(|_| dy.eval_into(&ye, &active, &mut ee));
+                if let Err(f) = fault {
+                    finish(&mut out, &y, t, &active, Status::from_fault(f));
+                    return out;
+                }
+                let g = event([ye[4 * who] - tg[0], ye[4 * who + 1] - tg[1]], vel(&ee, who));
+                let sl = slope(tau_ev);
+                last_slope = sl;
+                if !(sl > T::zero()) {
+                    ok = true;
+                    break;
+                }
+                let next = (tau_ev - g / sl).max(T::zero()).min(T::one());
+                let done = (next - tau_ev).abs() <= T::epsilon() * T::c(4.0);
+                tau_ev = next;
+                if done {
+                    ok = true;
+                    break;
+                }
+            }
+            if !ok {
+                // Not converged in three Newton steps: keep the last estimate's state.
+                if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e) {
+                    finish(&mut out, &y, t, &active, Status::from_fault(f));
+                    return out;
                 }
             }
         }
@@ -449,53 +562,6 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
         }
 
         if who != usize::MAX {
-            // Split the step at the arrival: integrate to the event, remove the vehicle.
-            // The Hermite estimate of the event time is O(h³) (it uses the interpolant's
-            // derivative); Newton steps on the event function of the RK4 sub-step state
-            // bring it to the integrator's own order.
-            let tg = dy.target[who];
-            let r0 = [y[4 * who] - tg[0], y[4 * who + 1] - tg[1]];
-            let r1 = [y1[4 * who] - tg[0], y1[4 * who + 1] - tg[1]];
-            let (v0, v1) = (vel(&e, who), vel(&e1, who));
-            let capture = rc2 > T::zero() && dot(r1, r1) <= rc2;
-            let event = |r: [T; 2], v: [T; 2]| if capture { dot(r, r) - rc2 } else { dot(r, v) };
-            let slope = |s: T| {
-                let ds = T::c(1e-3);
-                let g = |s: T| {
-                    let (p, v) = hermite(r0, v0, r1, v1, h, s);
-                    event(p, v)
-                };
-                (g(s + ds) - g(s - ds)) / (ds + ds)
-            };
-            let mut ye = y;
-            let mut ok = false;
-            for _ in 0..3 {
-                let fault = rk4_into(dy, &y, &e.d, h * tau_ev, &active, &mut ye).and_then(|_| dy.eval_into(&ye, &active, &mut e1));
-                if let Err(f) = fault {
-                    finish(&mut out, &y, t, &active, Status::from_fault(f));
-                    return out;
-                }
-                let g = event([ye[4 * who] - tg[0], ye[4 * who + 1] - tg[1]], vel(&e1, who));
-                let sl = slope(tau_ev);
-                if !(sl > T::zero()) {
-                    ok = true;
-                    break;
-                }
-                let next = (tau_ev - g / sl).max(T::zero()).min(T::one());
-                let done = (next - tau_ev).abs() <= T::epsilon() * T::c(4.0);
-                tau_ev = next;
-                if done {
-                    ok = true;
-                    break;
-                }
-            }
-            if !ok {
-                // Not converged in three Newton steps: keep the last estimate's state.
-                if let Err(f) = rk4_into(dy, &y, &e.d, h * tau_ev, &active, &mut ye) {
-                    finish(&mut out, &y, t, &active, Status::from_fault(f));
-                    return out;
-                }
-            }
             let he = h * tau_ev;
             let te = t + hf * tau_ev.to_f64();
             if R::ACTIVE {
@@ -511,11 +577,17 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
             let r = [ye[4 * who] - dy.target[who][0], ye[4 * who + 1] - dy.target[who][1]];
             out.arrival[who] = te;
             out.arrived[who] = true;
+            let v2 = { let v0 = vel(&e, who); dot(v0, v0).to_f64().max(1e-300) };
+            // The slope is per unit step fraction: d/dτ = h d/dt.
+            out.arrival_rate[who] = last_slope.to_f64() / hf / v2;
             out.miss[who] = dot(r, r).sqrt().to_f64();
             out.final_pos[who] = dy.position(&ye, who);
             if dy.form == Form::Paper {
                 match dy.paper_hamiltonian_after_arrival(&ye, &active, who) {
-                    Ok(hp) => ye[crate::dynamics::PAPER_H] = hp,
+                    Ok(hp) => {
+                        ye[crate::dynamics::PAPER_H] = hp;
+                        comp_e[crate::dynamics::PAPER_H] = T::zero();
+                    }
                     Err(f) => {
                         finish(&mut out, &ye, te, &active, Status::from_fault(f));
                         return out;
@@ -525,7 +597,10 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
             active[who] = false;
             out.steps += 1;
             y = ye;
+            comp = comp_e;
             t = te;
+            t_base = te;
+            since = 0;
             if !active.iter().any(|&a| a) {
                 finish(&mut out, &y, t, &active, Status::Ok);
                 return out;
@@ -559,8 +634,10 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
             }
         }
         std::mem::swap(&mut y, &mut y1);
+        std::mem::swap(&mut comp, &mut comp1);
         std::mem::swap(&mut e, &mut e1);
-        t += hf;
+        since += 1;
+        t = t_base + since as f64 * set.dt;
         out.steps += 1;
         if R::ACTIVE {
             rec.record(t, dy, &y, &e, &active);

@@ -6,8 +6,10 @@
 //! [`extremal`] (the kernel) → outputs.
 
 pub mod dynamics;
+pub mod evaluator;
 pub mod error;
 pub mod extremal;
+pub mod gpu;
 pub mod params;
 pub mod population;
 pub mod problem;

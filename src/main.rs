@@ -11,7 +11,8 @@ use anyhow::{bail, Context};
 use clap::Parser;
 use serde_json::json;
 
-use cli::{Backend, BenchArgs, Cli, Command, EvalArgs, ModelArgs, Precision};
+use cli::{BenchArgs, Cli, Command, EvalArgs, ModelArgs};
+use noe::evaluator::Evaluator;
 use noe::extremal::{integrate, Outcome, Trace};
 use noe::params::Params;
 use noe::problem::{Overrides, Problem};
@@ -78,20 +79,9 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &a.trace {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create trace directory {}", dir.display()))?;
     }
-    let (outs, backend, adapter) = match a.backend {
-        Backend::Cpu | Backend::Auto => {
-            let outs = match a.precision {
-                Precision::F64 => noe::cpu::evaluate::<f64>(&pb.dynamics(), &pb.geom, &pop, &pb.settings),
-                Precision::F32 => noe::cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, &pop, &pb.settings),
-            };
-            (outs, "cpu", "cpu".to_string())
-        }
-        Backend::Gpu => bail!("the GPU backend is not built yet; use --backend cpu"),
-    };
-    let precision = match a.precision {
-        Precision::F32 => "f32",
-        Precision::F64 => "f64",
-    };
+    let mut ev = Evaluator::open(a.backend, a.precision)?;
+    let outs = ev.evaluate(&pb, &pop)?;
+    let (backend, adapter, precision) = (ev.backend(), ev.adapter(), ev.precision().name());
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
     for (p, o) in pop.iter().zip(&outs) {
@@ -128,38 +118,48 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
     if let Some(t) = a.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global().ok();
     }
-    let run = |pop: &[Params]| -> Vec<Outcome> {
-        match a.precision {
-            Precision::F64 => noe::cpu::evaluate::<f64>(&pb.dynamics(), &pb.geom, pop, &pb.settings),
-            Precision::F32 => noe::cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, pop, &pb.settings),
+    let mut ev = Evaluator::open(a.backend, a.precision)?;
+    let pipeline_seconds = match &mut ev {
+        Evaluator::Gpu(g) => {
+            g.split.budget = a.budget.max(1);
+            g.pipeline_seconds
         }
+        Evaluator::Cpu(_) => 0.0,
     };
-    // Warm-up on a slice, then the timed batch.
-    run(&pop[..pop.len().min(1024)]);
-    let t0 = Instant::now();
-    let outs = run(&pop);
-    let seconds = t0.elapsed().as_secs_f64();
-    let steps: u64 = outs.iter().map(|o| o.steps).sum();
-    let rate = steps as f64 / seconds;
-    let threads = rayon::current_num_threads();
+    // Warm-up (buffers, terrain upload, caches), then the timed batches.
+    ev.evaluate(&pb, &pop[..pop.len().min(4096)])?;
+    let mut best = f64::INFINITY;
+    let mut steps = 0u64;
+    for _ in 0..a.repeat.max(1) {
+        let t0 = Instant::now();
+        let outs = ev.evaluate(&pb, &pop)?;
+        best = best.min(t0.elapsed().as_secs_f64());
+        steps = outs.iter().map(|o| o.steps).sum();
+    }
+    let rate = steps as f64 / best;
     let v = json!({
-        "backend": "cpu",
-        "adapter": "cpu",
+        "backend": ev.backend(),
+        "adapter": ev.adapter(),
         "model": pb.model.name(),
         "form": pb.form.name(),
-        "precision": match a.precision { Precision::F32 => "f32", Precision::F64 => "f64" },
-        "threads": threads,
+        "precision": ev.precision().name(),
+        "threads": rayon::current_num_threads(),
         "population": a.population,
         "steps": a.steps,
         "candidate_steps": steps,
-        "seconds": seconds,
+        "seconds": best,
         "candidate_steps_per_s": rate,
-        "pipeline_seconds": 0.0,
+        "pipeline_seconds": pipeline_seconds,
     });
     if a.json {
         println!("{v}");
     } else {
-        println!("backend   cpu ({threads} threads)\nmodel     {} / {}\npopulation {}\nsteps     {} (candidate-steps run: {steps})\nseconds   {seconds:.3}\nrate      {:.2} M candidate-steps/s", pb.model.name(), pb.form.name(), a.population, a.steps, rate / 1e6);
+        println!("backend     {} — {}", ev.backend(), ev.adapter());
+        println!("model       {} / {} ({})", pb.model.name(), pb.form.name(), ev.precision().name());
+        println!("population  {}   steps ≤ {}   candidate-steps run {steps}", a.population, a.steps);
+        println!("pipeline    {pipeline_seconds:.3} s (created once)");
+        println!("batch       {best:.3} s (best of {})", a.repeat.max(1));
+        println!("throughput  {:.2} M candidate-steps/s", rate / 1e6);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,419 @@
+// Population kernel: one candidate per invocation, the costate form with RK4, arrival events
+// located inside the step and the step split there, collisions, the terrain edge and t_max
+// (PROBLEM.md §7). Mirrors `extremal::integrate` (src/extremal.rs) and its CPU twin
+// `cpu::integrate_chunk`. Work is resumable: each pass runs at most `P.budget` loop
+// iterations per candidate and keeps the rest of the flight in `states`, so no dispatch runs
+// long enough to trip a driver watchdog.
+
+#import shared/types
+
+@group(0) @binding(0) var<uniform> P: Problem;
+@group(0) @binding(1) var terrain_tex: texture_2d<f32>;
+@group(0) @binding(2) var<storage, read> init: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> states: array<CandState>;
+@group(0) @binding(4) var<storage, read_write> results: array<CandResult>;
+@group(1) @binding(0) var<uniform> chunk: Chunk;
+
+#import shared/terrain
+#import shared/dynamics
+#import shared/events
+
+var<private> RK_OUT: St;
+var<private> R: CandResult;
+
+// One classical RK4 step from (y, k1 = f(y)) into RK_OUT.
+fn rk4(y: St, k1: St, h: f32, alive: u32) -> u32 {
+    let half = 0.5 * h;
+    var f = eval(axpy(y, half, k1), alive);
+    if (f != NO_FAULT) {
+        return f;
+    }
+    var acc = axpy(k1, 2.0, D);
+    f = eval(axpy(y, half, D), alive);
+    if (f != NO_FAULT) {
+        return f;
+    }
+    acc = axpy(acc, 2.0, D);
+    f = eval(axpy(y, h, D), alive);
+    if (f != NO_FAULT) {
+        return f;
+    }
+    RK_OUT = axpy(y, h / 6.0, axpy(acc, 1.0, D));
+    return NO_FAULT;
+}
+
+fn pos(y: St, i: u32) -> vec2<f32> {
+    return y.v[i].xy;
+}
+
+fn vel(k: St, i: u32) -> vec2<f32> {
+    return k.v[i].xy;
+}
+
+fn finish(y: St, t: f32, alive: u32, status: u32) {
+    R.status = status;
+    for (var i = 0u; i < NV; i = i + 1u) {
+        if (is_active(alive, i)) {
+            R.arrival[i] = t;
+            let r = pos(y, i) - P.veh[i].xy;
+            R.miss[i] = sqrt(dot(r, r));
+            set_final(i, pos(y, i));
+        }
+    }
+    R.c1 = y.c.x;
+    R.c2 = y.c.y;
+}
+
+fn set_final(i: u32, p: vec2<f32>) {
+    // Relative to the start; the host adds the start in f64.
+    if (i < 2u) {
+        R.final_xy[0][2u * i] = p.x;
+        R.final_xy[0][2u * i + 1u] = p.y;
+    } else {
+        R.final_xy[1][2u * (i - 2u)] = p.x;
+        R.final_xy[1][2u * (i - 2u) + 1u] = p.y;
+    }
+}
+
+fn speed_of(k: St, i: u32) -> f32 {
+    return length(k.v[i].xy);
+}
+
+// Workgroup size, set by the host (GpuContext::workgroup).
+override WG: u32 = 64u;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x >= chunk.count) {
+        return;
+    }
+    let idx = chunk.base + gid.x;
+    var st: CandState;
+    var y: St;
+    if (P.first_pass != 0u) {
+        for (var i = 0u; i < NV; i = i + 1u) {
+            let l = init[idx * P.init_stride + i / 2u];
+            y.v[i] = vec4<f32>(0.0, 0.0, select(l.xy, l.zw, (i & 1u) == 1u));
+        }
+        st.t = 0.0;
+        st.alive = (1u << NV) - 1u;
+        st.status = STATUS_RUNNING;
+        st.steps = 0u;
+        st.first_seen = 0u;
+        st.pad = 0u;
+        R.status = STATUS_RUNNING;
+        R.steps = 0u;
+        R.arrived = 0u;
+        R.min_sep = 3.4028235e38;
+        R.c1 = 0.0;
+        R.c2 = 0.0;
+        R.h_after = 0.0;
+        R.pad = 0.0;
+        R.arrival = vec4<f32>(0.0);
+        R.miss = vec4<f32>(0.0);
+        R.final_xy[0] = vec4<f32>(0.0);
+        R.final_xy[1] = vec4<f32>(0.0);
+        R.path = vec4<f32>(0.0);
+    } else {
+        st = states[idx];
+        if (st.status != STATUS_RUNNING) {
+            return;
+        }
+        R = results[idx];
+        for (var i = 0u; i < NV; i = i + 1u) {
+            y.v[i] = vec4<f32>(st.y[4u * i], st.y[4u * i + 1u], st.y[4u * i + 2u], st.y[4u * i + 3u]);
+        }
+        y.c = vec2<f32>(st.y[C1], st.y[C2]);
+    }
+    // Time as (time of the last event) + (steps since) × dt: one rounding, not thousands.
+    var t_base = st.t;
+    var since = st.pad;
+    var alive = st.alive;
+    var steps = st.steps;
+    var first_seen = st.first_seen;
+    var status = STATUS_RUNNING;
+
+    var f = eval(y, alive);
+    if (f != NO_FAULT) {
+        finish(y, t_base + f32(since) * P.dt, alive, f);
+        status = f;
+    }
+    var e0 = D;
+    if (P.first_pass != 0u && status == STATUS_RUNNING) {
+        for (var i = 0u; i < NV; i = i + 1u) {
+            for (var j = i + 1u; j < NV; j = j + 1u) {
+                let d = P.offs[4u * i + j].xy + pos(y, i) - pos(y, j);
+                R.min_sep = min(R.min_sep, sqrt(dot(d, d)));
+            }
+        }
+    }
+    let rcol2 = P.rcol2;
+    var iters = 0u;
+    loop {
+        if (status != STATUS_RUNNING || iters >= P.budget) {
+            break;
+        }
+        iters = iters + 1u;
+        let t = t_base + f32(since) * P.dt;
+        let remaining = P.t_max - t;
+        if (remaining <= P.dt * 1e-6) {
+            finish(y, min(t, P.t_max), alive, STATUS_TIMEOUT);
+            status = STATUS_TIMEOUT;
+            break;
+        }
+        let h = min(P.dt, remaining);
+        f = rk4(y, e0, h, alive);
+        if (f == NO_FAULT) {
+            f = eval(RK_OUT, alive);
+        }
+        if (f != NO_FAULT) {
+            if (f == STATUS_LEFT_TERRAIN) {
+                // Locate the exit inside the step (bisection on the sub-step length).
+                var lo = 0.0;
+                var hi = 1.0;
+                var ylo = y;
+                for (var it = 0; it < 30; it = it + 1) {
+                    let mid = 0.5 * (lo + hi);
+                    if (mid <= lo || mid >= hi) {
+                        break;
+                    }
+                    var inside = rk4(y, e0, h * mid, alive);
+                    if (inside == NO_FAULT) {
+                        inside = eval(RK_OUT, alive);
+                    }
+                    if (inside == NO_FAULT) {
+                        lo = mid;
+                        ylo = RK_OUT;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                finish(ylo, t + h * lo, alive, f);
+            } else {
+                finish(y, t, alive, f);
+            }
+            status = f;
+            break;
+        }
+        let y1 = RK_OUT;
+        var e1 = D;
+
+        // Arrivals: the earliest event fraction in (0, 1].
+        var tau_ev = 2.0;
+        var who = 99u;
+        for (var i = 0u; i < NV; i = i + 1u) {
+            if (!is_active(alive, i)) {
+                continue;
+            }
+            let tg = P.veh[i].xy;
+            let r0 = pos(y, i) - tg;
+            let r1 = pos(y1, i) - tg;
+            let v0 = vel(e0, i);
+            let v1 = vel(e1, i);
+            var found = false;
+            var tau = 0.0;
+            if (P.rc2 > 0.0 && dot(r0, r0) > P.rc2 && dot(r1, r1) <= P.rc2) {
+                tau = bracket_root(1u, P.rc2, r0, v0, r1, v1, h, P.rc2 - dot(r0, r0), 1.0, P.rc2 - dot(r1, r1));
+                found = true;
+            }
+            let g0 = dot(r0, v0);
+            let g1 = dot(r1, v1);
+            if (!found && g0 < 0.0 && g1 >= 0.0) {
+                tau = bracket_root(0u, 0.0, r0, v0, r1, v1, h, g0, 1.0, g1);
+                found = true;
+            }
+            if (found && tau < tau_ev) {
+                tau_ev = tau;
+                who = i;
+            }
+        }
+        // Refine the arrival time first, so that the separation below is taken up to it.
+        var ye = y;
+        if (who != 99u) {
+            // Split the step at the arrival; Newton steps on the event function of the
+            // RK4 sub-step state refine the Hermite estimate (as on the CPU).
+            let tg = P.veh[who].xy;
+            let r0 = pos(y, who) - tg;
+            let r1 = pos(y1, who) - tg;
+            let v0 = vel(e0, who);
+            let v1 = vel(e1, who);
+            let capture = P.rc2 > 0.0 && dot(r1, r1) <= P.rc2;
+            let kind = select(0u, 1u, capture);
+            var ok = false;
+            var fault = NO_FAULT;
+            for (var it = 0; it < 3; it = it + 1) {
+                fault = rk4(y, e0, h * tau_ev, alive);
+                if (fault == NO_FAULT) {
+                    ye = RK_OUT;
+                    fault = eval(ye, alive);
+                }
+                if (fault != NO_FAULT) {
+                    break;
+                }
+                let re = pos(ye, who) - tg;
+                let ve = vel(D, who);
+                // The event functions of event_fn: rising through zero at the event.
+                var g = dot(re, ve);
+                if (capture) {
+                    g = P.rc2 - dot(re, re);
+                }
+                let ds = 1e-3;
+                var sl = (event_fn(kind, P.rc2, r0, v0, r1, v1, h, tau_ev + ds) - event_fn(kind, P.rc2, r0, v0, r1, v1, h, tau_ev - ds)) / (ds + ds);
+                if (!(sl > 0.0)) {
+                    ok = true;
+                    break;
+                }
+                let next = clamp(tau_ev - g / sl, 0.0, 1.0);
+                let done = abs(next - tau_ev) <= 1.1920929e-7 * 4.0;
+                tau_ev = next;
+                if (done) {
+                    ok = true;
+                    break;
+                }
+            }
+            if (fault != NO_FAULT) {
+                finish(y, t, alive, fault);
+                status = fault;
+                break;
+            }
+            if (!ok) {
+                if (rk4(y, e0, h * tau_ev, alive) != NO_FAULT) {
+                    finish(y, t, alive, STATUS_SINGULAR);
+                    status = STATUS_SINGULAR;
+                    break;
+                }
+                ye = RK_OUT;
+            }
+        }
+        let lim = select(1.0, tau_ev, who != 99u);
+
+        // Separation over [0, lim] of the step, from the Hermite interpolant of each pair.
+        var tau_col = 2.0;
+        for (var i = 0u; i < NV; i = i + 1u) {
+            if (!is_active(alive, i)) {
+                continue;
+            }
+            for (var j = i + 1u; j < NV; j = j + 1u) {
+                if (!is_active(alive, j)) {
+                    continue;
+                }
+                let off = P.offs[4u * i + j].xy;
+                let d0 = off + pos(y, i) - pos(y, j);
+                let d1 = off + pos(y1, i) - pos(y1, j);
+                let w0 = vel(e0, i) - vel(e0, j);
+                let w1 = vel(e1, i) - vel(e1, j);
+                var dl = d1;
+                var wl = w1;
+                if (lim < 1.0) {
+                    let q = hermite(d0, w0, d1, w1, h, lim);
+                    dl = q.p;
+                    wl = q.v;
+                }
+                var dmin2 = dot(dl, dl);
+                var at = lim;
+                let g0 = dot(d0, w0);
+                let gl = dot(dl, wl);
+                if (g0 < 0.0 && gl > 0.0) {
+                    let tm = bracket_root(0u, 0.0, d0, w0, d1, w1, h, g0, lim, gl);
+                    let q = hermite(d0, w0, d1, w1, h, tm);
+                    if (dot(q.p, q.p) < dmin2) {
+                        dmin2 = dot(q.p, q.p);
+                        at = tm;
+                    }
+                }
+                R.min_sep = min(R.min_sep, sqrt(dmin2));
+                if (dmin2 < rcol2) {
+                    let d02 = dot(d0, d0);
+                    var tc = 0.0;
+                    if (d02 > rcol2) {
+                        tc = bracket_root(1u, rcol2, d0, w0, d1, w1, h, rcol2 - d02, at, rcol2 - dmin2);
+                    }
+                    tau_col = min(tau_col, tc);
+                }
+            }
+        }
+
+        if (tau_col <= 1.0) {
+            var yc = y;
+            if (tau_col > 0.0) {
+                if (rk4(y, e0, h * tau_col, alive) == NO_FAULT) {
+                    yc = RK_OUT;
+                }
+            }
+            finish(yc, t + h * tau_col, alive, STATUS_COLLIDED);
+            status = STATUS_COLLIDED;
+            break;
+        }
+
+        if (who != 99u) {
+            let he = h * tau_ev;
+            let te = t + he;
+            f = eval(ye, alive);
+            let ke = D;
+            for (var i = 0u; i < NV; i = i + 1u) {
+                if (is_active(alive, i)) {
+                    var b = speed_of(e0, i);
+                    if (f == NO_FAULT) {
+                        b = speed_of(ke, i);
+                    }
+                    R.path[i] = R.path[i] + 0.5 * he * (speed_of(e0, i) + b);
+                }
+            }
+            let r = pos(ye, who) - P.veh[who].xy;
+            R.arrival[who] = te;
+            R.arrived = R.arrived | (1u << who);
+            R.miss[who] = sqrt(dot(r, r));
+            set_final(who, pos(ye, who));
+            alive = alive & ~(1u << who);
+            steps = steps + 1u;
+            y = ye;
+            t_base = te;
+            since = 0u;
+            if (alive == 0u) {
+                finish(y, te, alive, STATUS_OK);
+                status = STATUS_OK;
+                break;
+            }
+            f = eval(y, alive);
+            if (f != NO_FAULT) {
+                finish(y, te, alive, f);
+                status = f;
+                break;
+            }
+            e0 = D;
+            if (first_seen == 0u) {
+                first_seen = 1u;
+                R.h_after = hamiltonian(y, alive);
+                R.pad = 1.0;
+            }
+            continue;
+        }
+
+        for (var i = 0u; i < NV; i = i + 1u) {
+            if (is_active(alive, i)) {
+                R.path[i] = R.path[i] + 0.5 * h * (speed_of(e0, i) + speed_of(e1, i));
+            }
+        }
+        y = y1;
+        e0 = e1;
+        since = since + 1u;
+        steps = steps + 1u;
+    }
+    for (var i = 0u; i < NV; i = i + 1u) {
+        st.y[4u * i] = y.v[i].x;
+        st.y[4u * i + 1u] = y.v[i].y;
+        st.y[4u * i + 2u] = y.v[i].z;
+        st.y[4u * i + 3u] = y.v[i].w;
+    }
+    st.y[C1] = y.c.x;
+    st.y[C2] = y.c.y;
+    st.t = t_base;
+    st.pad = since;
+    st.alive = alive;
+    st.steps = steps;
+    st.first_seen = first_seen;
+    st.status = status;
+    R.steps = steps;
+    states[idx] = st;
+    results[idx] = R;
+}

@@ -1,0 +1,143 @@
+// Costate-form right-hand side for N vehicles, both models (PROBLEM.md §2–§4).
+// Mirrors `Dynamics::eval_costate` (src/dynamics.rs).
+//
+// The state keeps one vec4 (x, y, λx, λy) per vehicle (the CPU's slots 4i..4i+4) and
+// (c1, c2) apart. The vehicle count NV and the model LTP are pipeline-overridable constants,
+// so every per-vehicle loop has a constant trip count and is unrolled by the driver:
+// llvmpipe caps the iterations of the loops nested in a shader's outer loop at 65535 per
+// invocation, and unrolled loops do not count.
+
+override NV: u32 = 2u;
+override LTP: bool = false;
+
+struct St {
+    v: array<vec4<f32>, 4>,
+    c: vec2<f32>,
+}
+
+// The derivative written by eval(), with the running cost.
+var<private> D: St;
+var<private> LAG: f32;
+
+fn is_active(alive: u32, i: u32) -> bool {
+    return ((alive >> i) & 1u) != 0u;
+}
+
+fn axpy(y: St, h: f32, k: St) -> St {
+    var o: St;
+    for (var i = 0u; i < NV; i = i + 1u) {
+        o.v[i] = y.v[i] + h * k.v[i];
+    }
+    o.c = y.c + h * k.c;
+    return o;
+}
+
+fn terrain_rhs(i: u32, rx: f32, ry: f32) -> TerrainSample {
+    let u = P.veh[i].z + rx * P.inv_dx;
+    let v = P.veh[i].w + ry * P.inv_dy;
+    if (P.needs_slope != 0u) {
+        return terrain_sample(u, v, LTP);
+    }
+    var s: TerrainSample;
+    s.ok = u >= 0.0 && u <= P.umax && v >= 0.0 && v <= P.vmax;
+    s.h = P.h_flat;
+    return s;
+}
+
+// ∇a and ∇b (PROBLEM.md §4), as (∇a, ∇b) in .xy and .zw.
+fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample) -> vec4<f32> {
+    let p = ts.hx;
+    let q = ts.hy;
+    let a1s = 1.0 + p * p;
+    let a2s = a1s + q * q;
+    let a1 = sqrt(a1s);
+    let a2 = sqrt(a2s);
+    let a13 = a1s * a1;
+    let a23 = a2s * a2;
+    let ap = -lx * p / a13;
+    let bp = -lx * (q / (a1 * a2) - p * p * q * (a1s + a2s) / (a13 * a23)) + ly * p * q * q / (a1 * a23);
+    let bq = -a1 * (lx * p + ly * q) / a23;
+    return vec4<f32>(ap * ts.hxx, ap * ts.hxy, bp * ts.hxx + bq * ts.hxy, bp * ts.hxy + bq * ts.hyy);
+}
+
+// Writes D and LAG; returns NO_FAULT or the status that ends the candidate.
+fn eval(y: St, alive: u32) -> u32 {
+    var d: St;
+    var mask = 0.0;
+    for (var i = 0u; i < NV; i = i + 1u) {
+        if (!is_active(alive, i)) {
+            continue;
+        }
+        let rx = y.v[i].x;
+        let ry = y.v[i].y;
+        let lx = y.v[i].z;
+        let ly = y.v[i].w;
+        let ts = terrain_rhs(i, rx, ry);
+        if (!ts.ok) {
+            return STATUS_LEFT_TERRAIN;
+        }
+        mask = mask + (ts.h - P.h_ref) * P.inv_h_scale;
+        let p = ts.hx;
+        let q = ts.hy;
+        var e1 = vec2<f32>(1.0, 0.0);
+        var e2 = vec2<f32>(0.0, 1.0);
+        if (LTP) {
+            let a1 = sqrt(1.0 + p * p);
+            let a2 = sqrt(1.0 + p * p + q * q);
+            e1 = vec2<f32>(1.0 / a1, 0.0);
+            e2 = vec2<f32>(-p * q / (a1 * a2), a1 / a2);
+        }
+        let a = lx * e1.x + ly * e1.y;
+        let b = lx * e2.x + ly * e2.y;
+        let m2 = a * a + b * b;
+        // `m2 > 0` is false for NaN too; the upper bound catches infinity.
+        if (!(m2 > 0.0) || !(m2 < 3.0e38)) {
+            return STATUS_SINGULAR;
+        }
+        let inv_m = 1.0 / sqrt(m2);
+        let c = -a * inv_m;
+        let s = -b * inv_m;
+        let v = P.speed[i];
+        var dl = vec2<f32>(-P.k * p * P.inv_h_scale, -P.k * q * P.inv_h_scale);
+        if (LTP) {
+            let g = ltp_basis_gradients(lx, ly, ts);
+            dl = dl - v * vec2<f32>(c * g.x + s * g.z, c * g.y + s * g.w);
+        }
+        d.v[i] = vec4<f32>(v * (c * e1.x + s * e2.x), v * (c * e1.y + s * e2.y), dl.x, dl.y);
+    }
+    // Collision terms W/dij and their costate rates 2W (pi − pj)/dij².
+    let two_w = 2.0 * P.w;
+    var sum = 0.0;
+    for (var i = 0u; i < NV; i = i + 1u) {
+        for (var j = i + 1u; j < NV; j = j + 1u) {
+            if (!is_active(alive, i) || !is_active(alive, j)) {
+                continue;
+            }
+            let dx = P.offs[4u * i + j].x + (y.v[i].x - y.v[j].x);
+            let dy = P.offs[4u * i + j].y + (y.v[i].y - y.v[j].y);
+            let dd = dx * dx + dy * dy;
+            let inv = 1.0 / dd;
+            sum = sum + inv;
+            let f = two_w * inv * inv;
+            d.v[i] = d.v[i] + vec4<f32>(0.0, 0.0, f * dx, f * dy);
+            d.v[j] = d.v[j] - vec4<f32>(0.0, 0.0, f * dx, f * dy);
+        }
+    }
+    let coll = P.w * sum;
+    let time_and_mask = (1.0 - P.k) + P.k * mask;
+    d.c = vec2<f32>(time_and_mask, coll);
+    D = d;
+    LAG = time_and_mask + coll;
+    return NO_FAULT;
+}
+
+// H = L + Σ λi·vi (after eval at y).
+fn hamiltonian(y: St, alive: u32) -> f32 {
+    var h = LAG;
+    for (var i = 0u; i < NV; i = i + 1u) {
+        if (is_active(alive, i)) {
+            h = h + dot(y.v[i].zw, D.v[i].xy);
+        }
+    }
+    return h;
+}

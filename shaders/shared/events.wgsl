@@ -1,0 +1,77 @@
+// Event location inside a step: cubic Hermite interpolation and a bracketed root.
+// Mirrors `hermite` and `bracket_root` (src/extremal.rs).
+
+struct Herm {
+    p: vec2<f32>,
+    v: vec2<f32>,
+}
+
+fn hermite(p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, tau: f32) -> Herm {
+    // In p1 − p0: h00 p0 + h01 p1 would cancel catastrophically in f32 (see src/extremal.rs).
+    let t2 = tau * tau;
+    let t3 = t2 * tau;
+    let h10 = t3 - 2.0 * t2 + tau;
+    let h01 = 3.0 * t2 - 2.0 * t3;
+    let h11 = t3 - t2;
+    let d10 = 3.0 * t2 - 4.0 * tau + 1.0;
+    let d01 = 6.0 * (tau - t2);
+    let d11 = 3.0 * t2 - 2.0 * tau;
+    let dp = p1 - p0;
+    var r: Herm;
+    r.p = p0 + h01 * dp + h * (h10 * v0 + h11 * v1);
+    r.v = d01 * dp / h + d10 * v0 + d11 * v1;
+    return r;
+}
+
+// Event functions on the interpolant: kind 0 is the range rate p·p' (closest approach),
+// kind 1 is c − |p|² (entering a circle of radius² c).
+fn event_fn(kind: u32, c: f32, p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, s: f32) -> f32 {
+    let q = hermite(p0, v0, p1, v1, h, s);
+    if (kind == 0u) {
+        return dot(q.p, q.v);
+    }
+    return c - dot(q.p, q.p);
+}
+
+// A root on [0, hi] with f(0) = f0 < 0 ≤ f(hi) = fhi (Illinois false position).
+fn bracket_root(kind: u32, c: f32, p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, f0: f32, hi: f32, fhi: f32) -> f32 {
+    var a = 0.0;
+    var fa = f0;
+    var b = hi;
+    var fb = fhi;
+    let tol = 1.1920929e-7 * 8.0;
+    var side = 0;
+    for (var it = 0; it < 60; it = it + 1) {
+        if (b - a <= tol) {
+            break;
+        }
+        let denom = fb - fa;
+        var m = 0.5 * (a + b);
+        if (denom > 0.0) {
+            m = (a * fb - b * fa) / denom;
+        }
+        if (!(m > a && m < b)) {
+            m = 0.5 * (a + b);
+        }
+        let fm = event_fn(kind, c, p0, v0, p1, v1, h, m);
+        if (fm < 0.0) {
+            a = m;
+            fa = fm;
+            if (side == -1) {
+                fb = fb * 0.5;
+            }
+            side = -1;
+        } else {
+            b = m;
+            fb = fm;
+            if (side == 1) {
+                fa = fa * 0.5;
+            }
+            side = 1;
+        }
+        if (fm == 0.0) {
+            return m;
+        }
+    }
+    return b;
+}

@@ -1,0 +1,76 @@
+// Terrain: interpolating uniform cubic B-spline over the padded coefficient texture.
+// Mirrors `Terrain::sample_grid` (src/terrain.rs): the same weights, taps and order.
+// Texel (iy + 1, ix + 1) holds coefficient (ix, iy); the texture is (ny + 2) × (nx + 2).
+
+struct TerrainSample {
+    h: f32,
+    hx: f32,
+    hy: f32,
+    hxx: f32,
+    hxy: f32,
+    hyy: f32,
+    ok: bool,
+}
+
+fn bspline_w(t: f32) -> vec4<f32> {
+    let s = 1.0 - t;
+    let t2 = t * t;
+    let t3 = t2 * t;
+    return vec4<f32>(s * s * s, 3.0 * t3 - 6.0 * t2 + 4.0, -3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0, t3) * (1.0 / 6.0);
+}
+
+fn bspline_dw(t: f32) -> vec4<f32> {
+    let s = 1.0 - t;
+    let t2 = t * t;
+    return vec4<f32>(-s * s, 3.0 * t2 - 4.0 * t, -3.0 * t2 + 2.0 * t + 1.0, t2) * 0.5;
+}
+
+fn bspline_d2w(t: f32) -> vec4<f32> {
+    return vec4<f32>(1.0 - t, 3.0 * t - 2.0, -3.0 * t + 1.0, t);
+}
+
+fn terrain_sample(u: f32, v: f32, hess: bool) -> TerrainSample {
+    var s: TerrainSample;
+    s.ok = u >= 0.0 && u <= P.umax && v >= 0.0 && v <= P.vmax;
+    if (!s.ok) {
+        return s;
+    }
+    let iu = min(floor(u), P.umax - 1.0);
+    let iv = min(floor(v), P.vmax - 1.0);
+    let tu = u - iu;
+    let tv = v - iv;
+    let wu = bspline_w(tu);
+    let dwu = bspline_dw(tu);
+    let d2wu = bspline_d2w(tu);
+    let wv = bspline_w(tv);
+    let dwv = bspline_dw(tv);
+    let d2wv = bspline_d2w(tv);
+    let bu = i32(iu);
+    let bv = i32(iv);
+    for (var a = 0; a < 4; a = a + 1) {
+        // One row of four coefficients along y.
+        let row = vec4<f32>(
+            textureLoad(terrain_tex, vec2<i32>(bv, bu + a), 0).r,
+            textureLoad(terrain_tex, vec2<i32>(bv + 1, bu + a), 0).r,
+            textureLoad(terrain_tex, vec2<i32>(bv + 2, bu + a), 0).r,
+            textureLoad(terrain_tex, vec2<i32>(bv + 3, bu + a), 0).r,
+        );
+        let r0 = dot(wv, row);
+        let r1 = dot(dwv, row);
+        s.h = s.h + wu[a] * r0;
+        s.hx = s.hx + dwu[a] * r0;
+        s.hy = s.hy + wu[a] * r1;
+        if (hess) {
+            let r2 = dot(d2wv, row);
+            s.hxx = s.hxx + d2wu[a] * r0;
+            s.hxy = s.hxy + dwu[a] * r1;
+            s.hyy = s.hyy + wu[a] * r2;
+        }
+    }
+    s.hx = s.hx * P.inv_dx;
+    s.hy = s.hy * P.inv_dy;
+    s.hxx = s.hxx * P.inv_dx * P.inv_dx;
+    s.hxy = s.hxy * P.inv_dx * P.inv_dy;
+    s.hyy = s.hyy * P.inv_dy * P.inv_dy;
+    return s;
+}

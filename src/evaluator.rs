@@ -1,0 +1,88 @@
+//! The population evaluator the rest of the program uses: the GPU kernels or the CPU ones,
+//! chosen once and kept (the GPU context is long-lived).
+
+use crate::cpu;
+use crate::error::Result;
+use crate::extremal::Outcome;
+use crate::gpu::GpuContext;
+use crate::params::Params;
+use crate::problem::Problem;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    /// The CPU kernels (rayon over candidates).
+    Cpu,
+    /// The WGSL kernels through wgpu; fails when no adapter exists.
+    Gpu,
+    /// The GPU when an adapter exists, else the CPU (says so on stderr).
+    Auto,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
+
+pub enum Evaluator {
+    Cpu(Precision),
+    Gpu(Box<GpuContext>),
+}
+
+impl Evaluator {
+    /// Opens a backend. `auto` falls back to the CPU with one line on stderr saying why.
+    pub fn open(kind: BackendKind, precision: Precision) -> Result<Self> {
+        match kind {
+            BackendKind::Cpu => Ok(Evaluator::Cpu(precision)),
+            BackendKind::Gpu => Ok(Evaluator::Gpu(Box::new(GpuContext::new()?))),
+            BackendKind::Auto => match GpuContext::new() {
+                Ok(g) => Ok(Evaluator::Gpu(Box::new(g))),
+                Err(e) => {
+                    eprintln!("noe: no GPU ({e}); evaluating on the CPU");
+                    Ok(Evaluator::Cpu(precision))
+                }
+            },
+        }
+    }
+
+    pub fn backend(&self) -> &'static str {
+        match self {
+            Evaluator::Cpu(_) => "cpu",
+            Evaluator::Gpu(_) => "gpu",
+        }
+    }
+
+    pub fn adapter(&self) -> String {
+        match self {
+            Evaluator::Cpu(_) => format!("cpu ({} threads)", rayon::current_num_threads()),
+            Evaluator::Gpu(g) => g.adapter(),
+        }
+    }
+
+    pub fn precision(&self) -> Precision {
+        match self {
+            Evaluator::Cpu(p) => *p,
+            Evaluator::Gpu(_) => Precision::F32,
+        }
+    }
+
+    /// Evaluates every candidate, in order.
+    pub fn evaluate(&mut self, pb: &Problem, pop: &[Params]) -> Result<Vec<Outcome>> {
+        match self {
+            Evaluator::Cpu(Precision::F64) => Ok(cpu::evaluate::<f64>(&pb.dynamics(), &pb.geom, pop, &pb.settings)),
+            Evaluator::Cpu(Precision::F32) => Ok(cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, pop, &pb.settings)),
+            Evaluator::Gpu(g) => g.evaluate(pb, pop),
+        }
+    }
+}

@@ -1,0 +1,527 @@
+//! The GPU backend: WGSL population kernels (`shaders/`) run through wgpu.
+//!
+//! A [`GpuContext`] is long-lived: it holds the device, the pipeline, the terrain texture and
+//! the population buffers, and refills them with `queue.write_buffer` between GA generations.
+//! The work is split in time (each pass runs at most `budget` RK4 iterations per candidate,
+//! the flight resumes from `states` in the next pass) and in candidates (dispatch chunks of
+//! at most `chunk` candidates, batches that fit the device's storage-binding limit), so no
+//! single dispatch runs long, whatever the population or the flight time.
+
+pub mod preprocess;
+pub mod types;
+
+use std::borrow::Cow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use types::*;
+use wgpu::util::DeviceExt;
+
+use crate::error::{Error, Result};
+use crate::extremal::{Outcome, Status};
+use crate::params::Params;
+use crate::problem::Problem;
+use crate::scenario::{Form, Model, MAX_VEHICLES};
+
+/// The kernel after `#import` expansion (done and validated by build.rs).
+pub const INTEGRATE_WGSL: &str = include_str!(concat!(env!("OUT_DIR"), "/integrate.wgsl"));
+
+
+/// How the work is split into dispatches.
+#[derive(Clone, Copy, Debug)]
+pub struct Split {
+    /// Most RK4 loop iterations per candidate in one pass.
+    pub budget: u32,
+    /// Most candidates in one dispatch.
+    pub chunk: u32,
+}
+
+impl Default for Split {
+    fn default() -> Self {
+        Split { budget: 1024, chunk: 65536 }
+    }
+}
+
+struct Buffers {
+    capacity: usize,
+    init_stride: u32,
+    init: wgpu::Buffer,
+    _states: wgpu::Buffer,
+    results: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    chunks: wgpu::Buffer,
+    chunk_capacity: usize,
+    bind0: wgpu::BindGroup,
+    bind1: wgpu::BindGroup,
+}
+
+struct TerrainTexture {
+    key: u64,
+    _texture: wgpu::Texture,
+    view: wgpu::TextureView,
+}
+
+/// Device, pipeline and reusable buffers.
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    /// Seconds spent creating the shader module and pipeline.
+    pub pipeline_seconds: f64,
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
+    /// One pipeline per (vehicle count, LTP): both are override constants of the kernel.
+    pipelines: std::collections::HashMap<(usize, bool), wgpu::ComputePipeline>,
+    layout0: wgpu::BindGroupLayout,
+    layout1: wgpu::BindGroupLayout,
+    uniform: wgpu::Buffer,
+    lost: Arc<AtomicBool>,
+    buffers: Option<Buffers>,
+    terrain: Option<TerrainTexture>,
+    pub split: Split,
+}
+
+/// The adapter's name and backend, for every output.
+pub fn adapter_label(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {})", info.name, info.backend, info.driver)
+}
+
+impl GpuContext {
+    /// Opens the adapter named by `WGPU_ADAPTER_NAME` (a case-insensitive substring, e.g.
+    /// `llvmpipe`), else the default high-performance one.
+    pub fn new() -> Result<Self> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<Self> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        if std::env::var_os("WGPU_BACKEND").is_none() {
+            desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
+        }
+        let instance = wgpu::Instance::new(desc);
+        let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
+            Ok(want) if !want.is_empty() => {
+                let adapters = instance.enumerate_adapters(wgpu::Backends::all()).await;
+                let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+                adapters
+                    .into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&want.to_lowercase()))
+                    .ok_or_else(|| Error::Gpu(format!("WGPU_ADAPTER_NAME={want} matches no adapter; found {names:?}")))?
+            }
+            _ => instance
+                .request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::HighPerformance,
+                    ..Default::default()
+                })
+                .await
+                .map_err(|e| Error::Gpu(format!("no GPU adapter: {e} (install mesa-vulkan-drivers for lavapipe, or use --backend cpu)")))?,
+        };
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("noe"),
+                required_features: wgpu::Features::empty(),
+                required_limits: limits.clone(),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| Error::Gpu(format!("cannot open {}: {e}", info.name)))?;
+        let lost = Arc::new(AtomicBool::new(false));
+        let flag = lost.clone();
+        device.set_device_lost_callback(move |_reason, _msg| flag.store(true, Ordering::SeqCst));
+
+        let t0 = Instant::now();
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("integrate.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(INTEGRATE_WGSL)),
+        });
+        let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let layout0 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("problem"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                storage(2, true),
+                storage(3, false),
+                storage(4, false),
+            ],
+        });
+        let layout1 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("chunk"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuChunk>() as u64),
+                },
+                count: None,
+            }],
+        });
+        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("integrate"),
+            bind_group_layouts: &[Some(&layout0), Some(&layout1)],
+            immediate_size: 0,
+        });
+        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("problem"),
+            size: std::mem::size_of::<GpuProblem>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut ctx = GpuContext {
+            device,
+            queue,
+            info,
+            limits,
+            pipeline_seconds: 0.0,
+            module,
+            pipeline_layout: pl,
+            pipelines: Default::default(),
+            layout0,
+            layout1,
+            uniform,
+            lost,
+            buffers: None,
+            terrain: None,
+            split: Split::default(),
+        };
+        // The two-vehicle simplified pipeline up front, so its creation is timed apart.
+        ctx.pipeline(2, false);
+        ctx.pipeline_seconds += t0.elapsed().as_secs_f64();
+        Ok(ctx)
+    }
+
+    /// The pipeline specialised for `n` vehicles and the model (created once, then cached).
+    fn pipeline(&mut self, n: usize, ltp: bool) -> wgpu::ComputePipeline {
+        if let Some(p) = self.pipelines.get(&(n, ltp)) {
+            return p.clone();
+        }
+        let t0 = Instant::now();
+        let constants = [("NV", n as f64), ("LTP", ltp as u32 as f64), ("WG", self.workgroup() as f64)];
+        let p = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("integrate"),
+            layout: Some(&self.pipeline_layout),
+            module: &self.module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, zero_initialize_workgroup_memory: false },
+            cache: None,
+        });
+        // Pipeline creation is lazy on some drivers: wait for it so the timing is honest.
+        let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
+        if !self.pipelines.is_empty() {
+            self.pipeline_seconds += t0.elapsed().as_secs_f64();
+        }
+        self.pipelines.insert((n, ltp), p.clone());
+        p
+    }
+
+    /// Invocations per workgroup (the kernel's `WG` override).
+    pub fn workgroup(&self) -> u32 {
+        64
+    }
+
+    pub fn adapter(&self) -> String {
+        adapter_label(&self.info)
+    }
+
+    /// Most candidates one batch can hold under the device's buffer limits.
+    pub fn max_batch(&self) -> usize {
+        let bind = self.limits.max_storage_buffer_binding_size as u64;
+        let buf = self.limits.max_buffer_size;
+        let per = std::mem::size_of::<GpuState>().max(std::mem::size_of::<GpuResult>()) as u64;
+        (bind.min(buf) / per) as usize
+    }
+
+    fn upload_terrain(&mut self, pb: &Problem) -> Result<()> {
+        let t = &pb.terrain;
+        let (w, h) = ((t.ny + 2) as u32, (t.nx + 2) as u32);
+        let key = terrain_key(&t.coeffs_f32, w, h);
+        if self.terrain.as_ref().is_some_and(|x| x.key == key) {
+            return Ok(());
+        }
+        let max = self.limits.max_texture_dimension_2d;
+        if w > max || h > max {
+            return Err(Error::Gpu(format!(
+                "the terrain grid needs a {w}×{h} texture but {} allows at most {max}×{max}; increase terrain.spacing or use --backend cpu",
+                self.info.name
+            )));
+        }
+        let texture = self.device.create_texture_with_data(
+            &self.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("terrain coefficients"),
+                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::R32Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            bytemuck::cast_slice(&t.coeffs_f32),
+        );
+        let view = texture.create_view(&Default::default());
+        self.terrain = Some(TerrainTexture { key, _texture: texture, view });
+        self.buffers = None; // bind groups refer to the old view
+        Ok(())
+    }
+
+    fn ensure_buffers(&mut self, n: usize, init_stride: u32, chunks: usize) {
+        if let Some(b) = &self.buffers {
+            if b.capacity >= n && b.init_stride == init_stride && b.chunk_capacity >= chunks {
+                return;
+            }
+        }
+        let cap = n.next_power_of_two().max(256).min(self.max_batch().max(n));
+        let chunk_capacity = chunks.max(1).next_power_of_two();
+        let d = &self.device;
+        let mk = |label, size: u64, usage| d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
+        use wgpu::BufferUsages as U;
+        let init = mk("init", (cap * init_stride as usize * 16) as u64, U::STORAGE | U::COPY_DST);
+        let states = mk("states", (cap * std::mem::size_of::<GpuState>()) as u64, U::STORAGE);
+        let rsize = (cap * std::mem::size_of::<GpuResult>()) as u64;
+        let results = mk("results", rsize, U::STORAGE | U::COPY_SRC);
+        let staging = mk("staging", rsize, U::MAP_READ | U::COPY_DST);
+        let chunk_buf = mk("chunks", chunk_capacity as u64 * CHUNK_STRIDE, U::UNIFORM | U::COPY_DST);
+        let view = &self.terrain.as_ref().expect("terrain uploaded first").view;
+        let bind0 = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("problem"),
+            layout: &self.layout0,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: self.uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(view) },
+                wgpu::BindGroupEntry { binding: 2, resource: init.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: states.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: results.as_entire_binding() },
+            ],
+        });
+        let bind1 = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("chunk"),
+            layout: &self.layout1,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &chunk_buf,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<GpuChunk>() as u64),
+                }),
+            }],
+        });
+        self.buffers = Some(Buffers { capacity: cap, init_stride, init, _states: states, results, staging, chunks: chunk_buf, chunk_capacity, bind0, bind1 });
+    }
+
+    /// Integrates a population (f32, costate form) and returns one outcome per candidate.
+    pub fn evaluate(&mut self, pb: &Problem, pop: &[Params]) -> Result<Vec<Outcome>> {
+        if pb.form != Form::Costate {
+            return Err(Error::Unsupported {
+                what: "--form paper on the GPU".into(),
+                fix: "the kernels integrate the costate form; use --backend cpu for the paper's 7-ODE form".into(),
+            });
+        }
+        if self.lost.load(Ordering::SeqCst) {
+            return Err(Error::Gpu(format!("the device {} was lost; restart noe or use --backend cpu", self.info.name)));
+        }
+        self.upload_terrain(pb)?;
+        let batch = self.max_batch().max(1);
+        let mut out = Vec::with_capacity(pop.len());
+        for part in pop.chunks(batch) {
+            out.extend(self.evaluate_batch(pb, part)?);
+        }
+        Ok(out)
+    }
+
+    fn evaluate_batch(&mut self, pb: &Problem, pop: &[Params]) -> Result<Vec<Outcome>> {
+        let dy = pb.dynamics::<f32>();
+        let n = dy.n;
+        let init_stride = n.div_ceil(2) as u32;
+        let max_groups = self.limits.max_compute_workgroups_per_dimension.max(1);
+        let wg = self.workgroup();
+        let chunk = self.split.chunk.clamp(wg, max_groups.saturating_mul(wg)) as usize;
+        let nchunks = pop.len().div_ceil(chunk);
+        self.ensure_buffers(pop.len(), init_stride, nchunks);
+        // llvmpipe (lavapipe) counts the iterations of the loops nested in a shader's
+        // outermost loop against one limit of 65535 and silently breaks out when it is
+        // reached (seen: a single candidate's pass stopped after 1315 steps; in a population,
+        // passes of 600 steps already cut some candidates mid-step). The per-pass budget stays
+        // well inside that, and keeps each pass short for watchdogs.
+        let budget = self.split.budget.clamp(1, max_budget(n));
+        let mut prob = problem_uniform(pb, &dy, budget, init_stride);
+        let pipeline = self.pipeline(n, pb.model == Model::Ltp);
+        prob.count = pop.len() as u32;
+
+        // Initial costates in f32, packed two vehicles per vec4.
+        let mut init = vec![0f32; pop.len() * init_stride as usize * 4];
+        for (k, p) in pop.iter().enumerate() {
+            let y = pb.geom.initial_state::<f32>(p, Form::Costate);
+            for i in 0..n {
+                init[k * init_stride as usize * 4 + 2 * i] = y[4 * i + 2];
+                init[k * init_stride as usize * 4 + 2 * i + 1] = y[4 * i + 3];
+            }
+        }
+        let b = self.buffers.as_ref().unwrap();
+        self.queue.write_buffer(&b.init, 0, bytemuck::cast_slice(&init));
+        drop(init);
+        let mut table = vec![0u8; nchunks * CHUNK_STRIDE as usize];
+        for c in 0..nchunks {
+            let base = c * chunk;
+            let ch = GpuChunk { base: base as u32, count: (pop.len() - base).min(chunk) as u32, pad: [0; 2] };
+            let o = c * CHUNK_STRIDE as usize;
+            table[o..o + 16].copy_from_slice(bytemuck::bytes_of(&ch));
+        }
+        self.queue.write_buffer(&b.chunks, 0, &table);
+
+        // Each iteration either advances a full step or handles one arrival.
+        let iters = (pb.settings.t_max / pb.settings.dt).ceil() as u64 + n as u64 + 2;
+        let passes = iters.div_ceil(prob.budget as u64);
+        for pass in 0..passes {
+            prob.first_pass = (pass == 0) as u32;
+            self.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&prob));
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            {
+                let mut cp = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("integrate"), timestamp_writes: None });
+                cp.set_pipeline(&pipeline);
+                cp.set_bind_group(0, &b.bind0, &[]);
+                for c in 0..nchunks {
+                    let count = (pop.len() - c * chunk).min(chunk) as u32;
+                    cp.set_bind_group(1, &b.bind1, &[(c as u64 * CHUNK_STRIDE) as u32]);
+                    cp.dispatch_workgroups(count.div_ceil(wg), 1, 1);
+                }
+            }
+            self.queue.submit([enc.finish()]);
+            // One pass in flight at a time: the queue never holds more than one pass of work.
+            self.wait()?;
+        }
+        let bytes = (pop.len() * std::mem::size_of::<GpuResult>()) as u64;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&b.results, 0, &b.staging, 0, bytes);
+        self.queue.submit([enc.finish()]);
+        let slice = b.staging.slice(..bytes);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        self.wait()?;
+        let results: Vec<GpuResult> = {
+            let view = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading results back: {e}")))?;
+            bytemuck::cast_slice(&view).to_vec()
+        };
+        b.staging.unmap();
+        results.iter().map(|r| outcome(&dy, r)).collect()
+    }
+
+    fn wait(&self) -> Result<()> {
+        let r = self.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: Some(Duration::from_secs(120)) });
+        if self.lost.load(Ordering::SeqCst) {
+            return Err(Error::Gpu(format!("the device {} was lost during the batch; use --backend cpu or a smaller population", self.info.name)));
+        }
+        r.map(|_| ()).map_err(|e| Error::Gpu(format!("waiting for {}: {e}", self.info.name)))
+    }
+}
+
+/// Most RK4 iterations per pass that stay inside llvmpipe's nested-loop limit. Measured
+/// on lavapipe (LLVM 15, 256-bit) with 1024 case-1 candidates: passes of up to 400 steps give
+/// results identical to 50-step passes, 600 do not; 300/n keeps a 2.6× margin at n = 2.
+pub fn max_budget(n: usize) -> u32 {
+    (300 / n.max(1) as u32).max(1)
+}
+
+fn terrain_key(c: &[f32], w: u32, h: u32) -> u64 {
+    // FNV-1a over the coefficients: a changed terrain is re-uploaded.
+    let mut k = 0xcbf2_9ce4_8422_2325u64 ^ ((w as u64) << 32 | h as u64);
+    for v in c {
+        k = (k ^ v.to_bits() as u64).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    k
+}
+
+/// The uniform block from the f32 dynamics (the same rounding as the CPU f32 kernel).
+pub fn problem_uniform(pb: &Problem, dy: &crate::dynamics::Dynamics<f32>, budget: u32, init_stride: u32) -> GpuProblem {
+    let mut p: GpuProblem = bytemuck::Zeroable::zeroed();
+    p.n = dy.n as u32;
+    p.model = (dy.model == Model::Ltp) as u32;
+    p.needs_slope = dy.needs_slope as u32;
+    p.k = dy.k;
+    p.w = dy.w;
+    p.h_ref = dy.h_ref;
+    p.inv_h_scale = dy.inv_h_scale;
+    p.dt = pb.settings.dt as f32;
+    p.t_max = pb.settings.t_max as f32;
+    p.rc2 = (pb.settings.capture_radius * pb.settings.capture_radius) as f32;
+    let rcol = pb.settings.collision_radius as f32;
+    p.rcol2 = rcol * rcol;
+    p.inv_dx = dy.inv_dx;
+    p.inv_dy = dy.inv_dy;
+    p.umax = (pb.terrain.nx - 1) as f32;
+    p.vmax = (pb.terrain.ny - 1) as f32;
+    p.h_flat = pb.terrain.heights[0] as f32;
+    p.budget = budget;
+    p.init_stride = init_stride;
+    for i in 0..dy.n {
+        p.speed[i] = dy.speed[i];
+        p.veh[i] = [dy.target[i][0], dy.target[i][1], dy.start_grid[i][0], dy.start_grid[i][1]];
+        for j in 0..dy.n {
+            p.offs[4 * i + j] = [dy.start_offset[i][j][0], dy.start_offset[i][j][1], 0.0, 0.0];
+        }
+    }
+    p
+}
+
+fn outcome(dy: &crate::dynamics::Dynamics<f32>, r: &GpuResult) -> Result<Outcome> {
+    let status = Status::from_code(r.status)
+        .ok_or_else(|| Error::Gpu(format!("a candidate ended with status code {:#x} after {} steps: the passes ran out (internal error) c2={} c1={}", r.status, r.steps, r.c2, r.c1)))?;
+    let n = dy.n;
+    let mut o = Outcome {
+        status,
+        n,
+        arrival: [0.0; MAX_VEHICLES],
+        arrived: [false; MAX_VEHICLES],
+        miss: [0.0; MAX_VEHICLES],
+        min_separation: if n > 1 { r.min_sep as f64 } else { f64::INFINITY },
+        c1: r.c1 as f64,
+        c2: r.c2 as f64,
+        final_pos: [[0.0; 2]; MAX_VEHICLES],
+        path_length: [0.0; MAX_VEHICLES],
+        steps: r.steps as u64,
+        arrival_rate: [f64::NAN; MAX_VEHICLES],
+        h_after_first_arrival: if r.pad == 1.0 { r.h_after as f64 } else { f64::NAN },
+    };
+    for i in 0..n {
+        o.arrival[i] = r.arrival[i] as f64;
+        o.arrived[i] = (r.arrived >> i) & 1 == 1;
+        o.miss[i] = r.miss[i] as f64;
+        o.path_length[i] = r.path[i] as f64;
+        let rel = [r.final_xy[i / 2][2 * (i % 2)], r.final_xy[i / 2][2 * (i % 2) + 1]];
+        o.final_pos[i] = [dy.starts[i][0] + rel[0] as f64, dy.starts[i][1] + rel[1] as f64];
+    }
+    Ok(o)
+}

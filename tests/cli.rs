@@ -1,0 +1,123 @@
+//! The real `noe` binary on temporary files: outputs and bad input.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn noe(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_noe")).args(args).output().expect("runs noe")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scenario(name: &str) -> String {
+    common::scenario_path(name).display().to_string()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn eval_prints_one_json_object_per_candidate_in_order() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n0.7,-1.0,-1.3\n");
+    let trace = d.path().join("trace");
+    let o = noe(&["eval", &scenario("collision-avoidance"), "--params", &csv, "--trace", trace.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8(o.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["params"]["psi1"], -2.0);
+    assert_eq!(lines[1]["params"]["psi1"], -1.0);
+    for l in &lines {
+        for key in ["arrival_s", "arrived", "miss", "min_separation", "c1", "c2", "final", "status", "adapter"] {
+            assert!(!l[key].is_null(), "missing {key} in {l}");
+        }
+        assert!(l["params"]["lambda_x1"].is_number());
+    }
+    let t = std::fs::read_to_string(trace.join("candidate_1.csv")).unwrap();
+    assert!(t.starts_with("t,vehicle,x,y,h,psi\n") && t.lines().count() > 10);
+}
+
+#[test]
+fn paper_parameters_give_the_same_candidate() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.7,-1.0,-1.3\n");
+    let o = noe(&["eval", &scenario("collision-avoidance"), "--params", &csv]);
+    let a: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let lx = a["params"]["lambda_x1"].as_f64().unwrap();
+    let csv2 = write(d.path(), "q.csv", &format!("lambda_x1,psi1,psi2\n{lx:.17e},-1.0,-1.3\n"));
+    let o = noe(&["eval", &scenario("collision-avoidance"), "--params", &csv2]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (sa, sb) = (a["params"]["s"].as_f64().unwrap(), b["params"]["s"].as_f64().unwrap());
+    assert!((sa - sb).abs() < 1e-12);
+    assert_eq!(a["arrival_s"], b["arrival_s"]);
+}
+
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let o = noe(args);
+    assert!(!o.status.success(), "expected failure: {args:?}");
+    let e = stderr(&o);
+    assert!(!e.contains("panicked"), "panic: {e}");
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks {n:?}: {e}");
+    }
+}
+
+#[test]
+fn malformed_csv_row_names_the_file_and_line() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = write(d.path(), "bad.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n0.5,oops,1\n");
+    fails_with(&["eval", &scenario("collision-avoidance"), "--params", &csv], &["bad.csv", "line 3", "psi1", "oops"]);
+    let csv = write(d.path(), "short.csv", "s,psi1,psi2\n0.5,-2.0\n");
+    fails_with(&["eval", &scenario("collision-avoidance"), "--params", &csv], &["short.csv", "line 2"]);
+    let csv = write(d.path(), "hdr.csv", "a,b,c\n1,2,3\n");
+    fails_with(&["eval", &scenario("collision-avoidance"), "--params", &csv], &["hdr.csv", "line 1", "s,psi1,psi2"]);
+}
+
+#[test]
+fn nan_or_out_of_range_parameter_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = write(d.path(), "nan.csv", "s,psi1,psi2\n0.5,NaN,0.1\n");
+    fails_with(&["eval", &scenario("collision-avoidance"), "--params", &csv], &["nan.csv", "line 2", "psi1", "finite"]);
+    let csv = write(d.path(), "s.csv", "s,psi1,psi2\n1.5,0.0,0.1\n");
+    fails_with(&["eval", &scenario("collision-avoidance"), "--params", &csv], &["s.csv", "line 2", "(0, 1)"]);
+}
+
+#[test]
+fn unknown_scenario_key_is_named() {
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(common::scenario_path("collision-avoidance")).unwrap().replace("K = 0.0", "K = 0.0\nKK = 3.0");
+    let sc = write(d.path(), "typo.toml", &text);
+    let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n");
+    fails_with(&["eval", &sc, "--params", &csv], &["typo.toml", "KK"]);
+    let text = std::fs::read_to_string(common::scenario_path("collision-avoidance")).unwrap().replace("K = 0.0", "K = 1.5");
+    let sc = write(d.path(), "range.toml", &text);
+    fails_with(&["eval", &sc, "--params", &csv], &["range.toml", "cost.K", "[0, 1]"]);
+}
+
+#[test]
+fn start_outside_the_terrain_is_an_error_at_load() {
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(common::scenario_path("collision-avoidance"))
+        .unwrap()
+        .replace("margin = 1500.0", "extent = [0.0, 2000.0, 0.0, 1650.0]");
+    let sc = write(d.path(), "outside.toml", &text);
+    let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n");
+    fails_with(&["eval", &sc, "--params", &csv], &["outside.toml", "vehicles[0].start", "outside the terrain"]);
+}
+
+#[test]
+fn paper_form_needs_the_simplified_model() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n");
+    fails_with(&["eval", &scenario("coordinated-arrival"), "--params", &csv, "--form", "paper"], &["--form paper", "simplified"]);
+    fails_with(&["eval", &scenario("missing-file"), "--params", &csv], &["missing-file.toml"]);
+}
