@@ -164,3 +164,33 @@ fn a_tiny_dispatch_budget_gives_identical_results() {
         assert!(x.same_bits(y), "candidate {k}: {x:?} vs {y:?}");
     }
 }
+
+#[test]
+fn a_quarter_million_candidates_in_one_call() {
+    let Some(mut g) = gpu() else { return };
+    let mut pb = load("collision-avoidance", Overrides::default());
+    // Ten steps each keeps this quick on lavapipe; the split into batches, chunks and
+    // dispatch groups is what is exercised.
+    pb.settings.t_max = 10.0 * pb.settings.dt;
+    let pop = random_population(&pb.geom, 262_144, 8);
+    let out = g.evaluate(&pb, &pop).unwrap();
+    assert_eq!(out.len(), pop.len());
+    // Spot-check against the CPU f32 kernel at both ends and the middle.
+    let idx: Vec<usize> = (0..64).chain(131_040..131_104).chain(262_080..262_144).collect();
+    let sample: Vec<Params> = idx.iter().map(|&k| pop[k]).collect();
+    let cpu = noe::cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, &sample, &pb.settings);
+    for (j, &k) in idx.iter().enumerate() {
+        assert_eq!(out[k].status, cpu[j].status, "candidate {k}");
+        assert!((out[k].c1 - cpu[j].c1).abs() < 1e-4, "candidate {k}: c1 {} vs {}", out[k].c1, cpu[j].c1);
+    }
+}
+
+#[test]
+fn a_terrain_larger_than_the_texture_limit_is_refused() {
+    let Some(mut g) = gpu() else { return };
+    // The case-1 grid is 72×101 coefficients; pretend the adapter allows only 64.
+    g.limits.max_texture_dimension_2d = 64;
+    let pb = load("collision-avoidance", Overrides::default());
+    let err = g.evaluate(&pb, &random_population(&pb.geom, 4, 1)).unwrap_err().to_string();
+    assert!(err.contains("texture") && err.contains("terrain.spacing"), "{err}");
+}
