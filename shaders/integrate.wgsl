@@ -202,29 +202,28 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var tau_ev = 2.0;
         var who = 99u;
         for (var i = 0u; i < NV; i = i + 1u) {
-            if (!is_active(alive, i)) {
-                continue;
-            }
-            let tg = P.veh[i].xy;
-            let r0 = pos(y, i) - tg;
-            let r1 = pos(y1, i) - tg;
-            let v0 = vel(e0, i);
-            let v1 = vel(e1, i);
-            var found = false;
-            var tau = 0.0;
-            if (P.rc2 > 0.0 && dot(r0, r0) > P.rc2 && dot(r1, r1) <= P.rc2) {
-                tau = bracket_root(1u, P.rc2, r0, v0, r1, v1, h, P.rc2 - dot(r0, r0), 1.0, P.rc2 - dot(r1, r1));
-                found = true;
-            }
-            let g0 = dot(r0, v0);
-            let g1 = dot(r1, v1);
-            if (!found && g0 < 0.0 && g1 >= 0.0) {
-                tau = bracket_root(0u, 0.0, r0, v0, r1, v1, h, g0, 1.0, g1);
-                found = true;
-            }
-            if (found && tau < tau_ev) {
-                tau_ev = tau;
-                who = i;
+            if (is_active(alive, i)) {
+                let tg = P.veh[i].xy;
+                let r0 = pos(y, i) - tg;
+                let r1 = pos(y1, i) - tg;
+                let v0 = vel(e0, i);
+                let v1 = vel(e1, i);
+                var found = false;
+                var tau = 0.0;
+                if (P.rc2 > 0.0 && dot(r0, r0) > P.rc2 && dot(r1, r1) <= P.rc2) {
+                    tau = bracket_root(1u, P.rc2, r0, v0, r1, v1, h, P.rc2 - dot(r0, r0), 1.0, P.rc2 - dot(r1, r1));
+                    found = true;
+                }
+                let g0 = dot(r0, v0);
+                let g1 = dot(r1, v1);
+                if (!found && g0 < 0.0 && g1 >= 0.0) {
+                    tau = bracket_root(0u, 0.0, r0, v0, r1, v1, h, g0, 1.0, g1);
+                    found = true;
+                }
+                if (found && tau < tau_ev) {
+                    tau_ev = tau;
+                    who = i;
+                }
             }
         }
         // Refine the arrival time first, so that the separation below is taken up to it.
@@ -290,45 +289,43 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // Separation over [0, lim] of the step, from the Hermite interpolant of each pair.
         var tau_col = 2.0;
         for (var i = 0u; i < NV; i = i + 1u) {
-            if (!is_active(alive, i)) {
-                continue;
-            }
-            for (var j = i + 1u; j < NV; j = j + 1u) {
-                if (!is_active(alive, j)) {
-                    continue;
-                }
-                let off = P.offs[4u * i + j].xy;
-                let d0 = off + pos(y, i) - pos(y, j);
-                let d1 = off + pos(y1, i) - pos(y1, j);
-                let w0 = vel(e0, i) - vel(e0, j);
-                let w1 = vel(e1, i) - vel(e1, j);
-                var dl = d1;
-                var wl = w1;
-                if (lim < 1.0) {
-                    let q = hermite(d0, w0, d1, w1, h, lim);
-                    dl = q.p;
-                    wl = q.v;
-                }
-                var dmin2 = dot(dl, dl);
-                var at = lim;
-                let g0 = dot(d0, w0);
-                let gl = dot(dl, wl);
-                if (g0 < 0.0 && gl > 0.0) {
-                    let tm = bracket_root(0u, 0.0, d0, w0, d1, w1, h, g0, lim, gl);
-                    let q = hermite(d0, w0, d1, w1, h, tm);
-                    if (dot(q.p, q.p) < dmin2) {
-                        dmin2 = dot(q.p, q.p);
-                        at = tm;
+            if (is_active(alive, i)) {
+                for (var j = i + 1u; j < NV; j = j + 1u) {
+                    if (is_active(alive, j)) {
+                        let off = P.offs[4u * i + j].xy;
+                        let d0 = off + pos(y, i) - pos(y, j);
+                        let d1 = off + pos(y1, i) - pos(y1, j);
+                        let w0 = vel(e0, i) - vel(e0, j);
+                        let w1 = vel(e1, i) - vel(e1, j);
+                        var dl = d1;
+                        var wl = w1;
+                        if (lim < 1.0) {
+                            let q = hermite(d0, w0, d1, w1, h, lim);
+                            dl = q.p;
+                            wl = q.v;
+                        }
+                        var dmin2 = dot(dl, dl);
+                        var at = lim;
+                        let g0 = dot(d0, w0);
+                        let gl = dot(dl, wl);
+                        if (g0 < 0.0 && gl > 0.0) {
+                            let tm = bracket_root(0u, 0.0, d0, w0, d1, w1, h, g0, lim, gl);
+                            let q = hermite(d0, w0, d1, w1, h, tm);
+                            if (dot(q.p, q.p) < dmin2) {
+                                dmin2 = dot(q.p, q.p);
+                                at = tm;
+                            }
+                        }
+                        R.min_sep = min(R.min_sep, sqrt(dmin2));
+                        if (dmin2 < rcol2) {
+                            let d02 = dot(d0, d0);
+                            var tc = 0.0;
+                            if (d02 > rcol2) {
+                                tc = bracket_root(1u, rcol2, d0, w0, d1, w1, h, rcol2 - d02, at, rcol2 - dmin2);
+                            }
+                            tau_col = min(tau_col, tc);
+                        }
                     }
-                }
-                R.min_sep = min(R.min_sep, sqrt(dmin2));
-                if (dmin2 < rcol2) {
-                    let d02 = dot(d0, d0);
-                    var tc = 0.0;
-                    if (d02 > rcol2) {
-                        tc = bracket_root(1u, rcol2, d0, w0, d1, w1, h, rcol2 - d02, at, rcol2 - dmin2);
-                    }
-                    tau_col = min(tau_col, tc);
                 }
             }
         }

@@ -64,64 +64,68 @@ fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample) -> vec4<f32> {
 fn eval(y: St, alive: u32) -> u32 {
     var d: St;
     var mask = 0.0;
+    // Faults are recorded, not returned from inside the loop, so that the loop stays simple
+    // enough for the driver to unroll; the first fault in vehicle order wins (as on the CPU).
+    var fault = NO_FAULT;
     for (var i = 0u; i < NV; i = i + 1u) {
-        if (!is_active(alive, i)) {
-            continue;
+        if (is_active(alive, i)) {
+            let rx = y.v[i].x;
+            let ry = y.v[i].y;
+            let lx = y.v[i].z;
+            let ly = y.v[i].w;
+            let ts = terrain_rhs(i, rx, ry);
+            if (!ts.ok && fault == NO_FAULT) {
+                fault = STATUS_LEFT_TERRAIN;
+            }
+            mask = mask + (ts.h - P.h_ref) * P.inv_h_scale;
+            let p = ts.hx;
+            let q = ts.hy;
+            var e1 = vec2<f32>(1.0, 0.0);
+            var e2 = vec2<f32>(0.0, 1.0);
+            if (LTP) {
+                let a1 = sqrt(1.0 + p * p);
+                let a2 = sqrt(1.0 + p * p + q * q);
+                e1 = vec2<f32>(1.0 / a1, 0.0);
+                e2 = vec2<f32>(-p * q / (a1 * a2), a1 / a2);
+            }
+            let a = lx * e1.x + ly * e1.y;
+            let b = lx * e2.x + ly * e2.y;
+            let m2 = a * a + b * b;
+            // `m2 > 0` is false for NaN too; the upper bound catches infinity.
+            if ((!(m2 > 0.0) || !(m2 < 3.0e38)) && fault == NO_FAULT) {
+                fault = STATUS_SINGULAR;
+            }
+            let inv_m = 1.0 / sqrt(m2);
+            let c = -a * inv_m;
+            let s = -b * inv_m;
+            let v = P.speed[i];
+            var dl = vec2<f32>(-P.k * p * P.inv_h_scale, -P.k * q * P.inv_h_scale);
+            if (LTP) {
+                let g = ltp_basis_gradients(lx, ly, ts);
+                dl = dl - v * vec2<f32>(c * g.x + s * g.z, c * g.y + s * g.w);
+            }
+            d.v[i] = vec4<f32>(v * (c * e1.x + s * e2.x), v * (c * e1.y + s * e2.y), dl.x, dl.y);
         }
-        let rx = y.v[i].x;
-        let ry = y.v[i].y;
-        let lx = y.v[i].z;
-        let ly = y.v[i].w;
-        let ts = terrain_rhs(i, rx, ry);
-        if (!ts.ok) {
-            return STATUS_LEFT_TERRAIN;
-        }
-        mask = mask + (ts.h - P.h_ref) * P.inv_h_scale;
-        let p = ts.hx;
-        let q = ts.hy;
-        var e1 = vec2<f32>(1.0, 0.0);
-        var e2 = vec2<f32>(0.0, 1.0);
-        if (LTP) {
-            let a1 = sqrt(1.0 + p * p);
-            let a2 = sqrt(1.0 + p * p + q * q);
-            e1 = vec2<f32>(1.0 / a1, 0.0);
-            e2 = vec2<f32>(-p * q / (a1 * a2), a1 / a2);
-        }
-        let a = lx * e1.x + ly * e1.y;
-        let b = lx * e2.x + ly * e2.y;
-        let m2 = a * a + b * b;
-        // `m2 > 0` is false for NaN too; the upper bound catches infinity.
-        if (!(m2 > 0.0) || !(m2 < 3.0e38)) {
-            return STATUS_SINGULAR;
-        }
-        let inv_m = 1.0 / sqrt(m2);
-        let c = -a * inv_m;
-        let s = -b * inv_m;
-        let v = P.speed[i];
-        var dl = vec2<f32>(-P.k * p * P.inv_h_scale, -P.k * q * P.inv_h_scale);
-        if (LTP) {
-            let g = ltp_basis_gradients(lx, ly, ts);
-            dl = dl - v * vec2<f32>(c * g.x + s * g.z, c * g.y + s * g.w);
-        }
-        d.v[i] = vec4<f32>(v * (c * e1.x + s * e2.x), v * (c * e1.y + s * e2.y), dl.x, dl.y);
     }
     // Collision terms W/dij and their costate rates 2W (pi − pj)/dij².
     let two_w = 2.0 * P.w;
     var sum = 0.0;
     for (var i = 0u; i < NV; i = i + 1u) {
         for (var j = i + 1u; j < NV; j = j + 1u) {
-            if (!is_active(alive, i) || !is_active(alive, j)) {
-                continue;
+            if (is_active(alive, i) && is_active(alive, j)) {
+                let dx = P.offs[4u * i + j].x + (y.v[i].x - y.v[j].x);
+                let dy = P.offs[4u * i + j].y + (y.v[i].y - y.v[j].y);
+                let dd = dx * dx + dy * dy;
+                let inv = 1.0 / dd;
+                sum = sum + inv;
+                let f = two_w * inv * inv;
+                d.v[i] = d.v[i] + vec4<f32>(0.0, 0.0, f * dx, f * dy);
+                d.v[j] = d.v[j] - vec4<f32>(0.0, 0.0, f * dx, f * dy);
             }
-            let dx = P.offs[4u * i + j].x + (y.v[i].x - y.v[j].x);
-            let dy = P.offs[4u * i + j].y + (y.v[i].y - y.v[j].y);
-            let dd = dx * dx + dy * dy;
-            let inv = 1.0 / dd;
-            sum = sum + inv;
-            let f = two_w * inv * inv;
-            d.v[i] = d.v[i] + vec4<f32>(0.0, 0.0, f * dx, f * dy);
-            d.v[j] = d.v[j] - vec4<f32>(0.0, 0.0, f * dx, f * dy);
         }
+    }
+    if (fault != NO_FAULT) {
+        return fault;
     }
     let coll = P.w * sum;
     let time_and_mask = (1.0 - P.k) + P.k * mask;
