@@ -328,67 +328,164 @@ fn dot<T: Real>(a: [T; 2], b: [T; 2]) -> T {
 }
 
 /// Integrates one candidate from its initial state.
-pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &Settings, rec: &mut R) -> Outcome {
-    let n = dy.n;
-    let mut out = Outcome::new(n);
-    let mut active = [false; MAX_VEHICLES];
-    active[..n].fill(true);
-    let mut y = y0;
-    // Time as (time of the last event) + (steps since) × dt, as the WGSL kernel keeps it.
-    let mut t_base = 0.0f64;
-    let mut since = 0u64;
-    let mut t = 0.0f64;
-    let rc2 = T::c(set.capture_radius * set.capture_radius);
-    let rcol = T::c(set.collision_radius);
-    let rcol2 = rcol * rcol;
-    let mut first_arrival_seen = false;
+/// One candidate's flight, advanced one step (or one event) at a time. `integrate` runs it
+/// to the end; the lane kernel (`cpu::lanes`) runs plain steps for many flights at once and
+/// hands a flight back to `step` whenever its step holds an event.
+#[derive(Clone, Copy, Debug)]
+pub struct Flight<T: Real> {
+    pub out: Outcome,
+    pub active: [bool; MAX_VEHICLES],
+    pub y: State<T>,
+    /// Kahan compensation of `y`.
+    pub comp: State<T>,
+    /// The right-hand side at `y`.
+    pub e: Eval<T>,
+    pub t_base: f64,
+    pub since: u64,
+    pub first_arrival_seen: bool,
+    pub done: bool,
+}
 
-    let finish = |out: &mut Outcome, y: &State<T>, t: f64, active: &[bool; MAX_VEHICLES], status: Status| {
-        out.status = status;
-        for i in 0..n {
-            if active[i] {
-                out.arrival[i] = t;
-                let p = [y[4 * i] - dy.target[i][0], y[4 * i + 1] - dy.target[i][1]];
-                out.miss[i] = dot(p, p).sqrt().to_f64();
-                out.final_pos[i] = dy.position(y, i);
+impl<T: Real> Flight<T> {
+    /// The flight at t = 0 (already done when the right-hand side is undefined there).
+    pub fn start<R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, rec: &mut R) -> Self {
+        let n = dy.n;
+        let mut out = Outcome::new(n);
+        let mut active = [false; MAX_VEHICLES];
+        active[..n].fill(true);
+        let y = y0;
+        let mut f = Flight { out, active, y, comp: [T::zero(); NS], e: Eval::zero(), t_base: 0.0, since: 0, first_arrival_seen: false, done: false };
+        match dy.eval(&y, &active) {
+            Ok(e) => f.e = e,
+            Err(fault) => {
+                f.finish(dy, &y, 0.0, Status::from_fault(fault));
+                return f;
             }
         }
-        out.c1 = y[C1].to_f64();
-        out.c2 = y[C2].to_f64();
-    };
-
-    let mut e = match dy.eval(&y, &active) {
-        Ok(e) => e,
-        Err(f) => {
-            finish(&mut out, &y, t, &active, Status::from_fault(f));
-            return out;
+        for i in 0..n {
+            for j in i + 1..n {
+                let d = [
+                    dy.start_offset[i][j][0] + y[4 * i] - y[4 * j],
+                    dy.start_offset[i][j][1] + y[4 * i + 1] - y[4 * j + 1],
+                ];
+                out.min_separation = out.min_separation.min(dot(d, d).sqrt().to_f64());
+            }
         }
-    };
-    for i in 0..n {
-        for j in i + 1..n {
-            let d = [
-                dy.start_offset[i][j][0] + y[4 * i] - y[4 * j],
-                dy.start_offset[i][j][1] + y[4 * i + 1] - y[4 * j + 1],
-            ];
-            out.min_separation = out.min_separation.min(dot(d, d).sqrt().to_f64());
+        f.out.min_separation = out.min_separation;
+        active = f.active;
+        if R::ACTIVE {
+            rec.record(0.0, dy, &y, &f.e, &active);
+        }
+        f
+    }
+
+    /// Ends the flight: vehicles still flying get the time, range and position at `y`.
+    fn finish(&mut self, dy: &Dynamics<T>, y: &State<T>, t: f64, status: Status) {
+        finish_outcome(&mut self.out, dy, y, t, &self.active, status);
+        self.done = true;
+    }
+
+    /// Advances one RK4 step, or to the next event inside it.
+    #[inline]
+    pub fn step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
+        let mut y1 = [T::zero(); NS];
+        let mut comp1 = [T::zero(); NS];
+        let mut e1 = Eval::zero();
+        let remaining = set.t_max - (self.t_base + self.since as f64 * set.dt);
+        if remaining >= set.dt {
+            let h = T::c(set.dt);
+            let ok = rk4_into(dy, &self.y, &self.comp, &self.e.d, h, &self.active, &mut y1, &mut comp1)
+                .and_then(|_| dy.eval_into(&y1, &self.active, &mut e1));
+            if ok.is_ok() && !self.has_event(dy, set, &y1, &e1) {
+                self.accept(dy, set, &y1, &comp1, &e1, rec);
+                return;
+            }
+        }
+        self.event_step(dy, set, rec);
+    }
+
+    /// Whether the step to (y1, e1) holds something the plain step does not handle: an
+    /// arrival, a capture, a closest approach of a pair inside the step, or a collision.
+    #[inline(always)]
+    pub fn has_event(&self, dy: &Dynamics<T>, set: &Settings, y1: &State<T>, e1: &Eval<T>) -> bool {
+        let (y, e) = (&self.y, &self.e);
+        let rc2 = T::c(set.capture_radius * set.capture_radius);
+        let rcol = T::c(set.collision_radius);
+        let mut ev = false;
+        for i in 0..dy.n {
+            if self.active[i] {
+                let tg = dy.target[i];
+                let r0 = [y[4 * i] - tg[0], y[4 * i + 1] - tg[1]];
+                let r1 = [y1[4 * i] - tg[0], y1[4 * i + 1] - tg[1]];
+                let g0 = dot(r0, [e.d[4 * i], e.d[4 * i + 1]]);
+                let g1 = dot(r1, [e1.d[4 * i], e1.d[4 * i + 1]]);
+                ev |= (g0 < T::zero() && g1 >= T::zero()) || (rc2 > T::zero() && dot(r1, r1) <= rc2);
+                for j in i + 1..dy.n {
+                    if self.active[j] {
+                        let off = dy.start_offset[i][j];
+                        let d0 = [off[0] + y[4 * i] - y[4 * j], off[1] + y[4 * i + 1] - y[4 * j + 1]];
+                        let d1 = [off[0] + y1[4 * i] - y1[4 * j], off[1] + y1[4 * i + 1] - y1[4 * j + 1]];
+                        let w0 = [e.d[4 * i] - e.d[4 * j], e.d[4 * i + 1] - e.d[4 * j + 1]];
+                        let w1 = [e1.d[4 * i] - e1.d[4 * j], e1.d[4 * i + 1] - e1.d[4 * j + 1]];
+                        ev |= (dot(d0, w0) < T::zero() && dot(d1, w1) > T::zero()) || dot(d1, d1) < rcol * rcol;
+                    }
+                }
+            }
+        }
+        ev
+    }
+
+    /// Takes a plain step (no event inside it) to (y1, comp1, e1).
+    #[inline(always)]
+    pub fn accept<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, y1: &State<T>, comp1: &State<T>, e1: &Eval<T>, rec: &mut R) {
+        let hf = set.dt;
+        for i in 0..dy.n {
+            if self.active[i] {
+                let (a, b) = ([self.e.d[4 * i], self.e.d[4 * i + 1]], [e1.d[4 * i], e1.d[4 * i + 1]]);
+                self.out.path_length[i] += 0.5 * hf * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64();
+                for j in i + 1..dy.n {
+                    if self.active[j] {
+                        let off = dy.start_offset[i][j];
+                        let d1 = [off[0] + y1[4 * i] - y1[4 * j], off[1] + y1[4 * i + 1] - y1[4 * j + 1]];
+                        self.out.min_separation = self.out.min_separation.min(dot(d1, d1).sqrt().to_f64());
+                    }
+                }
+            }
+        }
+        self.y = *y1;
+        self.comp = *comp1;
+        self.e = *e1;
+        self.since += 1;
+        self.out.steps += 1;
+        if R::ACTIVE {
+            let t = self.t_base + self.since as f64 * set.dt;
+            rec.record(t, dy, &self.y, &self.e, &self.active);
         }
     }
-    if R::ACTIVE {
-        rec.record(t, dy, &y, &e, &active);
-    }
-    let pos = |y: &State<T>, i: usize| [y[4 * i], y[4 * i + 1]];
-    let mut y1 = [T::zero(); NS];
-    let mut e1 = Eval::zero();
-    let mut comp = [T::zero(); NS];
-    let mut comp1 = [T::zero(); NS];
-    let vel = |e: &Eval<T>, i: usize| [e.d[4 * i], e.d[4 * i + 1]];
 
-    loop {
+    /// The general step: events located and split, faults, t_max.
+    fn event_step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
+        let n = dy.n;
+        let rc2 = T::c(set.capture_radius * set.capture_radius);
+        let rcol = T::c(set.collision_radius);
+        let rcol2 = rcol * rcol;
+        let Flight { mut out, mut active, mut y, mut comp, mut e, mut t_base, mut since, mut first_arrival_seen, mut done } = *self;
+        let mut t: f64;
+        let finish = |out: &mut Outcome, y: &State<T>, t: f64, active: &[bool; MAX_VEHICLES], status: Status| {
+            finish_outcome(out, dy, y, t, active, status);
+        };
+        let pos = |y: &State<T>, i: usize| [y[4 * i], y[4 * i + 1]];
+        let vel = |e: &Eval<T>, i: usize| [e.d[4 * i], e.d[4 * i + 1]];
+        let mut y1 = [T::zero(); NS];
+        let mut e1 = Eval::zero();
+        let mut comp1 = [T::zero(); NS];
+        'body: {
         t = t_base + since as f64 * set.dt;
         let remaining = set.t_max - t;
         if remaining <= set.dt * 1e-9 {
             finish(&mut out, &y, t.min(set.t_max), &active, Status::Timeout);
-            return out;
+            done = true;
+            break 'body;
         }
         let hf = set.dt.min(remaining);
         let h = T::c(hf);
@@ -415,7 +512,8 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
             } else {
                 finish(&mut out, &y, t, &active, Status::from_fault(f));
             }
-            return out;
+            done = true;
+            break 'body;
         }
 
         // Arrivals: the earliest event fraction in (0, 1].
@@ -481,7 +579,8 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
                 let fault = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e).and_then(|_| dy.eval_into(&ye, &active, &mut ee));
                 if let Err(f) = fault {
                     finish(&mut out, &y, t, &active, Status::from_fault(f));
-                    return out;
+                    done = true;
+                    break 'body;
                 }
                 let g = event([ye[4 * who] - tg[0], ye[4 * who + 1] - tg[1]], vel(&ee, who));
                 let sl = slope(tau_ev);
@@ -502,7 +601,8 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
                 // Not converged in three Newton steps: keep the last estimate's state.
                 if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e) {
                     finish(&mut out, &y, t, &active, Status::from_fault(f));
-                    return out;
+                    done = true;
+                    break 'body;
                 }
             }
         }
@@ -558,7 +658,8 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
             let yc = if tau_col > T::zero() { rk4_step(dy, &y, &e.d, h * tau_col, &active).unwrap_or(y) } else { y };
             t += hf * tau_col.to_f64();
             finish(&mut out, &yc, t, &active, Status::Collided);
-            return out;
+            done = true;
+            break 'body;
         }
 
         if who != usize::MAX {
@@ -590,7 +691,8 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
                     }
                     Err(f) => {
                         finish(&mut out, &ye, te, &active, Status::from_fault(f));
-                        return out;
+                        done = true;
+                        break 'body;
                     }
                 }
             }
@@ -603,13 +705,15 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
             since = 0;
             if !active.iter().any(|&a| a) {
                 finish(&mut out, &y, t, &active, Status::Ok);
-                return out;
+                done = true;
+                break 'body;
             }
             e = match dy.eval(&y, &active) {
                 Ok(v) => v,
                 Err(f) => {
                     finish(&mut out, &y, t, &active, Status::from_fault(f));
-                    return out;
+                    done = true;
+                    break 'body;
                 }
             };
             if !first_arrival_seen {
@@ -624,7 +728,7 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
                     out.h_after_first_arrival = (e.lag - m1 * dy.speed[0]).to_f64();
                 }
             }
-            continue;
+            break 'body;
         }
 
         for i in 0..n {
@@ -642,7 +746,33 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
         if R::ACTIVE {
             rec.record(t, dy, &y, &e, &active);
         }
+
+        }
+        *self = Flight { out, active, y, comp, e, t_base, since, first_arrival_seen, done };
     }
+}
+
+fn finish_outcome<T: Real>(out: &mut Outcome, dy: &Dynamics<T>, y: &State<T>, t: f64, active: &[bool; MAX_VEHICLES], status: Status) {
+    out.status = status;
+    for i in 0..dy.n {
+        if active[i] {
+            out.arrival[i] = t;
+            let p = [y[4 * i] - dy.target[i][0], y[4 * i + 1] - dy.target[i][1]];
+            out.miss[i] = dot(p, p).sqrt().to_f64();
+            out.final_pos[i] = dy.position(y, i);
+        }
+    }
+    out.c1 = y[C1].to_f64();
+    out.c2 = y[C2].to_f64();
+}
+
+/// Integrates one candidate from its initial state.
+pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &Settings, rec: &mut R) -> Outcome {
+    let mut f = Flight::start(dy, y0, rec);
+    while !f.done {
+        f.step(dy, set, rec);
+    }
+    f.out
 }
 
 /// Path length over a partial step, by the trapezoid rule on the horizontal speed.
