@@ -28,7 +28,8 @@ fn main() {
             Ok(m) => m,
             Err(e) => panic!("shaders/{name} does not parse:\n{}", e.emit_to_string_with_path(&full, &name)),
         };
-        let mut v = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default());
+        let mut v =
+            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default());
         if let Err(e) = v.validate(&module) {
             panic!("shaders/{name} does not validate:\n{}", e.emit_to_string_with_path(&full, &name));
         }

@@ -29,7 +29,9 @@ fn bench(c: &mut Criterion) {
         for (label, ev) in backends.iter_mut() {
             let steps: u64 = ev.evaluate(&pb, &pop).unwrap().iter().map(|o| o.steps).sum();
             g.throughput(Throughput::Elements(steps));
-            g.bench_function(format!("{name}/{}/{label}", model.name()), |b| b.iter(|| ev.evaluate(&pb, &pop).unwrap()));
+            g.bench_function(format!("{name}/{}/{label}", model.name()), |b| {
+                b.iter(|| ev.evaluate(&pb, &pop).unwrap())
+            });
         }
     }
     g.finish();

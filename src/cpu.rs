@@ -9,8 +9,5 @@ use crate::real::Real;
 
 /// Evaluates a population with the scalar reference kernel, in precision T.
 pub fn evaluate<T: Real>(dy: &Dynamics<T>, geom: &StartGeometry, pop: &[Params], set: &Settings) -> Vec<Outcome> {
-    pop.par_iter()
-        .with_min_len(16)
-        .map(|p| integrate(dy, geom.initial_state::<T>(p, dy.form), set, &mut ()))
-        .collect()
+    pop.par_iter().with_min_len(16).map(|p| integrate(dy, geom.initial_state::<T>(p, dy.form), set, &mut ())).collect()
 }

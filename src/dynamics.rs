@@ -183,12 +183,7 @@ impl<'a, T: Real> Dynamics<'a, T> {
     }
 
     #[inline]
-    fn collision_terms(
-        &self,
-        y: &State<T>,
-        active: &[bool; MAX_VEHICLES],
-        dl: &mut [[T; 2]; MAX_VEHICLES],
-    ) -> T {
+    fn collision_terms(&self, y: &State<T>, active: &[bool; MAX_VEHICLES], dl: &mut [[T; 2]; MAX_VEHICLES]) -> T {
         let two_w = T::c(2.0) * self.w;
         let mut sum = T::zero();
         for i in 0..self.n {
@@ -370,10 +365,7 @@ impl<'a, T: Real> Dynamics<'a, T> {
 
     /// Absolute position of vehicle i, f64.
     pub fn position(&self, y: &State<T>, i: usize) -> [f64; 2] {
-        [
-            self.starts[i][0] + y[4 * i].to_f64(),
-            self.starts[i][1] + y[4 * i + 1].to_f64(),
-        ]
+        [self.starts[i][0] + y[4 * i].to_f64(), self.starts[i][1] + y[4 * i + 1].to_f64()]
     }
 }
 

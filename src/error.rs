@@ -13,24 +13,11 @@ pub enum Error {
     #[error("{path}: {message}")]
     Scenario { path: PathBuf, message: String },
     #[error("{path}: key `{key}` = {value}: {expected}")]
-    OutOfRange {
-        path: PathBuf,
-        key: String,
-        value: String,
-        expected: String,
-    },
+    OutOfRange { path: PathBuf, key: String, value: String, expected: String },
     #[error("{path}, line {line}: {message}")]
-    Params {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    Params { path: PathBuf, line: usize, message: String },
     #[error("parameter {name} = {value}: {expected}")]
-    BadParameter {
-        name: &'static str,
-        value: f64,
-        expected: String,
-    },
+    BadParameter { name: &'static str, value: f64, expected: String },
     #[error("terrain: {0}")]
     Terrain(String),
     #[error("{what} is not supported: {fix}")]

@@ -37,9 +37,7 @@ impl Status {
         self as u32
     }
     pub fn from_code(c: u32) -> Option<Self> {
-        [Status::Ok, Status::Collided, Status::Singular, Status::LeftTerrain, Status::Timeout]
-            .get(c as usize)
-            .copied()
+        [Status::Ok, Status::Collided, Status::Singular, Status::LeftTerrain, Status::Timeout].get(c as usize).copied()
     }
     fn from_fault(f: Fault) -> Self {
         match f {
@@ -127,7 +125,10 @@ impl Outcome {
             && f(&self.miss, &o.miss)
             && f(&self.path_length, &o.path_length)
             && f(&self.arrival_rate, &o.arrival_rate)
-            && f(&[self.min_separation, self.c1, self.c2, self.h_after_first_arrival], &[o.min_separation, o.c1, o.c2, o.h_after_first_arrival])
+            && f(
+                &[self.min_separation, self.c1, self.c2, self.h_after_first_arrival],
+                &[o.min_separation, o.c1, o.c2, o.h_after_first_arrival],
+            )
             && self.final_pos.iter().zip(&o.final_pos).all(|(a, b)| f(a, b))
     }
 
@@ -179,7 +180,14 @@ impl Trace {
         }
     }
     /// Records an event point regardless of decimation.
-    pub fn force<T: Real>(&mut self, t: f64, dy: &Dynamics<T>, y: &State<T>, e: &Eval<T>, active: &[bool; MAX_VEHICLES]) {
+    pub fn force<T: Real>(
+        &mut self,
+        t: f64,
+        dy: &Dynamics<T>,
+        y: &State<T>,
+        e: &Eval<T>,
+        active: &[bool; MAX_VEHICLES],
+    ) {
         self.push(t, dy, y, e, active);
     }
 }
@@ -354,7 +362,17 @@ impl<T: Real> Flight<T> {
         let mut active = [false; MAX_VEHICLES];
         active[..n].fill(true);
         let y = y0;
-        let mut f = Flight { out, active, y, comp: [T::zero(); NS], e: Eval::zero(), t_base: 0.0, since: 0, first_arrival_seen: false, done: false };
+        let mut f = Flight {
+            out,
+            active,
+            y,
+            comp: [T::zero(); NS],
+            e: Eval::zero(),
+            t_base: 0.0,
+            since: 0,
+            first_arrival_seen: false,
+            done: false,
+        };
         match dy.eval(&y, &active) {
             Ok(e) => f.e = e,
             Err(fault) => {
@@ -437,7 +455,15 @@ impl<T: Real> Flight<T> {
 
     /// Takes a plain step (no event inside it) to (y1, comp1, e1).
     #[inline(always)]
-    pub fn accept<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, y1: &State<T>, comp1: &State<T>, e1: &Eval<T>, rec: &mut R) {
+    pub fn accept<R: Recorder<T>>(
+        &mut self,
+        dy: &Dynamics<T>,
+        set: &Settings,
+        y1: &State<T>,
+        comp1: &State<T>,
+        e1: &Eval<T>,
+        rec: &mut R,
+    ) {
         let hf = set.dt;
         for i in 0..dy.n {
             if self.active[i] {
@@ -469,7 +495,17 @@ impl<T: Real> Flight<T> {
         let rc2 = T::c(set.capture_radius * set.capture_radius);
         let rcol = T::c(set.collision_radius);
         let rcol2 = rcol * rcol;
-        let Flight { mut out, mut active, mut y, mut comp, mut e, mut t_base, mut since, mut first_arrival_seen, mut done } = *self;
+        let Flight {
+            mut out,
+            mut active,
+            mut y,
+            mut comp,
+            mut e,
+            mut t_base,
+            mut since,
+            mut first_arrival_seen,
+            mut done,
+        } = *self;
         let mut t: f64;
         let finish = |out: &mut Outcome, y: &State<T>, t: f64, active: &[bool; MAX_VEHICLES], status: Status| {
             finish_outcome(out, dy, y, t, active, status);
@@ -480,279 +516,293 @@ impl<T: Real> Flight<T> {
         let mut e1 = Eval::zero();
         let mut comp1 = [T::zero(); NS];
         'body: {
-        t = t_base + since as f64 * set.dt;
-        let remaining = set.t_max - t;
-        if remaining <= set.dt * 1e-9 {
-            finish(&mut out, &y, t.min(set.t_max), &active, Status::Timeout);
-            done = true;
-            break 'body;
-        }
-        let hf = set.dt.min(remaining);
-        let h = T::c(hf);
-        if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h, &active, &mut y1, &mut comp1).and_then(|_| dy.eval_into(&y1, &active, &mut e1)) {
-            if f == Fault::LeftTerrain {
-                // Locate the exit inside the step (bisection on the sub-step length), so
-                // the end time and state are continuous in the parameters.
-                let (mut lo, mut hi) = (T::zero(), T::one());
-                let mut ylo = y;
-                for _ in 0..30 {
-                    let mid = (lo + hi) * T::c(0.5);
-                    if mid <= lo || mid >= hi {
-                        break;
+            t = t_base + since as f64 * set.dt;
+            let remaining = set.t_max - t;
+            if remaining <= set.dt * 1e-9 {
+                finish(&mut out, &y, t.min(set.t_max), &active, Status::Timeout);
+                done = true;
+                break 'body;
+            }
+            let hf = set.dt.min(remaining);
+            let h = T::c(hf);
+            if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h, &active, &mut y1, &mut comp1)
+                .and_then(|_| dy.eval_into(&y1, &active, &mut e1))
+            {
+                if f == Fault::LeftTerrain {
+                    // Locate the exit inside the step (bisection on the sub-step length), so
+                    // the end time and state are continuous in the parameters.
+                    let (mut lo, mut hi) = (T::zero(), T::one());
+                    let mut ylo = y;
+                    for _ in 0..30 {
+                        let mid = (lo + hi) * T::c(0.5);
+                        if mid <= lo || mid >= hi {
+                            break;
+                        }
+                        let inside = rk4_into(dy, &y, &comp, &e.d, h * mid, &active, &mut y1, &mut comp1)
+                            .and_then(|_| dy.eval_into(&y1, &active, &mut e1));
+                        if inside.is_ok() {
+                            lo = mid;
+                            ylo = y1;
+                        } else {
+                            hi = mid;
+                        }
                     }
-                    let inside = rk4_into(dy, &y, &comp, &e.d, h * mid, &active, &mut y1, &mut comp1).and_then(|_| dy.eval_into(&y1, &active, &mut e1));
-                    if inside.is_ok() {
-                        lo = mid;
-                        ylo = y1;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                finish(&mut out, &ylo, t + hf * lo.to_f64(), &active, Status::LeftTerrain);
-            } else {
-                finish(&mut out, &y, t, &active, Status::from_fault(f));
-            }
-            done = true;
-            break 'body;
-        }
-
-        // Arrivals: the earliest event fraction in (0, 1].
-        let mut tau_ev = T::c(2.0);
-        let mut who = usize::MAX;
-        for i in 0..n {
-            if !active[i] {
-                continue;
-            }
-            let tg = dy.target[i];
-            let r0 = [y[4 * i] - tg[0], y[4 * i + 1] - tg[1]];
-            let r1 = [y1[4 * i] - tg[0], y1[4 * i + 1] - tg[1]];
-            let (v0, v1) = (vel(&e, i), vel(&e1, i));
-            let mut tau = None;
-            if rc2 > T::zero() && dot(r0, r0) > rc2 && dot(r1, r1) <= rc2 {
-                let f = |s: T| {
-                    let (p, _) = hermite(r0, v0, r1, v1, h, s);
-                    rc2 - dot(p, p)
-                };
-                tau = Some(bracket_root(f, rc2 - dot(r0, r0), T::one(), rc2 - dot(r1, r1)));
-            }
-            let (g0, g1) = (dot(r0, v0), dot(r1, v1));
-            if tau.is_none() && g0 < T::zero() && g1 >= T::zero() {
-                let f = |s: T| {
-                    let (p, v) = hermite(r0, v0, r1, v1, h, s);
-                    dot(p, v)
-                };
-                tau = Some(bracket_root(f, g0, T::one(), g1));
-            }
-            if let Some(tau) = tau {
-                if tau < tau_ev {
-                    tau_ev = tau;
-                    who = i;
-                }
-            }
-        }
-        // Refine the arrival time first, so that the separation below is taken up to it.
-        let mut ye = y;
-        let mut comp_e = comp;
-        let mut last_slope = T::zero();
-        if who != usize::MAX {
-            let mut ee = Eval::zero();
-            // Split the step at the arrival: integrate to the event, remove the vehicle.
-            // The Hermite estimate of the event time is O(h³) (it uses the interpolant's
-            // derivative); Newton steps on the event function of the RK4 sub-step state
-            // bring it to the integrator's own order.
-            let tg = dy.target[who];
-            let r0 = [y[4 * who] - tg[0], y[4 * who + 1] - tg[1]];
-            let r1 = [y1[4 * who] - tg[0], y1[4 * who + 1] - tg[1]];
-            let (v0, v1) = (vel(&e, who), vel(&e1, who));
-            let capture = rc2 > T::zero() && dot(r1, r1) <= rc2;
-            let event = |r: [T; 2], v: [T; 2]| if capture { rc2 - dot(r, r) } else { dot(r, v) };
-            let slope = |s: T| {
-                let ds = T::c(1e-3);
-                let g = |s: T| {
-                    let (p, v) = hermite(r0, v0, r1, v1, h, s);
-                    event(p, v)
-                };
-                (g(s + ds) - g(s - ds)) / (ds + ds)
-            };
-            let mut ok = false;
-            for _ in 0..3 {
-                let fault = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e).and_then(|_| dy.eval_into(&ye, &active, &mut ee));
-                if let Err(f) = fault {
+                    finish(&mut out, &ylo, t + hf * lo.to_f64(), &active, Status::LeftTerrain);
+                } else {
                     finish(&mut out, &y, t, &active, Status::from_fault(f));
-                    done = true;
-                    break 'body;
                 }
-                let g = event([ye[4 * who] - tg[0], ye[4 * who + 1] - tg[1]], vel(&ee, who));
-                let sl = slope(tau_ev);
-                last_slope = sl;
-                if !(sl > T::zero()) {
-                    ok = true;
-                    break;
-                }
-                let next = (tau_ev - g / sl).max(T::zero()).min(T::one());
-                let done = (next - tau_ev).abs() <= T::epsilon() * T::c(4.0);
-                tau_ev = next;
-                if done {
-                    ok = true;
-                    break;
-                }
+                done = true;
+                break 'body;
             }
-            if !ok {
-                // Not converged in three Newton steps: keep the last estimate's state.
-                if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e) {
-                    finish(&mut out, &y, t, &active, Status::from_fault(f));
-                    done = true;
-                    break 'body;
-                }
-            }
-        }
-        let lim = if who == usize::MAX { T::one() } else { tau_ev };
 
-        // Separation over [0, lim] of the step, from the Hermite interpolant of each pair.
-        let mut tau_col = T::c(2.0);
-        for i in 0..n {
-            if !active[i] {
-                continue;
-            }
-            for j in i + 1..n {
-                if !active[j] {
+            // Arrivals: the earliest event fraction in (0, 1].
+            let mut tau_ev = T::c(2.0);
+            let mut who = usize::MAX;
+            for i in 0..n {
+                if !active[i] {
                     continue;
                 }
-                let off = dy.start_offset[i][j];
-                let (pi0, pj0, pi1, pj1) = (pos(&y, i), pos(&y, j), pos(&y1, i), pos(&y1, j));
-                let d0 = [off[0] + pi0[0] - pj0[0], off[1] + pi0[1] - pj0[1]];
-                let d1 = [off[0] + pi1[0] - pj1[0], off[1] + pi1[1] - pj1[1]];
-                let (vi0, vj0, vi1, vj1) = (vel(&e, i), vel(&e, j), vel(&e1, i), vel(&e1, j));
-                let w0 = [vi0[0] - vj0[0], vi0[1] - vj0[1]];
-                let w1 = [vi1[0] - vj1[0], vi1[1] - vj1[1]];
-                let (dl, wl) = if lim < T::one() { hermite(d0, w0, d1, w1, h, lim) } else { (d1, w1) };
-                let (mut dmin2, mut at) = (dot(dl, dl), lim);
-                let (g0, gl) = (dot(d0, w0), dot(dl, wl));
-                if g0 < T::zero() && gl > T::zero() {
+                let tg = dy.target[i];
+                let r0 = [y[4 * i] - tg[0], y[4 * i + 1] - tg[1]];
+                let r1 = [y1[4 * i] - tg[0], y1[4 * i + 1] - tg[1]];
+                let (v0, v1) = (vel(&e, i), vel(&e1, i));
+                let mut tau = None;
+                if rc2 > T::zero() && dot(r0, r0) > rc2 && dot(r1, r1) <= rc2 {
                     let f = |s: T| {
-                        let (p, v) = hermite(d0, w0, d1, w1, h, s);
+                        let (p, _) = hermite(r0, v0, r1, v1, h, s);
+                        rc2 - dot(p, p)
+                    };
+                    tau = Some(bracket_root(f, rc2 - dot(r0, r0), T::one(), rc2 - dot(r1, r1)));
+                }
+                let (g0, g1) = (dot(r0, v0), dot(r1, v1));
+                if tau.is_none() && g0 < T::zero() && g1 >= T::zero() {
+                    let f = |s: T| {
+                        let (p, v) = hermite(r0, v0, r1, v1, h, s);
                         dot(p, v)
                     };
-                    let tm = bracket_root(f, g0, lim, gl);
-                    let (p, _) = hermite(d0, w0, d1, w1, h, tm);
-                    if dot(p, p) < dmin2 {
-                        dmin2 = dot(p, p);
-                        at = tm;
+                    tau = Some(bracket_root(f, g0, T::one(), g1));
+                }
+                if let Some(tau) = tau {
+                    if tau < tau_ev {
+                        tau_ev = tau;
+                        who = i;
                     }
                 }
-                out.min_separation = out.min_separation.min(dmin2.sqrt().to_f64());
-                if dmin2 < rcol2 {
-                    let f = |s: T| {
-                        let (p, _) = hermite(d0, w0, d1, w1, h, s);
-                        rcol2 - dot(p, p)
+            }
+            // Refine the arrival time first, so that the separation below is taken up to it.
+            let mut ye = y;
+            let mut comp_e = comp;
+            let mut last_slope = T::zero();
+            if who != usize::MAX {
+                let mut ee = Eval::zero();
+                // Split the step at the arrival: integrate to the event, remove the vehicle.
+                // The Hermite estimate of the event time is O(h³) (it uses the interpolant's
+                // derivative); Newton steps on the event function of the RK4 sub-step state
+                // bring it to the integrator's own order.
+                let tg = dy.target[who];
+                let r0 = [y[4 * who] - tg[0], y[4 * who + 1] - tg[1]];
+                let r1 = [y1[4 * who] - tg[0], y1[4 * who + 1] - tg[1]];
+                let (v0, v1) = (vel(&e, who), vel(&e1, who));
+                let capture = rc2 > T::zero() && dot(r1, r1) <= rc2;
+                let event = |r: [T; 2], v: [T; 2]| if capture { rc2 - dot(r, r) } else { dot(r, v) };
+                let slope = |s: T| {
+                    let ds = T::c(1e-3);
+                    let g = |s: T| {
+                        let (p, v) = hermite(r0, v0, r1, v1, h, s);
+                        event(p, v)
                     };
-                    let d02 = dot(d0, d0);
-                    let tc = if d02 <= rcol2 { T::zero() } else { bracket_root(f, rcol2 - d02, at, rcol2 - dmin2) };
-                    tau_col = tau_col.min(tc);
-                }
-            }
-        }
-
-        if tau_col <= T::one() {
-            // Ends at the collision, integrated to it.
-            let yc = if tau_col > T::zero() { rk4_step(dy, &y, &e.d, h * tau_col, &active).unwrap_or(y) } else { y };
-            t += hf * tau_col.to_f64();
-            finish(&mut out, &yc, t, &active, Status::Collided);
-            done = true;
-            break 'body;
-        }
-
-        if who != usize::MAX {
-            let he = h * tau_ev;
-            let te = t + hf * tau_ev.to_f64();
-            if R::ACTIVE {
-                if let Ok(ee) = dy.eval(&ye, &active) {
-                    rec.record(te, dy, &ye, &ee, &active);
-                }
-            }
-            for i in 0..n {
-                if active[i] {
-                    out.path_length[i] += path_increment(&e, i, dy, &ye, &active, he);
-                }
-            }
-            let r = [ye[4 * who] - dy.target[who][0], ye[4 * who + 1] - dy.target[who][1]];
-            out.arrival[who] = te;
-            out.arrived[who] = true;
-            let v2 = { let v0 = vel(&e, who); dot(v0, v0).to_f64().max(1e-300) };
-            // The slope is per unit step fraction: d/dτ = h d/dt.
-            out.arrival_rate[who] = last_slope.to_f64() / hf / v2;
-            out.miss[who] = dot(r, r).sqrt().to_f64();
-            out.final_pos[who] = dy.position(&ye, who);
-            if dy.form == Form::Paper {
-                match dy.paper_hamiltonian_after_arrival(&ye, &active, who) {
-                    Ok(hp) => {
-                        ye[crate::dynamics::PAPER_H] = hp;
-                        comp_e[crate::dynamics::PAPER_H] = T::zero();
+                    (g(s + ds) - g(s - ds)) / (ds + ds)
+                };
+                let mut ok = false;
+                for _ in 0..3 {
+                    let fault = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e)
+                        .and_then(|_| dy.eval_into(&ye, &active, &mut ee));
+                    if let Err(f) = fault {
+                        finish(&mut out, &y, t, &active, Status::from_fault(f));
+                        done = true;
+                        break 'body;
                     }
-                    Err(f) => {
-                        finish(&mut out, &ye, te, &active, Status::from_fault(f));
+                    let g = event([ye[4 * who] - tg[0], ye[4 * who + 1] - tg[1]], vel(&ee, who));
+                    let sl = slope(tau_ev);
+                    last_slope = sl;
+                    if !(sl > T::zero()) {
+                        ok = true;
+                        break;
+                    }
+                    let next = (tau_ev - g / sl).max(T::zero()).min(T::one());
+                    let done = (next - tau_ev).abs() <= T::epsilon() * T::c(4.0);
+                    tau_ev = next;
+                    if done {
+                        ok = true;
+                        break;
+                    }
+                }
+                if !ok {
+                    // Not converged in three Newton steps: keep the last estimate's state.
+                    if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e) {
+                        finish(&mut out, &y, t, &active, Status::from_fault(f));
                         done = true;
                         break 'body;
                     }
                 }
             }
-            active[who] = false;
-            out.steps += 1;
-            y = ye;
-            comp = comp_e;
-            t = te;
-            t_base = te;
-            since = 0;
-            if !active.iter().any(|&a| a) {
-                finish(&mut out, &y, t, &active, Status::Ok);
+            let lim = if who == usize::MAX { T::one() } else { tau_ev };
+
+            // Separation over [0, lim] of the step, from the Hermite interpolant of each pair.
+            let mut tau_col = T::c(2.0);
+            for i in 0..n {
+                if !active[i] {
+                    continue;
+                }
+                for j in i + 1..n {
+                    if !active[j] {
+                        continue;
+                    }
+                    let off = dy.start_offset[i][j];
+                    let (pi0, pj0, pi1, pj1) = (pos(&y, i), pos(&y, j), pos(&y1, i), pos(&y1, j));
+                    let d0 = [off[0] + pi0[0] - pj0[0], off[1] + pi0[1] - pj0[1]];
+                    let d1 = [off[0] + pi1[0] - pj1[0], off[1] + pi1[1] - pj1[1]];
+                    let (vi0, vj0, vi1, vj1) = (vel(&e, i), vel(&e, j), vel(&e1, i), vel(&e1, j));
+                    let w0 = [vi0[0] - vj0[0], vi0[1] - vj0[1]];
+                    let w1 = [vi1[0] - vj1[0], vi1[1] - vj1[1]];
+                    let (dl, wl) = if lim < T::one() { hermite(d0, w0, d1, w1, h, lim) } else { (d1, w1) };
+                    let (mut dmin2, mut at) = (dot(dl, dl), lim);
+                    let (g0, gl) = (dot(d0, w0), dot(dl, wl));
+                    if g0 < T::zero() && gl > T::zero() {
+                        let f = |s: T| {
+                            let (p, v) = hermite(d0, w0, d1, w1, h, s);
+                            dot(p, v)
+                        };
+                        let tm = bracket_root(f, g0, lim, gl);
+                        let (p, _) = hermite(d0, w0, d1, w1, h, tm);
+                        if dot(p, p) < dmin2 {
+                            dmin2 = dot(p, p);
+                            at = tm;
+                        }
+                    }
+                    out.min_separation = out.min_separation.min(dmin2.sqrt().to_f64());
+                    if dmin2 < rcol2 {
+                        let f = |s: T| {
+                            let (p, _) = hermite(d0, w0, d1, w1, h, s);
+                            rcol2 - dot(p, p)
+                        };
+                        let d02 = dot(d0, d0);
+                        let tc = if d02 <= rcol2 { T::zero() } else { bracket_root(f, rcol2 - d02, at, rcol2 - dmin2) };
+                        tau_col = tau_col.min(tc);
+                    }
+                }
+            }
+
+            if tau_col <= T::one() {
+                // Ends at the collision, integrated to it.
+                let yc =
+                    if tau_col > T::zero() { rk4_step(dy, &y, &e.d, h * tau_col, &active).unwrap_or(y) } else { y };
+                t += hf * tau_col.to_f64();
+                finish(&mut out, &yc, t, &active, Status::Collided);
                 done = true;
                 break 'body;
             }
-            e = match dy.eval(&y, &active) {
-                Ok(v) => v,
-                Err(f) => {
-                    finish(&mut out, &y, t, &active, Status::from_fault(f));
+
+            if who != usize::MAX {
+                let he = h * tau_ev;
+                let te = t + hf * tau_ev.to_f64();
+                if R::ACTIVE {
+                    if let Ok(ee) = dy.eval(&ye, &active) {
+                        rec.record(te, dy, &ye, &ee, &active);
+                    }
+                }
+                for i in 0..n {
+                    if active[i] {
+                        out.path_length[i] += path_increment(&e, i, dy, &ye, &active, he);
+                    }
+                }
+                let r = [ye[4 * who] - dy.target[who][0], ye[4 * who + 1] - dy.target[who][1]];
+                out.arrival[who] = te;
+                out.arrived[who] = true;
+                let v2 = {
+                    let v0 = vel(&e, who);
+                    dot(v0, v0).to_f64().max(1e-300)
+                };
+                // The slope is per unit step fraction: d/dτ = h d/dt.
+                out.arrival_rate[who] = last_slope.to_f64() / hf / v2;
+                out.miss[who] = dot(r, r).sqrt().to_f64();
+                out.final_pos[who] = dy.position(&ye, who);
+                if dy.form == Form::Paper {
+                    match dy.paper_hamiltonian_after_arrival(&ye, &active, who) {
+                        Ok(hp) => {
+                            ye[crate::dynamics::PAPER_H] = hp;
+                            comp_e[crate::dynamics::PAPER_H] = T::zero();
+                        }
+                        Err(f) => {
+                            finish(&mut out, &ye, te, &active, Status::from_fault(f));
+                            done = true;
+                            break 'body;
+                        }
+                    }
+                }
+                active[who] = false;
+                out.steps += 1;
+                y = ye;
+                comp = comp_e;
+                t = te;
+                t_base = te;
+                since = 0;
+                if !active.iter().any(|&a| a) {
+                    finish(&mut out, &y, t, &active, Status::Ok);
                     done = true;
                     break 'body;
                 }
-            };
-            if !first_arrival_seen {
-                first_arrival_seen = true;
-                if dy.form == Form::Costate {
-                    out.h_after_first_arrival = dy.hamiltonian(&y, &active).map(|v| v.to_f64()).unwrap_or(f64::NAN);
-                } else if active[1] {
-                    out.h_after_first_arrival = y[crate::dynamics::PAPER_H].to_f64();
-                } else {
-                    // Vehicle 1 flies on alone: H = L − |λ1| V1 with |λ1| = −λx1 / cos ψ1.
-                    let m1 = -y[crate::dynamics::PAPER_LX1] / e.heading[0][0];
-                    out.h_after_first_arrival = (e.lag - m1 * dy.speed[0]).to_f64();
+                e = match dy.eval(&y, &active) {
+                    Ok(v) => v,
+                    Err(f) => {
+                        finish(&mut out, &y, t, &active, Status::from_fault(f));
+                        done = true;
+                        break 'body;
+                    }
+                };
+                if !first_arrival_seen {
+                    first_arrival_seen = true;
+                    if dy.form == Form::Costate {
+                        out.h_after_first_arrival = dy.hamiltonian(&y, &active).map(|v| v.to_f64()).unwrap_or(f64::NAN);
+                    } else if active[1] {
+                        out.h_after_first_arrival = y[crate::dynamics::PAPER_H].to_f64();
+                    } else {
+                        // Vehicle 1 flies on alone: H = L − |λ1| V1 with |λ1| = −λx1 / cos ψ1.
+                        let m1 = -y[crate::dynamics::PAPER_LX1] / e.heading[0][0];
+                        out.h_after_first_arrival = (e.lag - m1 * dy.speed[0]).to_f64();
+                    }
+                }
+                break 'body;
+            }
+
+            for i in 0..n {
+                if active[i] {
+                    let (a, b) = (vel(&e, i), vel(&e1, i));
+                    out.path_length[i] += 0.5 * hf * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64();
                 }
             }
-            break 'body;
-        }
-
-        for i in 0..n {
-            if active[i] {
-                let (a, b) = (vel(&e, i), vel(&e1, i));
-                out.path_length[i] += 0.5 * hf * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64();
+            std::mem::swap(&mut y, &mut y1);
+            std::mem::swap(&mut comp, &mut comp1);
+            std::mem::swap(&mut e, &mut e1);
+            since += 1;
+            t = t_base + since as f64 * set.dt;
+            out.steps += 1;
+            if R::ACTIVE {
+                rec.record(t, dy, &y, &e, &active);
             }
-        }
-        std::mem::swap(&mut y, &mut y1);
-        std::mem::swap(&mut comp, &mut comp1);
-        std::mem::swap(&mut e, &mut e1);
-        since += 1;
-        t = t_base + since as f64 * set.dt;
-        out.steps += 1;
-        if R::ACTIVE {
-            rec.record(t, dy, &y, &e, &active);
-        }
-
         }
         *self = Flight { out, active, y, comp, e, t_base, since, first_arrival_seen, done };
     }
 }
 
-fn finish_outcome<T: Real>(out: &mut Outcome, dy: &Dynamics<T>, y: &State<T>, t: f64, active: &[bool; MAX_VEHICLES], status: Status) {
+fn finish_outcome<T: Real>(
+    out: &mut Outcome,
+    dy: &Dynamics<T>,
+    y: &State<T>,
+    t: f64,
+    active: &[bool; MAX_VEHICLES],
+    status: Status,
+) {
     out.status = status;
     for i in 0..dy.n {
         if active[i] {
@@ -776,7 +826,14 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
 }
 
 /// Path length over a partial step, by the trapezoid rule on the horizontal speed.
-fn path_increment<T: Real>(e0: &Eval<T>, i: usize, dy: &Dynamics<T>, ye: &State<T>, active: &[bool; MAX_VEHICLES], he: T) -> f64 {
+fn path_increment<T: Real>(
+    e0: &Eval<T>,
+    i: usize,
+    dy: &Dynamics<T>,
+    ye: &State<T>,
+    active: &[bool; MAX_VEHICLES],
+    he: T,
+) -> f64 {
     let a = [e0.d[4 * i], e0.d[4 * i + 1]];
     let b = match dy.eval(ye, active) {
         Ok(ee) => [ee.d[4 * i], ee.d[4 * i + 1]],

@@ -5,15 +5,15 @@
 //! Data path: [`scenario`] → [`terrain`] → [`params`] (population) → [`dynamics`] +
 //! [`extremal`] (the kernel) → outputs.
 
+pub mod cpu;
 pub mod dynamics;
-pub mod evaluator;
 pub mod error;
+pub mod evaluator;
 pub mod extremal;
 pub mod gpu;
 pub mod params;
 pub mod population;
 pub mod problem;
-pub mod cpu;
 pub mod real;
 pub mod scenario;
 pub mod terrain;

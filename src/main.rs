@@ -44,7 +44,14 @@ fn finite(x: f64) -> serde_json::Value {
     }
 }
 
-fn outcome_json(pb: &Problem, p: &Params, o: &Outcome, backend: &str, adapter: &str, precision: &str) -> serde_json::Value {
+fn outcome_json(
+    pb: &Problem,
+    p: &Params,
+    o: &Outcome,
+    backend: &str,
+    adapter: &str,
+    precision: &str,
+) -> serde_json::Value {
     let n = o.n;
     json!({
         "params": {

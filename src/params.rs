@@ -79,9 +79,8 @@ impl StartGeometry {
         let mut active = [false; MAX_VEHICLES];
         active[..n].fill(true);
         let y = [0.0; NS];
-        let l0 = dy.running_cost(&y, &active).map_err(|_| {
-            Error::Terrain("a start lies off the terrain grid".into())
-        })?;
+        let l0 =
+            dy.running_cost(&y, &active).map_err(|_| Error::Terrain("a start lies off the terrain grid".into()))?;
         let mut g = StartGeometry {
             n,
             l0,
@@ -90,9 +89,9 @@ impl StartGeometry {
             e2: [[0.0; 2]; MAX_VEHICLES],
         };
         for i in 0..n {
-            let ts = dy.terrain_at::<false>(i, 0.0, 0.0).ok_or_else(|| {
-                Error::Terrain(format!("start of vehicle {} lies off the terrain grid", i + 1))
-            })?;
+            let ts = dy
+                .terrain_at::<false>(i, 0.0, 0.0)
+                .ok_or_else(|| Error::Terrain(format!("start of vehicle {} lies off the terrain grid", i + 1)))?;
             let (e1, e2) = dy.basis(ts.hx, ts.hy);
             g.e1[i] = e1;
             g.e2[i] = e2;

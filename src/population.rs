@@ -22,11 +22,8 @@ pub fn read_params_csv(path: &Path, geom: &StartGeometry) -> Result<Vec<Params>>
 
 pub fn parse_params_csv(text: &str, path: &Path, geom: &StartGeometry) -> Result<Vec<Params>> {
     let bad = |line: usize, message: String| Error::Params { path: path.to_path_buf(), line, message };
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .comment(Some(b'#'))
-        .flexible(true)
-        .from_reader(text.as_bytes());
+    let mut rdr =
+        csv::ReaderBuilder::new().trim(csv::Trim::All).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
     let header: Vec<String> = rdr
         .headers()
         .map_err(|e| bad(1, format!("cannot read the header: {e}")))?
@@ -37,15 +34,13 @@ pub fn parse_params_csv(text: &str, path: &Path, geom: &StartGeometry) -> Result
         ["s", "psi1", "psi2"] => Columns::Compact,
         ["lambda_x1", "psi1", "psi2"] => Columns::Paper,
         ["psi1"] => Columns::Alone,
-        other => {
-            return Err(bad(
-                1,
-                format!(
-                    "header {:?}: expected `s,psi1,psi2` or `lambda_x1,psi1,psi2` (two vehicles) or `psi1` (one vehicle)",
-                    other.join(",")
-                ),
-            ))
-        }
+        other => return Err(bad(
+            1,
+            format!(
+                "header {:?}: expected `s,psi1,psi2` or `lambda_x1,psi1,psi2` (two vehicles) or `psi1` (one vehicle)",
+                other.join(",")
+            ),
+        )),
     };
     let want_n = if cols == Columns::Alone { 1 } else { 2 };
     if want_n != geom.n {

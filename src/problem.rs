@@ -49,7 +49,11 @@ impl Problem {
         let mut settings = Settings::from_scenario(&scenario);
         if let Some(dt) = o.dt {
             if !(dt > 0.0 && dt <= 10.0) {
-                return Err(Error::BadParameter { name: "--dt", value: dt, expected: "must lie in (0, 10] seconds".into() });
+                return Err(Error::BadParameter {
+                    name: "--dt",
+                    value: dt,
+                    expected: "must lie in (0, 10] seconds".into(),
+                });
             }
             settings.dt = dt;
         }

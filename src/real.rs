@@ -3,9 +3,7 @@
 use std::fmt::Debug;
 
 /// A kernel scalar: `f32` (the GPU's precision) or `f64` (the reference and the polish).
-pub trait Real:
-    num_traits::Float + num_traits::FloatConst + Debug + Default + Send + Sync + 'static
-{
+pub trait Real: num_traits::Float + num_traits::FloatConst + Debug + Default + Send + Sync + 'static {
     /// Converts a constant; exact for f64, rounded to nearest for f32.
     fn c(x: f64) -> Self;
     fn to_f64(self) -> f64;

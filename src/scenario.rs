@@ -136,10 +136,7 @@ pub struct Vehicle {
 impl Vehicle {
     /// Straight-line lower bound on the flight time.
     pub fn straight_time(&self) -> f64 {
-        let (dx, dy) = (
-            self.target[0] - self.start[0],
-            self.target[1] - self.start[1],
-        );
+        let (dx, dy) = (self.target[0] - self.start[0], self.target[1] - self.start[1]);
         dx.hypot(dy) / self.speed
     }
 }
@@ -226,29 +223,21 @@ impl Check<'_> {
         }
     }
     fn msg(&self, m: impl Into<String>) -> Error {
-        Error::Scenario {
-            path: self.path.to_path_buf(),
-            message: m.into(),
-        }
+        Error::Scenario { path: self.path.to_path_buf(), message: m.into() }
     }
 }
 
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
         Self::parse(&text, path)
     }
 
     /// Parses scenario text; `path` is used in messages.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
-        let raw: RawScenario = toml::from_str(text).map_err(|e| Error::Scenario {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let raw: RawScenario = toml::from_str(text)
+            .map_err(|e| Error::Scenario { path: path.to_path_buf(), message: e.to_string().trim_end().to_string() })?;
         let c = Check { path };
         if let Some(e) = raw.terrain.extent {
             for v in e {
@@ -259,7 +248,8 @@ impl Scenario {
             }
         }
         let k = c.range("cost.K", raw.cost.k, (0.0..=1.0).contains(&raw.cost.k), "must lie in [0, 1]")?;
-        let w = c.range("cost.W", raw.cost.w, raw.cost.w >= 0.0, "must be ≥ 0 (squared length of the wanted separation)")?;
+        let w =
+            c.range("cost.W", raw.cost.w, raw.cost.w >= 0.0, "must be ≥ 0 (squared length of the wanted separation)")?;
         let h_ref = raw.cost.h_ref.unwrap_or(0.0);
         c.range("cost.h_ref", h_ref, true, "must be finite")?;
         let h_scale = raw.cost.h_scale.unwrap_or(1.0);
@@ -269,9 +259,19 @@ impl Scenario {
         let dt = ri.dt.unwrap_or(0.01);
         c.range("integration.dt", dt, dt > 0.0 && dt <= 10.0, "must lie in (0, 10] seconds")?;
         let t_max = ri.t_max.unwrap_or(120.0);
-        c.range("integration.t_max", t_max, t_max > 0.0 && t_max / dt <= 1e8, "must be > 0 and at most 1e8 steps of dt")?;
+        c.range(
+            "integration.t_max",
+            t_max,
+            t_max > 0.0 && t_max / dt <= 1e8,
+            "must be > 0 and at most 1e8 steps of dt",
+        )?;
         let capture_radius = ri.capture_radius.unwrap_or(0.0);
-        c.range("integration.capture_radius", capture_radius, capture_radius >= 0.0, "must be ≥ 0 (0: arrival by closest approach alone)")?;
+        c.range(
+            "integration.capture_radius",
+            capture_radius,
+            capture_radius >= 0.0,
+            "must be ≥ 0 (0: arrival by closest approach alone)",
+        )?;
         let collision_radius = ri.collision_radius.unwrap_or(1.0);
         c.range("integration.collision_radius", collision_radius, collision_radius >= 0.0, "must be ≥ 0")?;
 
@@ -286,9 +286,7 @@ impl Scenario {
 
         let nveh = raw.vehicles.len();
         if nveh == 0 || nveh > MAX_VEHICLES {
-            return Err(c.msg(format!(
-                "{nveh} [[vehicles]] tables; between 1 and {MAX_VEHICLES} are supported"
-            )));
+            return Err(c.msg(format!("{nveh} [[vehicles]] tables; between 1 and {MAX_VEHICLES} are supported")));
         }
         if (rr.arrival_gap.is_some() || rr.second_no_later == Some(true)) && nveh < 2 {
             return Err(c.msg("requirements.arrival_gap and second_no_later need two vehicles"));
@@ -355,10 +353,9 @@ impl Scenario {
                         (Some(s), None, None) => (s, s),
                         (None, Some(sx), Some(sy)) => (sx, sy),
                         _ => {
-                            return Err(c.msg(format!(
-                                "{}: give either sigma, or both sigma_x and sigma_y",
-                                key("sigma")
-                            )))
+                            return Err(
+                                c.msg(format!("{}: give either sigma, or both sigma_x and sigma_y", key("sigma")))
+                            )
                         }
                     };
                     c.range(&key("sigma_x"), sx, sx > 0.0, "must be > 0")?;
@@ -371,9 +368,9 @@ impl Scenario {
                 TerrainSpec::Hills(hills)
             }
             other => {
-                return Err(c.msg(format!(
-                    "terrain.kind = \"{other}\" is unknown; use \"flat\", \"plane\" or \"hills\""
-                )))
+                return Err(
+                    c.msg(format!("terrain.kind = \"{other}\" is unknown; use \"flat\", \"plane\" or \"hills\""))
+                )
             }
         };
 
@@ -381,9 +378,9 @@ impl Scenario {
         let model = raw.model.unwrap_or(Model::Simplified);
         Ok(Scenario {
             path: path.to_path_buf(),
-            name: raw.name.unwrap_or_else(|| {
-                path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
-            }),
+            name: raw
+                .name
+                .unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()),
             description: raw.description.unwrap_or_default(),
             units: raw.units.unwrap_or_else(|| "ft".into()),
             model,

@@ -96,12 +96,8 @@ pub fn bspline_weights<T: Real>(t: T) -> ([T; 4], [T; 4], [T; 4]) {
         (-three * t3 + three * t2 + three * t + one) * sixth,
         t3 * sixth,
     ];
-    let dw = [
-        -s * s * half,
-        (three * t2 - T::c(4.0) * t) * half,
-        (-three * t2 + T::c(2.0) * t + one) * half,
-        t2 * half,
-    ];
+    let dw =
+        [-s * s * half, (three * t2 - T::c(4.0) * t) * half, (-three * t2 + T::c(2.0) * t + one) * half, t2 * half];
     let d2w = [s, three * t - T::c(2.0), -three * t + one, t];
     (w, dw, d2w)
 }
@@ -124,15 +120,10 @@ impl Terrain {
             )));
         }
         if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
-            return Err(Error::Terrain(format!(
-                "grid spacing ({dx}, {dy}) must be positive and finite"
-            )));
+            return Err(Error::Terrain(format!("grid spacing ({dx}, {dy}) must be positive and finite")));
         }
         if heights.len() != nx * ny {
-            return Err(Error::Terrain(format!(
-                "{} heights for a {nx}×{ny} grid",
-                heights.len()
-            )));
+            return Err(Error::Terrain(format!("{} heights for a {nx}×{ny} grid", heights.len())));
         }
         if let Some(i) = heights.iter().position(|h| !h.is_finite()) {
             return Err(Error::Terrain(format!(
@@ -166,19 +157,7 @@ impl Terrain {
         }
         let is_flat = heights.iter().all(|&h| h == heights[0]);
         let coeffs_f32 = coeffs.iter().map(|&c| c as f32).collect();
-        Ok(Terrain {
-            x0,
-            y0,
-            dx,
-            dy,
-            nx,
-            ny,
-            heights,
-            coeffs_f64: coeffs,
-            coeffs_f32,
-            is_flat,
-            source: source.into(),
-        })
+        Ok(Terrain { x0, y0, dx, dy, nx, ny, heights, coeffs_f64: coeffs, coeffs_f32, is_flat, source: source.into() })
     }
 
     /// Samples a height function on a grid covering `[x_min, x_max] × [y_min, y_max]`.
@@ -192,9 +171,7 @@ impl Terrain {
         f: impl Fn(f64, f64) -> f64,
     ) -> Result<Self> {
         if !(spacing > 0.0 && spacing.is_finite()) {
-            return Err(Error::Terrain(format!(
-                "spacing {spacing} must be positive"
-            )));
+            return Err(Error::Terrain(format!("spacing {spacing} must be positive")));
         }
         let nx = ((x_max - x_min) / spacing).ceil() as usize + 1;
         let ny = ((y_max - y_min) / spacing).ceil() as usize + 1;
@@ -288,11 +265,7 @@ impl Terrain {
 
     /// Smallest and largest sample.
     pub fn min_max(&self) -> (f64, f64) {
-        self.heights
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &h| {
-                (lo.min(h), hi.max(h))
-            })
+        self.heights.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &h| (lo.min(h), hi.max(h)))
     }
 }
 
@@ -317,10 +290,7 @@ mod tests {
 
     #[test]
     fn reproduces_a_plane_to_the_edges() {
-        let t = Terrain::from_fn(-50.0, 50.0, 0.0, 80.0, 10.0, "plane", |x, y| {
-            3.0 + 0.2 * x - 0.1 * y
-        })
-        .unwrap();
+        let t = Terrain::from_fn(-50.0, 50.0, 0.0, 80.0, 10.0, "plane", |x, y| 3.0 + 0.2 * x - 0.1 * y).unwrap();
         for &(x, y) in &[(-50.0, 0.0), (-47.3, 3.1), (0.0, 40.0), (49.9, 79.9), (50.0, 80.0)] {
             let s = t.sample(x, y).unwrap();
             assert!((s.h - (3.0 + 0.2 * x - 0.1 * y)).abs() < 1e-11);

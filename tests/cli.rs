@@ -94,11 +94,14 @@ fn nan_or_out_of_range_parameter_is_refused() {
 #[test]
 fn unknown_scenario_key_is_named() {
     let d = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(common::scenario_path("collision-avoidance")).unwrap().replace("K = 0.0", "K = 0.0\nKK = 3.0");
+    let text = std::fs::read_to_string(common::scenario_path("collision-avoidance"))
+        .unwrap()
+        .replace("K = 0.0", "K = 0.0\nKK = 3.0");
     let sc = write(d.path(), "typo.toml", &text);
     let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n");
     fails_with(&["eval", &sc, "--params", &csv], &["typo.toml", "KK"]);
-    let text = std::fs::read_to_string(common::scenario_path("collision-avoidance")).unwrap().replace("K = 0.0", "K = 1.5");
+    let text =
+        std::fs::read_to_string(common::scenario_path("collision-avoidance")).unwrap().replace("K = 0.0", "K = 1.5");
     let sc = write(d.path(), "range.toml", &text);
     fails_with(&["eval", &sc, "--params", &csv], &["range.toml", "cost.K", "[0, 1]"]);
 }
@@ -118,6 +121,9 @@ fn start_outside_the_terrain_is_an_error_at_load() {
 fn paper_form_needs_the_simplified_model() {
     let d = tempfile::tempdir().unwrap();
     let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n");
-    fails_with(&["eval", &scenario("coordinated-arrival"), "--params", &csv, "--form", "paper"], &["--form paper", "simplified"]);
+    fails_with(
+        &["eval", &scenario("coordinated-arrival"), "--params", &csv, "--form", "paper"],
+        &["--form paper", "simplified"],
+    );
     fails_with(&["eval", &scenario("missing-file"), "--params", &csv], &["missing-file.toml"]);
 }

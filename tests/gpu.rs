@@ -78,33 +78,41 @@ fn compare(name: &str, pop: &[Params], gpu: &[Outcome], cpu: &[Outcome], referen
     // last-bit differences beyond it (seen: 1 of 760 LTP-over-hills candidates, 0.2 ft).
     if !bad.is_empty() {
         let path = dump(name, pop, gpu, cpu);
-        eprintln!("{name}: {} of {compared} outside the bound (both sides in {path}):\n{}", bad.len(), bad[..bad.len().min(10)].join("\n"));
-        assert!(bad.len() * 200 <= compared, "{name}: {} of {compared} candidates differ (both sides in {path})", bad.len());
+        eprintln!(
+            "{name}: {} of {compared} outside the bound (both sides in {path}):\n{}",
+            bad.len(),
+            bad[..bad.len().min(10)].join("\n")
+        );
+        assert!(
+            bad.len() * 200 <= compared,
+            "{name}: {} of {compared} candidates differ (both sides in {path})",
+            bad.len()
+        );
     }
     compared
 }
 
 fn differences(g: &Outcome, c: &Outcome, tol: &Tol) -> Vec<String> {
-        let mut why = Vec::new();
-        if g.status != c.status {
-            why.push(format!("status {:?} vs {:?}", g.status, c.status));
+    let mut why = Vec::new();
+    if g.status != c.status {
+        why.push(format!("status {:?} vs {:?}", g.status, c.status));
+    }
+    for i in 0..c.n {
+        if (g.arrival[i] - c.arrival[i]).abs() > tol.arrival {
+            why.push(format!("arrival[{i}] {} vs {}", g.arrival[i], c.arrival[i]));
         }
-        for i in 0..c.n {
-            if (g.arrival[i] - c.arrival[i]).abs() > tol.arrival {
-                why.push(format!("arrival[{i}] {} vs {}", g.arrival[i], c.arrival[i]));
-            }
-            let mt = tol.miss_abs.max(tol.miss_rel_path * c.path_length[i]);
-            // Off the grid the "miss" is the range where a stage point first left it, found
-            // by bisection on stage geometry; the exit time is compared, not that range.
-            let left = c.status == Status::LeftTerrain && !c.arrived[i];
-            if !left && (g.miss[i] - c.miss[i]).abs() > mt {
-                why.push(format!("miss[{i}] {} vs {} (tol {mt})", g.miss[i], c.miss[i]));
-            }
+        let mt = tol.miss_abs.max(tol.miss_rel_path * c.path_length[i]);
+        // Off the grid the "miss" is the range where a stage point first left it, found
+        // by bisection on stage geometry; the exit time is compared, not that range.
+        let left = c.status == Status::LeftTerrain && !c.arrived[i];
+        if !left && (g.miss[i] - c.miss[i]).abs() > mt {
+            why.push(format!("miss[{i}] {} vs {} (tol {mt})", g.miss[i], c.miss[i]));
         }
-        if c.n > 1 && (g.min_separation - c.min_separation).abs() > tol.sep {
-            why.push(format!("min_separation {} vs {}", g.min_separation, c.min_separation));
-        }
-        why
+    }
+    if c.n > 1 && (g.min_separation - c.min_separation).abs() > tol.sep {
+        why.push(format!("min_separation {} vs {}", g.min_separation, c.min_separation));
+    }
+    why
 }
 
 fn cases() -> Vec<(&'static str, Problem)> {
@@ -131,7 +139,16 @@ fn gpu_f32_matches_cpu_f64_and_f32() {
         let f32_ok: Vec<bool> = c32.iter().zip(&c64).map(|(a, b)| differences(a, b, &f64_tol).is_empty()).collect();
         let excluded = f32_ok.iter().zip(&c64).filter(|(ok, c)| !**ok && c.min_separation >= 10.0).count();
         let keep = |v: &[Outcome]| -> Vec<Outcome> {
-            v.iter().zip(&f32_ok).map(|(o, ok)| { let mut o = *o; if !ok { o.min_separation = 0.0; } o }).collect()
+            v.iter()
+                .zip(&f32_ok)
+                .map(|(o, ok)| {
+                    let mut o = *o;
+                    if !ok {
+                        o.min_separation = 0.0;
+                    }
+                    o
+                })
+                .collect()
         };
         let n64 = compare(&format!("{name}-f64"), &pop, &keep(&gpu), &keep(&c64), &c64, &f64_tol);
         eprintln!("{name}: {excluded} candidates beyond f32's reach of the f64 bound (CPU f32 misses it too)");

@@ -240,7 +240,9 @@ impl Recorder<f64> for PositionsAt {
 
 /// Largest position difference between the two forms at t = 1 s (before any arrival).
 fn max_form_difference(pb: &Problem, dt: f64, cands: &[Params]) -> f64 {
-    let over = |form| Problem::new(pb.scenario.clone(), Overrides { form: Some(form), dt: Some(dt), ..Default::default() }).unwrap();
+    let over = |form| {
+        Problem::new(pb.scenario.clone(), Overrides { form: Some(form), dt: Some(dt), ..Default::default() }).unwrap()
+    };
     let (c, p) = (over(Form::Costate), over(Form::Paper));
     let mut worst: f64 = 0.0;
     for q in cands {
@@ -270,7 +272,10 @@ fn paper_form_matches_costate_form_and_converges() {
     assert!(cands.len() >= 3, "only {} candidates away from the singularity", cands.len());
     let dt = pb.settings.dt;
     // Final states (arrival events included) agree within 1e-4 ft at the default dt.
-    let (c, p) = (pb.clone(), Problem::new(pb.scenario.clone(), Overrides { form: Some(Form::Paper), ..Default::default() }).unwrap());
+    let (c, p) = (
+        pb.clone(),
+        Problem::new(pb.scenario.clone(), Overrides { form: Some(Form::Paper), ..Default::default() }).unwrap(),
+    );
     for q in &cands {
         let (a, b) = (run(&c, q), run(&p, q));
         assert_eq!(a.status, b.status);
@@ -288,7 +293,12 @@ fn paper_form_matches_costate_form_and_converges() {
     assert!(seq[0] <= 1e-4, "forms differ by {:e} ft at dt = {dt}", seq[0]);
     for w in seq.windows(2) {
         let ratio = w[0] / w[1];
-        assert!((13.0..=19.0).contains(&ratio), "difference {:e} → {:e} when dt halves: ratio {ratio:.2}, RK4 gives ≈ 16", w[0], w[1]);
+        assert!(
+            (13.0..=19.0).contains(&ratio),
+            "difference {:e} → {:e} when dt halves: ratio {ratio:.2}, RK4 gives ≈ 16",
+            w[0],
+            w[1]
+        );
     }
 }
 
@@ -345,7 +355,11 @@ fn ltp_climb_along_a_plane_takes_the_closed_form_time() {
 }
 
 fn dt_halving(pb: &Problem) {
-    let half = Problem::new(pb.scenario.clone(), Overrides { model: Some(pb.model), form: Some(pb.form), dt: Some(pb.settings.dt / 2.0) }).unwrap();
+    let half = Problem::new(
+        pb.scenario.clone(),
+        Overrides { model: Some(pb.model), form: Some(pb.form), dt: Some(pb.settings.dt / 2.0) },
+    )
+    .unwrap();
     let mut checked = 0;
     for p in random_population(&pb.geom, 300, 5) {
         let a = run(pb, &p);
@@ -355,8 +369,20 @@ fn dt_halving(pb: &Problem) {
         let b = run(&half, &p);
         assert_eq!(a.status, b.status);
         for i in 0..a.n {
-            assert!((a.arrival[i] - b.arrival[i]).abs() <= 1e-4, "{}: {p:?} arrival {} vs {}", pb.scenario.name, a.arrival[i], b.arrival[i]);
-            assert!((a.miss[i] - b.miss[i]).abs() <= 1e-3, "{}: {p:?} miss {} vs {}", pb.scenario.name, a.miss[i], b.miss[i]);
+            assert!(
+                (a.arrival[i] - b.arrival[i]).abs() <= 1e-4,
+                "{}: {p:?} arrival {} vs {}",
+                pb.scenario.name,
+                a.arrival[i],
+                b.arrival[i]
+            );
+            assert!(
+                (a.miss[i] - b.miss[i]).abs() <= 1e-3,
+                "{}: {p:?} miss {} vs {}",
+                pb.scenario.name,
+                a.miss[i],
+                b.miss[i]
+            );
         }
         checked += 1;
         if checked == 6 {
@@ -368,7 +394,9 @@ fn dt_halving(pb: &Problem) {
 
 #[test]
 fn dt_halving_changes_little_at_the_default_step() {
-    for name in ["collision-avoidance", "passing", "collision-avoidance-w1000", "passing-overtake", "coordinated-arrival"] {
+    for name in
+        ["collision-avoidance", "passing", "collision-avoidance-w1000", "passing-overtake", "coordinated-arrival"]
+    {
         for model in [Model::Simplified, Model::Ltp] {
             dt_halving(&load(name, Overrides { model: Some(model), ..Default::default() }));
         }
@@ -394,7 +422,10 @@ fn compact_and_paper_parameters_convert_both_ways() {
             assert!(h.abs() < 1e-12 * pb.geom.l0, "H(0) = {h}");
             let e = d.eval(&y, &active).unwrap();
             for i in 0..2 {
-                assert!((e.heading[i][0] - p.psi[i].cos()).abs() < 1e-12 && (e.heading[i][1] - p.psi[i].sin()).abs() < 1e-12);
+                assert!(
+                    (e.heading[i][0] - p.psi[i].cos()).abs() < 1e-12
+                        && (e.heading[i][1] - p.psi[i].sin()).abs() < 1e-12
+                );
             }
         }
     }

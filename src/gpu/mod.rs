@@ -27,7 +27,6 @@ use crate::scenario::{Form, Model, MAX_VEHICLES};
 /// The kernel after `#import` expansion (done and validated by build.rs).
 pub const INTEGRATE_WGSL: &str = include_str!(concat!(env!("OUT_DIR"), "/integrate.wgsl"));
 
-
 /// How the work is split into dispatches.
 #[derive(Clone, Copy, Debug)]
 pub struct Split {
@@ -108,7 +107,9 @@ impl GpuContext {
                 adapters
                     .into_iter()
                     .find(|a| a.get_info().name.to_lowercase().contains(&want.to_lowercase()))
-                    .ok_or_else(|| Error::Gpu(format!("WGPU_ADAPTER_NAME={want} matches no adapter; found {names:?}")))?
+                    .ok_or_else(|| {
+                        Error::Gpu(format!("WGPU_ADAPTER_NAME={want} matches no adapter; found {names:?}"))
+                    })?
             }
             _ => instance
                 .request_adapter(&wgpu::RequestAdapterOptions {
@@ -116,7 +117,11 @@ impl GpuContext {
                     ..Default::default()
                 })
                 .await
-                .map_err(|e| Error::Gpu(format!("no GPU adapter: {e} (install mesa-vulkan-drivers for lavapipe, or use --backend cpu)")))?,
+                .map_err(|e| {
+                    Error::Gpu(format!(
+                        "no GPU adapter: {e} (install mesa-vulkan-drivers for lavapipe, or use --backend cpu)"
+                    ))
+                })?,
         };
         let info = adapter.get_info();
         let limits = adapter.limits();
@@ -235,7 +240,10 @@ impl GpuContext {
             layout: Some(&self.pipeline_layout),
             module: &self.module,
             entry_point: Some("main"),
-            compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, zero_initialize_workgroup_memory: false },
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                zero_initialize_workgroup_memory: false,
+            },
             cache: None,
         });
         // Pipeline creation is lazy on some drivers: wait for it so the timing is honest.
@@ -308,7 +316,9 @@ impl GpuContext {
         let cap = n.next_power_of_two().max(256).min(self.max_batch().max(n));
         let chunk_capacity = chunks.max(1).next_power_of_two();
         let d = &self.device;
-        let mk = |label, size: u64, usage| d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
+        let mk = |label, size: u64, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
         use wgpu::BufferUsages as U;
         let init = mk("init", (cap * init_stride as usize * 16) as u64, U::STORAGE | U::COPY_DST);
         let states = mk("states", (cap * std::mem::size_of::<GpuState>()) as u64, U::STORAGE);
@@ -340,7 +350,18 @@ impl GpuContext {
                 }),
             }],
         });
-        self.buffers = Some(Buffers { capacity: cap, init_stride, init, _states: states, results, staging, chunks: chunk_buf, chunk_capacity, bind0, bind1 });
+        self.buffers = Some(Buffers {
+            capacity: cap,
+            init_stride,
+            init,
+            _states: states,
+            results,
+            staging,
+            chunks: chunk_buf,
+            chunk_capacity,
+            bind0,
+            bind1,
+        });
     }
 
     /// Integrates a population (f32, costate form) and returns one outcome per candidate.
@@ -352,7 +373,10 @@ impl GpuContext {
             });
         }
         if self.lost.load(Ordering::SeqCst) {
-            return Err(Error::Gpu(format!("the device {} was lost; restart noe or use --backend cpu", self.info.name)));
+            return Err(Error::Gpu(format!(
+                "the device {} was lost; restart noe or use --backend cpu",
+                self.info.name
+            )));
         }
         self.upload_terrain(pb)?;
         let batch = self.max_batch().max(1);
@@ -411,7 +435,10 @@ impl GpuContext {
             self.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&prob));
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
-                let mut cp = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("integrate"), timestamp_writes: None });
+                let mut cp = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("integrate"),
+                    timestamp_writes: None,
+                });
                 cp.set_pipeline(&pipeline);
                 cp.set_bind_group(0, &b.bind0, &[]);
                 for c in 0..nchunks {
@@ -440,9 +467,13 @@ impl GpuContext {
     }
 
     fn wait(&self) -> Result<()> {
-        let r = self.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: Some(Duration::from_secs(120)) });
+        let r =
+            self.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: Some(Duration::from_secs(120)) });
         if self.lost.load(Ordering::SeqCst) {
-            return Err(Error::Gpu(format!("the device {} was lost during the batch; use --backend cpu or a smaller population", self.info.name)));
+            return Err(Error::Gpu(format!(
+                "the device {} was lost during the batch; use --backend cpu or a smaller population",
+                self.info.name
+            )));
         }
         r.map(|_| ()).map_err(|e| Error::Gpu(format!("waiting for {}: {e}", self.info.name)))
     }
@@ -497,8 +528,12 @@ pub fn problem_uniform(pb: &Problem, dy: &crate::dynamics::Dynamics<f32>, budget
 }
 
 fn outcome(dy: &crate::dynamics::Dynamics<f32>, r: &GpuResult) -> Result<Outcome> {
-    let status = Status::from_code(r.status)
-        .ok_or_else(|| Error::Gpu(format!("a candidate ended with status code {:#x} after {} steps: the passes ran out (internal error) c2={} c1={}", r.status, r.steps, r.c2, r.c1)))?;
+    let status = Status::from_code(r.status).ok_or_else(|| {
+        Error::Gpu(format!(
+            "a candidate ended with status code {:#x} after {} steps: the passes ran out (internal error) c2={} c1={}",
+            r.status, r.steps, r.c2, r.c1
+        ))
+    })?;
     let n = dy.n;
     let mut o = Outcome {
         status,

@@ -26,7 +26,8 @@ fn expand(source: &str, root: &Path, seen: &mut HashSet<String>, out: &mut Strin
             }
             if seen.insert(name.to_string()) {
                 let path = root.join(format!("{name}.wgsl"));
-                let text = std::fs::read_to_string(&path).map_err(|e| format!("#import {name}: {}: {e}", path.display()))?;
+                let text =
+                    std::fs::read_to_string(&path).map_err(|e| format!("#import {name}: {}: {e}", path.display()))?;
                 out.push_str(&format!("// ---- begin {name} ----\n"));
                 expand(&text, root, seen, out, depth + 1)?;
                 out.push_str(&format!("// ---- end {name} ----\n"));
