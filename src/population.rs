@@ -34,13 +34,15 @@ pub fn parse_params_csv(text: &str, path: &Path, geom: &StartGeometry) -> Result
         ["s", "psi1", "psi2"] => Columns::Compact,
         ["lambda_x1", "psi1", "psi2"] => Columns::Paper,
         ["psi1"] => Columns::Alone,
-        other => return Err(bad(
-            1,
-            format!(
+        other => {
+            return Err(bad(
+                1,
+                format!(
                 "header {:?}: expected `s,psi1,psi2` or `lambda_x1,psi1,psi2` (two vehicles) or `psi1` (one vehicle)",
                 other.join(",")
             ),
-        )),
+            ))
+        }
     };
     let want_n = if cols == Columns::Alone { 1 } else { 2 };
     if want_n != geom.n {
