@@ -24,15 +24,30 @@ fn main() {
             Ok(s) => s,
             Err(e) => panic!("shaders/{name}: {e}"),
         };
-        let module = match naga::front::wgsl::parse_str(&full) {
-            Ok(m) => m,
-            Err(e) => panic!("shaders/{name} does not parse:\n{}", e.emit_to_string_with_path(&full, &name)),
-        };
-        let mut v =
-            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default());
-        if let Err(e) = v.validate(&module) {
-            panic!("shaders/{name} does not validate:\n{}", e.emit_to_string_with_path(&full, &name));
+        // One variant per vehicle count (the per-vehicle loops unrolled).
+        let stem = name.trim_end_matches(".wgsl");
+        for nv in 1..=4u32 {
+            let variant = match preprocess::specialise(&full, nv) {
+                Ok(s) => s,
+                Err(e) => panic!("shaders/{name}: {e}"),
+            };
+            let vname = format!("{stem}.nv{nv}.wgsl");
+            let module = match naga::front::wgsl::parse_str(&variant) {
+                Ok(m) => m,
+                Err(e) => panic!(
+                    "shaders/{name} (NV = {nv}) does not parse:\n{}",
+                    e.emit_to_string_with_path(&variant, &vname)
+                ),
+            };
+            let mut v =
+                naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default());
+            if let Err(e) = v.validate(&module) {
+                panic!(
+                    "shaders/{name} (NV = {nv}) does not validate:\n{}",
+                    e.emit_to_string_with_path(&variant, &vname)
+                );
+            }
+            std::fs::write(out.join(&vname), variant).unwrap();
         }
-        std::fs::write(out.join(&name), full).unwrap();
     }
 }

@@ -12,34 +12,44 @@
 @group(0) @binding(2) var<storage, read> init: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> states: array<CandState>;
 @group(0) @binding(4) var<storage, read_write> results: array<CandResult>;
+@group(0) @binding(5) var<storage, read_write> running: atomic<u32>;
 @group(1) @binding(0) var<uniform> chunk: Chunk;
 
 #import shared/terrain
 #import shared/dynamics
 #import shared/events
 
-var<private> RK_OUT: St;
 var<private> R: CandResult;
 
-// One classical RK4 step from (y, k1 = f(y)) into RK_OUT.
-fn rk4(y: St, k1: St, h: f32, alive: u32) -> u32 {
+struct Rk {
+    y: St,
+    fault: u32,
+}
+
+// One classical RK4 step from (y, k1 = f(y)).
+fn rk4(y: St, k1: St, h: f32, alive: u32) -> Rk {
+    var r: Rk;
     let half = 0.5 * h;
-    var f = eval(axpy(y, half, k1), alive);
-    if (f != NO_FAULT) {
-        return f;
+    var ev = eval(axpy(y, half, k1), alive);
+    if (ev.fault != NO_FAULT) {
+        r.fault = ev.fault;
+        return r;
     }
-    var acc = axpy(k1, 2.0, D);
-    f = eval(axpy(y, half, D), alive);
-    if (f != NO_FAULT) {
-        return f;
+    var acc = axpy(k1, 2.0, ev.d);
+    ev = eval(axpy(y, half, ev.d), alive);
+    if (ev.fault != NO_FAULT) {
+        r.fault = ev.fault;
+        return r;
     }
-    acc = axpy(acc, 2.0, D);
-    f = eval(axpy(y, h, D), alive);
-    if (f != NO_FAULT) {
-        return f;
+    acc = axpy(acc, 2.0, ev.d);
+    ev = eval(axpy(y, h, ev.d), alive);
+    if (ev.fault != NO_FAULT) {
+        r.fault = ev.fault;
+        return r;
     }
-    RK_OUT = axpy(y, h / 6.0, axpy(acc, 1.0, D));
-    return NO_FAULT;
+    r.y = axpy(y, h / 6.0, axpy(acc, 1.0, ev.d));
+    r.fault = NO_FAULT;
+    return r;
 }
 
 fn pos(y: St, i: u32) -> vec2<f32> {
@@ -52,7 +62,8 @@ fn vel(k: St, i: u32) -> vec2<f32> {
 
 fn finish(y: St, t: f32, alive: u32, status: u32) {
     R.status = status;
-    for (var i = 0u; i < NV; i = i + 1u) {
+    #for i in 0..NV
+    {
         if (is_active(alive, i)) {
             R.arrival[i] = t;
             let r = pos(y, i) - P.veh[i].xy;
@@ -60,6 +71,7 @@ fn finish(y: St, t: f32, alive: u32, status: u32) {
             set_final(i, pos(y, i));
         }
     }
+    #endfor
     R.c1 = y.c.x;
     R.c2 = y.c.y;
 }
@@ -79,6 +91,38 @@ fn speed_of(k: St, i: u32) -> f32 {
     return length(k.v[i].xy);
 }
 
+// Whether the step (y, k0) → (y1, k1) holds something the plain step does not handle: an
+// arrival, a capture, a closest approach of a pair inside the step, or a collision.
+// Mirrors `Flight::has_event` (src/extremal.rs).
+fn has_event(y: St, k0: St, y1: St, k1: St, alive: u32) -> bool {
+    var ev = false;
+    #for i in 0..NV
+    {
+        if (is_active(alive, i)) {
+            let tg = P.veh[i].xy;
+            let r0 = pos(y, i) - tg;
+            let r1 = pos(y1, i) - tg;
+            let g0 = dot(r0, vel(k0, i));
+            let g1 = dot(r1, vel(k1, i));
+            ev = ev || (g0 < 0.0 && g1 >= 0.0) || (P.rc2 > 0.0 && dot(r1, r1) <= P.rc2);
+            #for j in i+1..NV
+            {
+                if (is_active(alive, j)) {
+                    let off = P.offs[4u * i + j].xy;
+                    let d0 = off + pos(y, i) - pos(y, j);
+                    let d1 = off + pos(y1, i) - pos(y1, j);
+                    let w0 = vel(k0, i) - vel(k0, j);
+                    let w1 = vel(k1, i) - vel(k1, j);
+                    ev = ev || (dot(d0, w0) < 0.0 && dot(d1, w1) > 0.0) || dot(d1, d1) < P.rcol2;
+                }
+            }
+            #endfor
+        }
+    }
+    #endfor
+    return ev;
+}
+
 // Workgroup size, set by the host (GpuContext::workgroup).
 override WG: u32 = 64u;
 
@@ -91,10 +135,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var st: CandState;
     var y: St;
     if (P.first_pass != 0u) {
-        for (var i = 0u; i < NV; i = i + 1u) {
+        #for i in 0..NV
+        {
             let l = init[idx * P.init_stride + i / 2u];
             y.v[i] = vec4<f32>(0.0, 0.0, select(l.xy, l.zw, (i & 1u) == 1u));
         }
+        #endfor
         st.t = 0.0;
         st.alive = (1u << NV) - 1u;
         st.status = STATUS_RUNNING;
@@ -120,9 +166,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             return;
         }
         R = results[idx];
-        for (var i = 0u; i < NV; i = i + 1u) {
+        #for i in 0..NV
+        {
             y.v[i] = vec4<f32>(st.y[4u * i], st.y[4u * i + 1u], st.y[4u * i + 2u], st.y[4u * i + 3u]);
         }
+        #endfor
         y.c = vec2<f32>(st.y[C1], st.y[C2]);
     }
     // Time as (time of the last event) + (steps since) × dt: one rounding, not thousands.
@@ -133,22 +181,77 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var first_seen = st.first_seen;
     var status = STATUS_RUNNING;
 
-    var f = eval(y, alive);
+    var D: St;
+    var LAG = 0.0;
+    var RK_OUT: St;
+    var f = NO_FAULT;
+    {
+        let ev = eval(y, alive);
+        f = ev.fault;
+        D = ev.d;
+        LAG = ev.lag;
+    }
     if (f != NO_FAULT) {
         finish(y, t_base + f32(since) * P.dt, alive, f);
         status = f;
     }
     var e0 = D;
     if (P.first_pass != 0u && status == STATUS_RUNNING) {
-        for (var i = 0u; i < NV; i = i + 1u) {
-            for (var j = i + 1u; j < NV; j = j + 1u) {
+        #for i in 0..NV
+        {
+            #for j in i+1..NV
+            {
                 let d = P.offs[4u * i + j].xy + pos(y, i) - pos(y, j);
                 R.min_sep = min(R.min_sep, sqrt(dot(d, d)));
             }
+            #endfor
         }
+        #endfor
     }
     let rcol2 = P.rcol2;
     var iters = 0u;
+    // Plain steps, kept apart from the event code: on SIMD drivers (llvmpipe) a branch in
+    // the step loop costs its whole body whenever one lane takes it, and the event code
+    // (Newton, bisection, roots: a dozen RK4 sub-steps) dwarfs a step. A lane whose step
+    // holds an event leaves the loop; the general step below handles it once per pass.
+    loop {
+        if (status != STATUS_RUNNING || iters >= P.budget) {
+            break;
+        }
+        let t = t_base + f32(since) * P.dt;
+        if (P.t_max - t < P.dt) {
+            break;
+        }
+        let rk = rk4(y, e0, P.dt, alive);
+        if (rk.fault != NO_FAULT) {
+            break;
+        }
+        let ev = eval(rk.y, alive);
+        if (ev.fault != NO_FAULT || has_event(y, e0, rk.y, ev.d, alive)) {
+            break;
+        }
+        #for i in 0..NV
+        {
+            if (is_active(alive, i)) {
+                R.path[i] = R.path[i] + 0.5 * P.dt * (speed_of(e0, i) + speed_of(ev.d, i));
+                #for j in i+1..NV
+                {
+                    if (is_active(alive, j)) {
+                        let d1 = P.offs[4u * i + j].xy + pos(rk.y, i) - pos(rk.y, j);
+                        R.min_sep = min(R.min_sep, sqrt(dot(d1, d1)));
+                    }
+                }
+                #endfor
+            }
+        }
+        #endfor
+        y = rk.y;
+        e0 = ev.d;
+        since = since + 1u;
+        steps = steps + 1u;
+        iters = iters + 1u;
+    }
+    // The general step: events located and split, faults, t_max (once per pass).
     loop {
         if (status != STATUS_RUNNING || iters >= P.budget) {
             break;
@@ -162,9 +265,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             break;
         }
         let h = min(P.dt, remaining);
-        f = rk4(y, e0, h, alive);
+        {
+            let rk = rk4(y, e0, h, alive);
+            f = rk.fault;
+            RK_OUT = rk.y;
+        }
         if (f == NO_FAULT) {
-            f = eval(RK_OUT, alive);
+            {
+                let ev = eval(RK_OUT, alive);
+                f = ev.fault;
+                D = ev.d;
+                LAG = ev.lag;
+            }
         }
         if (f != NO_FAULT) {
             if (f == STATUS_LEFT_TERRAIN) {
@@ -177,9 +289,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                     if (mid <= lo || mid >= hi) {
                         break;
                     }
-                    var inside = rk4(y, e0, h * mid, alive);
+                    var inside = NO_FAULT;
+                    {
+                        let rk = rk4(y, e0, h * mid, alive);
+                        inside = rk.fault;
+                        RK_OUT = rk.y;
+                    }
                     if (inside == NO_FAULT) {
-                        inside = eval(RK_OUT, alive);
+                        {
+                            let ev = eval(RK_OUT, alive);
+                            inside = ev.fault;
+                            D = ev.d;
+                            LAG = ev.lag;
+                        }
                     }
                     if (inside == NO_FAULT) {
                         lo = mid;
@@ -201,7 +323,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // Arrivals: the earliest event fraction in (0, 1].
         var tau_ev = 2.0;
         var who = 99u;
-        for (var i = 0u; i < NV; i = i + 1u) {
+        #for i in 0..NV
+        {
             if (is_active(alive, i)) {
                 let tg = P.veh[i].xy;
                 let r0 = pos(y, i) - tg;
@@ -226,6 +349,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 }
             }
         }
+        #endfor
         // Refine the arrival time first, so that the separation below is taken up to it.
         var ye = y;
         if (who != 99u) {
@@ -241,10 +365,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             var ok = false;
             var fault = NO_FAULT;
             for (var it = 0; it < 3; it = it + 1) {
-                fault = rk4(y, e0, h * tau_ev, alive);
+                {
+                    let rk = rk4(y, e0, h * tau_ev, alive);
+                    fault = rk.fault;
+                    RK_OUT = rk.y;
+                }
                 if (fault == NO_FAULT) {
                     ye = RK_OUT;
-                    fault = eval(ye, alive);
+                    {
+                        let ev = eval(ye, alive);
+                        fault = ev.fault;
+                        D = ev.d;
+                        LAG = ev.lag;
+                    }
                 }
                 if (fault != NO_FAULT) {
                     break;
@@ -276,7 +409,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 break;
             }
             if (!ok) {
-                if (rk4(y, e0, h * tau_ev, alive) != NO_FAULT) {
+                let rk = rk4(y, e0, h * tau_ev, alive);
+                RK_OUT = rk.y;
+                if (rk.fault != NO_FAULT) {
                     finish(y, t, alive, STATUS_SINGULAR);
                     status = STATUS_SINGULAR;
                     break;
@@ -288,9 +423,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
         // Separation over [0, lim] of the step, from the Hermite interpolant of each pair.
         var tau_col = 2.0;
-        for (var i = 0u; i < NV; i = i + 1u) {
+        #for i in 0..NV
+        {
             if (is_active(alive, i)) {
-                for (var j = i + 1u; j < NV; j = j + 1u) {
+                #for j in i+1..NV
+                {
                     if (is_active(alive, j)) {
                         let off = P.offs[4u * i + j].xy;
                         let d0 = off + pos(y, i) - pos(y, j);
@@ -327,13 +464,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                         }
                     }
                 }
+                #endfor
             }
         }
+        #endfor
 
         if (tau_col <= 1.0) {
             var yc = y;
             if (tau_col > 0.0) {
-                if (rk4(y, e0, h * tau_col, alive) == NO_FAULT) {
+                let rk = rk4(y, e0, h * tau_col, alive);
+                RK_OUT = rk.y;
+                if (rk.fault == NO_FAULT) {
                     yc = RK_OUT;
                 }
             }
@@ -345,9 +486,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (who != 99u) {
             let he = h * tau_ev;
             let te = t + he;
-            f = eval(ye, alive);
+            {
+                let ev = eval(ye, alive);
+                f = ev.fault;
+                D = ev.d;
+                LAG = ev.lag;
+            }
             let ke = D;
-            for (var i = 0u; i < NV; i = i + 1u) {
+            #for i in 0..NV
+            {
                 if (is_active(alive, i)) {
                     var b = speed_of(e0, i);
                     if (f == NO_FAULT) {
@@ -356,6 +503,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                     R.path[i] = R.path[i] + 0.5 * he * (speed_of(e0, i) + b);
                 }
             }
+            #endfor
             let r = pos(ye, who) - P.veh[who].xy;
             R.arrival[who] = te;
             R.arrived = R.arrived | (1u << who);
@@ -371,7 +519,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 status = STATUS_OK;
                 break;
             }
-            f = eval(y, alive);
+            {
+                let ev = eval(y, alive);
+                f = ev.fault;
+                D = ev.d;
+                LAG = ev.lag;
+            }
             if (f != NO_FAULT) {
                 finish(y, te, alive, f);
                 status = f;
@@ -380,28 +533,34 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             e0 = D;
             if (first_seen == 0u) {
                 first_seen = 1u;
-                R.h_after = hamiltonian(y, alive);
+                R.h_after = hamiltonian(y, alive, Ev(D, LAG, NO_FAULT));
                 R.pad = 1.0;
             }
-            continue;
+            break;
         }
 
-        for (var i = 0u; i < NV; i = i + 1u) {
+        #for i in 0..NV
+        {
             if (is_active(alive, i)) {
                 R.path[i] = R.path[i] + 0.5 * h * (speed_of(e0, i) + speed_of(e1, i));
             }
         }
+        #endfor
         y = y1;
         e0 = e1;
         since = since + 1u;
         steps = steps + 1u;
+    
+        break;
     }
-    for (var i = 0u; i < NV; i = i + 1u) {
+    #for i in 0..NV
+    {
         st.y[4u * i] = y.v[i].x;
         st.y[4u * i + 1u] = y.v[i].y;
         st.y[4u * i + 2u] = y.v[i].z;
         st.y[4u * i + 3u] = y.v[i].w;
     }
+    #endfor
     st.y[C1] = y.c.x;
     st.y[C2] = y.c.y;
     st.t = t_base;
@@ -413,4 +572,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     R.steps = steps;
     states[idx] = st;
     results[idx] = R;
+    if (status == STATUS_RUNNING) {
+        atomicAdd(&running, 1u);
+    }
 }

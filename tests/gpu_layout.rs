@@ -4,7 +4,7 @@
 use noe::gpu::types::*;
 
 fn layout_of(name: &str) -> (u32, Vec<(String, u32)>) {
-    let module = naga::front::wgsl::parse_str(noe::gpu::INTEGRATE_WGSL).expect("kernel parses");
+    let module = naga::front::wgsl::parse_str(noe::gpu::integrate_wgsl(2)).expect("kernel parses");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
     for (h, ty) in module.types.iter() {

@@ -15,9 +15,14 @@ struct St {
     c: vec2<f32>,
 }
 
-// The derivative written by eval(), with the running cost.
-var<private> D: St;
-var<private> LAG: f32;
+// The right-hand side at a state, the running cost, and NO_FAULT or the status that ends
+// the candidate. Returned by value: drivers keep it in registers, where a private global
+// was memory indexed lane by lane.
+struct Ev {
+    d: St,
+    lag: f32,
+    fault: u32,
+}
 
 fn is_active(alive: u32, i: u32) -> bool {
     return ((alive >> i) & 1u) != 0u;
@@ -25,9 +30,11 @@ fn is_active(alive: u32, i: u32) -> bool {
 
 fn axpy(y: St, h: f32, k: St) -> St {
     var o: St;
-    for (var i = 0u; i < NV; i = i + 1u) {
+    #for i in 0..NV
+    {
         o.v[i] = y.v[i] + h * k.v[i];
     }
+    #endfor
     o.c = y.c + h * k.c;
     return o;
 }
@@ -60,14 +67,15 @@ fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample) -> vec4<f32> {
     return vec4<f32>(ap * ts.hxx, ap * ts.hxy, bp * ts.hxx + bq * ts.hxy, bp * ts.hxy + bq * ts.hyy);
 }
 
-// Writes D and LAG; returns NO_FAULT or the status that ends the candidate.
-fn eval(y: St, alive: u32) -> u32 {
+fn eval(y: St, alive: u32) -> Ev {
+    var r: Ev;
     var d: St;
     var mask = 0.0;
     // Faults are recorded, not returned from inside the loop, so that the loop stays simple
     // enough for the driver to unroll; the first fault in vehicle order wins (as on the CPU).
     var fault = NO_FAULT;
-    for (var i = 0u; i < NV; i = i + 1u) {
+    #for i in 0..NV
+    {
         if (is_active(alive, i)) {
             let rx = y.v[i].x;
             let ry = y.v[i].y;
@@ -107,11 +115,14 @@ fn eval(y: St, alive: u32) -> u32 {
             d.v[i] = vec4<f32>(v * (c * e1.x + s * e2.x), v * (c * e1.y + s * e2.y), dl.x, dl.y);
         }
     }
+    #endfor
     // Collision terms W/dij and their costate rates 2W (pi − pj)/dij².
     let two_w = 2.0 * P.w;
     var sum = 0.0;
-    for (var i = 0u; i < NV; i = i + 1u) {
-        for (var j = i + 1u; j < NV; j = j + 1u) {
+    #for i in 0..NV
+    {
+        #for j in i+1..NV
+        {
             if (is_active(alive, i) && is_active(alive, j)) {
                 let dx = P.offs[4u * i + j].x + (y.v[i].x - y.v[j].x);
                 let dy = P.offs[4u * i + j].y + (y.v[i].y - y.v[j].y);
@@ -123,25 +134,31 @@ fn eval(y: St, alive: u32) -> u32 {
                 d.v[j] = d.v[j] - vec4<f32>(0.0, 0.0, f * dx, f * dy);
             }
         }
+        #endfor
     }
+    #endfor
     if (fault != NO_FAULT) {
-        return fault;
+        r.fault = fault;
+        return r;
     }
     let coll = P.w * sum;
     let time_and_mask = (1.0 - P.k) + P.k * mask;
     d.c = vec2<f32>(time_and_mask, coll);
-    D = d;
-    LAG = time_and_mask + coll;
-    return NO_FAULT;
+    r.d = d;
+    r.lag = time_and_mask + coll;
+    r.fault = NO_FAULT;
+    return r;
 }
 
-// H = L + Σ λi·vi (after eval at y).
-fn hamiltonian(y: St, alive: u32) -> f32 {
-    var h = LAG;
-    for (var i = 0u; i < NV; i = i + 1u) {
+// H = L + Σ λi·vi, from eval at y.
+fn hamiltonian(y: St, alive: u32, ev: Ev) -> f32 {
+    var h = ev.lag;
+    #for i in 0..NV
+    {
         if (is_active(alive, i)) {
-            h = h + dot(y.v[i].zw, D.v[i].xy);
+            h = h + dot(y.v[i].zw, ev.d.v[i].xy);
         }
     }
+    #endfor
     return h;
 }

@@ -24,8 +24,16 @@ use crate::params::Params;
 use crate::problem::Problem;
 use crate::scenario::{Form, Model, MAX_VEHICLES};
 
-/// The kernel after `#import` expansion (done and validated by build.rs).
-pub const INTEGRATE_WGSL: &str = include_str!(concat!(env!("OUT_DIR"), "/integrate.wgsl"));
+/// The kernel for n vehicles after `#import` expansion and unrolling (done and validated by
+/// build.rs).
+pub fn integrate_wgsl(n: usize) -> &'static str {
+    match n {
+        1 => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv1.wgsl")),
+        2 => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv2.wgsl")),
+        3 => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv3.wgsl")),
+        _ => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv4.wgsl")),
+    }
+}
 
 /// How the work is split into dispatches.
 #[derive(Clone, Copy, Debug)]
@@ -44,6 +52,9 @@ impl Default for Split {
 
 struct Buffers {
     capacity: usize,
+    /// Candidates still flying after a pass (an atomic counter) and its read-back copy.
+    running: wgpu::Buffer,
+    running_read: wgpu::Buffer,
     init_stride: u32,
     init: wgpu::Buffer,
     _states: wgpu::Buffer,
@@ -69,7 +80,6 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     /// Seconds spent creating the shader module and pipeline.
     pub pipeline_seconds: f64,
-    module: wgpu::ShaderModule,
     pipeline_layout: wgpu::PipelineLayout,
     /// One pipeline per (vehicle count, LTP): both are override constants of the kernel.
     pipelines: std::collections::HashMap<(usize, bool), wgpu::ComputePipeline>,
@@ -139,10 +149,6 @@ impl GpuContext {
         device.set_device_lost_callback(move |_reason, _msg| flag.store(true, Ordering::SeqCst));
 
         let t0 = Instant::now();
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("integrate.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(INTEGRATE_WGSL)),
-        });
         let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
@@ -179,6 +185,7 @@ impl GpuContext {
                 storage(2, true),
                 storage(3, false),
                 storage(4, false),
+                storage(5, false),
             ],
         });
         let layout1 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -211,7 +218,6 @@ impl GpuContext {
             info,
             limits,
             pipeline_seconds: 0.0,
-            module,
             pipeline_layout: pl,
             pipelines: Default::default(),
             layout0,
@@ -234,11 +240,15 @@ impl GpuContext {
             return p.clone();
         }
         let t0 = Instant::now();
-        let constants = [("NV", n as f64), ("LTP", ltp as u32 as f64), ("WG", self.workgroup() as f64)];
+        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("integrate.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(integrate_wgsl(n))),
+        });
+        let constants = [("LTP", ltp as u32 as f64), ("WG", self.workgroup() as f64)];
         let p = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("integrate"),
             layout: Some(&self.pipeline_layout),
-            module: &self.module,
+            module: &module,
             entry_point: Some("main"),
             compilation_options: wgpu::PipelineCompilationOptions {
                 constants: &constants,
@@ -326,6 +336,8 @@ impl GpuContext {
         let results = mk("results", rsize, U::STORAGE | U::COPY_SRC);
         let staging = mk("staging", rsize, U::MAP_READ | U::COPY_DST);
         let chunk_buf = mk("chunks", chunk_capacity as u64 * CHUNK_STRIDE, U::UNIFORM | U::COPY_DST);
+        let running = mk("running", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
+        let running_read = mk("running read-back", 4, U::MAP_READ | U::COPY_DST);
         let view = &self.terrain.as_ref().expect("terrain uploaded first").view;
         let bind0 = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("problem"),
@@ -336,6 +348,7 @@ impl GpuContext {
                 wgpu::BindGroupEntry { binding: 2, resource: init.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 3, resource: states.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 4, resource: results.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 5, resource: running.as_entire_binding() },
             ],
         });
         let bind1 = d.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -351,6 +364,8 @@ impl GpuContext {
             }],
         });
         self.buffers = Some(Buffers {
+            running,
+            running_read,
             capacity: cap,
             init_stride,
             init,
@@ -396,11 +411,10 @@ impl GpuContext {
         let chunk = self.split.chunk.clamp(wg, max_groups.saturating_mul(wg)) as usize;
         let nchunks = pop.len().div_ceil(chunk);
         self.ensure_buffers(pop.len(), init_stride, nchunks);
-        // llvmpipe (lavapipe) counts the iterations of the loops nested in a shader's
-        // outermost loop against one limit of 65535 and silently breaks out when it is
-        // reached (seen: a single candidate's pass stopped after 1315 steps; in a population,
-        // passes of 600 steps already cut some candidates mid-step). The per-pass budget stays
-        // well inside that, and keeps each pass short for watchdogs.
+        // llvmpipe (lavapipe) counts the iterations of loops nested in a shader's outermost
+        // loop against one limit of 65535 and silently breaks out when it is reached (seen,
+        // before the per-vehicle loops were unrolled and the event code moved out of the
+        // step loop: passes of 600 steps cut some candidates mid-step).
         let budget = self.split.budget.clamp(1, max_budget(n));
         let mut prob = problem_uniform(pb, &dy, budget, init_stride);
         let pipeline = self.pipeline(n, pb.model == Model::Ltp);
@@ -427,12 +441,17 @@ impl GpuContext {
         }
         self.queue.write_buffer(&b.chunks, 0, &table);
 
-        // Each iteration either advances a full step or handles one arrival.
-        let iters = (pb.settings.t_max / pb.settings.dt).ceil() as u64 + n as u64 + 2;
-        let passes = iters.div_ceil(prob.budget as u64);
-        for pass in 0..passes {
+        // A pass runs up to `budget` plain steps and one general (event) step per candidate;
+        // passes go on until no candidate is still flying. The bound on passes is a guard
+        // against a kernel that never finishes (each pass advances every flying candidate
+        // by at least one step or one event).
+        let steps = (pb.settings.t_max / pb.settings.dt).ceil() as u64;
+        let max_passes = steps + 16 * (n * n) as u64 + 16;
+        let mut pass = 0u64;
+        loop {
             prob.first_pass = (pass == 0) as u32;
             self.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&prob));
+            self.queue.write_buffer(&b.running, 0, bytemuck::bytes_of(&0u32));
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut cp = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -447,9 +466,27 @@ impl GpuContext {
                     cp.dispatch_workgroups(count.div_ceil(wg), 1, 1);
                 }
             }
+            enc.copy_buffer_to_buffer(&b.running, 0, &b.running_read, 0, 4);
             self.queue.submit([enc.finish()]);
             // One pass in flight at a time: the queue never holds more than one pass of work.
+            let slice = b.running_read.slice(..);
+            slice.map_async(wgpu::MapMode::Read, |_| {});
             self.wait()?;
+            let running = {
+                let view =
+                    slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading the pass counter: {e}")))?;
+                *bytemuck::from_bytes::<u32>(&view)
+            };
+            b.running_read.unmap();
+            pass += 1;
+            if running == 0 {
+                break;
+            }
+            if pass >= max_passes {
+                return Err(Error::Gpu(format!(
+                    "{running} candidates still flying after {pass} passes (internal error)"
+                )));
+            }
         }
         let bytes = (pop.len() * std::mem::size_of::<GpuResult>()) as u64;
         let mut enc = self.device.create_command_encoder(&Default::default());
@@ -479,11 +516,11 @@ impl GpuContext {
     }
 }
 
-/// Most RK4 iterations per pass that stay inside llvmpipe's nested-loop limit. Measured
-/// on lavapipe (LLVM 15, 256-bit) with 1024 case-1 candidates: passes of up to 400 steps give
-/// results identical to 50-step passes, 600 do not; 300/n keeps a 2.6× margin at n = 2.
-pub fn max_budget(n: usize) -> u32 {
-    (300 / n.max(1) as u32).max(1)
+/// Most plain steps per pass. The plain-step loop holds no nested loop (the per-vehicle
+/// loops are unrolled), so llvmpipe's limit of 65535 nested iterations only meets the
+/// general step's root-finding loops (≤ ~200 per pass); the bound keeps passes short.
+pub fn max_budget(_n: usize) -> u32 {
+    4096
 }
 
 fn terrain_key(c: &[f32], w: u32, h: u32) -> u64 {
