@@ -27,6 +27,39 @@ pub enum Command {
     Eval(EvalArgs),
     /// Measure population throughput (RK4 candidate-steps per second).
     Bench(BenchArgs),
+    /// Plan: genetic algorithm over (s, psi1, psi2), CG polish in f64, the answer chosen as
+    /// --select says; writes result.json, trajectories.csv/.geojson and plot.svg.
+    Plan(PlanArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// Scenario TOML file.
+    pub scenario: PathBuf,
+    /// Output directory (created; checked writable before any work).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Random seed: the same seed gives the same result.json on the same backend.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// paper: lowest c1 among feasible hitting extremals; cost: lowest J = c1 + c2.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub select: noe::optimize::Select,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: Backend,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Candidates per generation.
+    #[arg(long, default_value_t = 16384)]
+    pub population: usize,
+    #[arg(long, default_value_t = 30)]
+    pub generations: usize,
+    /// Distinct candidates polished by conjugate gradient.
+    #[arg(long, default_value_t = 8)]
+    pub polish: usize,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Args, Debug, Clone)]

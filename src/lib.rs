@@ -11,10 +11,12 @@ pub mod error;
 pub mod evaluator;
 pub mod extremal;
 pub mod gpu;
+pub mod optimize;
 pub mod params;
 pub mod population;
 pub mod problem;
 pub mod real;
+pub mod report;
 pub mod scenario;
 pub mod terrain;
 

@@ -11,8 +11,8 @@ use anyhow::{bail, Context};
 use clap::Parser;
 use serde_json::json;
 
-use cli::{BenchArgs, Cli, Command, EvalArgs, ModelArgs};
-use noe::evaluator::Evaluator;
+use cli::{BenchArgs, Cli, Command, EvalArgs, ModelArgs, PlanArgs};
+use noe::evaluator::{Evaluator, Precision};
 use noe::extremal::{integrate, Outcome, Trace};
 use noe::params::Params;
 use noe::problem::{Overrides, Problem};
@@ -26,6 +26,7 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Eval(a) => eval(a),
         Command::Bench(a) => bench(a),
+        Command::Plan(a) => plan(a),
     };
     match r {
         Ok(code) => code,
@@ -167,6 +168,160 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         println!("pipeline    {pipeline_seconds:.3} s (created once)");
         println!("batch       {best:.3} s (best of {})", a.repeat.max(1));
         println!("throughput  {:.2} M candidate-steps/s", rate / 1e6);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
+    use noe::optimize::{self, Options, Progress};
+    use noe::report::{self, Path2};
+    let pb = Problem::load(&a.scenario, overrides(&a.model))?;
+    // Fail on an unwritable --out before any work.
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("--out {}: cannot create the directory", a.out.display()))?;
+    let probe = a.out.join(".noe-write-test");
+    std::fs::write(&probe, b"").with_context(|| format!("--out {}: not writable", a.out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    let mut ev = Evaluator::open(a.backend, Precision::F32)?;
+    let t0 = Instant::now();
+    let bar =
+        if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.generations as u64) };
+    bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg}").unwrap());
+    bar.set_prefix("GA");
+    let opts = Options {
+        seed: a.seed,
+        population: a.population,
+        generations: a.generations,
+        select: a.select,
+        polish: a.polish,
+    };
+    let result = optimize::plan(&pb, &mut ev, &opts, |p| match p {
+        Progress::Generation(g, _, best) => {
+            bar.set_position(g as u64);
+            bar.set_message(format!("best {best:.4}"));
+        }
+        Progress::Polish(k, n) => {
+            if k == 1 {
+                bar.set_prefix("polish");
+                bar.set_length(n as u64);
+            }
+            bar.set_position(k as u64);
+        }
+    })?;
+    // Alone paths: each vehicle on its own (one unknown, ψ).
+    let mut alone = Vec::new();
+    if pb.scenario.vehicles.len() > 1 {
+        for v in &pb.scenario.vehicles {
+            let mut s = pb.scenario.clone();
+            s.vehicles = vec![v.clone()];
+            s.requirements.arrival_gap = None;
+            s.requirements.second_no_later = false;
+            let single = Problem::new(s, overrides(&a.model))?;
+            let o = Options { population: 256, generations: 12, polish: 2, ..opts };
+            let r = optimize::plan(&single, &mut ev, &o, |_| {})?;
+            alone.push((single, r));
+        }
+    }
+    bar.finish_and_clear();
+    let seconds = t0.elapsed().as_secs_f64();
+    let o = &result.outcome;
+    let n = o.n;
+    let mut paths = Vec::new();
+    let pts = report::trace(&pb, &result.params, 5);
+    for i in 0..n {
+        paths.push(Path2 {
+            vehicle: i,
+            alone: false,
+            arrival: o.arrival[i],
+            points: pts.iter().filter(|q| q.vehicle == i).copied().collect(),
+        });
+    }
+    for (i, (single, r)) in alone.iter().enumerate() {
+        let mut p = report::trace(single, &r.params, 5);
+        for q in &mut p {
+            q.vehicle = i;
+        }
+        paths.push(Path2 { vehicle: i, alone: true, arrival: r.outcome.arrival[0], points: p });
+    }
+    report::write_csv(&a.out.join("trajectories.csv"), &pts)?;
+    report::write_geojson(&a.out.join("trajectories.geojson"), &pb, &paths)?;
+    let mut legend = vec![format!("{} ({}, {})", pb.scenario.name, pb.model.name(), ev.backend())];
+    for i in 0..n {
+        legend.push(format!("vehicle {}: {:.2} s (dashed)", i + 1, o.arrival[i]));
+    }
+    for (i, (_, r)) in alone.iter().enumerate() {
+        legend.push(format!("vehicle {} alone: {:.2} s (solid)", i + 1, r.outcome.arrival[0]));
+    }
+    if n > 1 {
+        legend.push(format!("min separation {:.1} {}", o.min_separation, pb.scenario.units));
+    }
+    legend.push(if result.feasible { "feasible".into() } else { "NOT feasible".into() });
+    report::write_svg(&a.out.join("plot.svg"), &pb, &paths, &legend)?;
+    let vehicles: Vec<serde_json::Value> = (0..n)
+        .map(|i| {
+            json!({
+                "arrival_s": o.arrival[i],
+                "miss": o.miss[i],
+                "arrived": o.arrived[i],
+                "alone_arrival_s": alone.get(i).map(|(_, r)| r.outcome.arrival[0]),
+                "path_length": o.path_length[i],
+            })
+        })
+        .collect();
+    let doc = json!({
+        "scenario": pb.scenario.name,
+        "model": pb.model.name(),
+        "form": pb.form.name(),
+        "backend": ev.backend(),
+        "adapter": ev.adapter(),
+        "seed": a.seed,
+        "params": {
+            "s": result.params.s(),
+            "psi1": result.params.psi[0],
+            "psi2": if n > 1 { json!(result.params.psi[1]) } else { serde_json::Value::Null },
+            "lambda_x1": pb.geom.lambda_x1(&result.params),
+        },
+        "vehicles": vehicles,
+        "min_separation": finite(o.min_separation),
+        "c1": o.c1,
+        "c2": o.c2,
+        "J": o.c1 + o.c2,
+        "h_after_first_arrival": finite(o.h_after_first_arrival),
+        "status": o.status.name(),
+        "select": a.select,
+        "evaluations": result.evaluations,
+        "seconds": seconds,
+        "feasible": result.feasible,
+    });
+    let path = a.out.join("result.json");
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&doc)?)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    println!("{:<10} {:>10} {:>10} {:>12}", "vehicle", "arrival s", "miss", "alone s");
+    for i in 0..n {
+        let al = alone.get(i).map(|(_, r)| format!("{:.2}", r.outcome.arrival[0])).unwrap_or_else(|| "-".into());
+        println!("{:<10} {:>10.3} {:>10.3} {:>12}", i + 1, o.arrival[i], o.miss[i], al);
+    }
+    if n > 1 {
+        println!(
+            "min separation {:.2} {}   c1 {:.4}   c2 {:.4}   J {:.4}",
+            o.min_separation,
+            pb.scenario.units,
+            o.c1,
+            o.c2,
+            o.c1 + o.c2
+        );
+    }
+    println!(
+        "{} evaluations in {seconds:.1} s on {}; outputs in {}",
+        result.evaluations,
+        ev.adapter(),
+        a.out.display()
+    );
+    if !result.feasible {
+        eprintln!("noe: no feasible solution found; the best candidate is in {}", path.display());
+        return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,279 @@
+//! The optimizer (PROBLEM.md §6, §8): a genetic algorithm over the compact box (s, ψ1, ψ2),
+//! each generation one batch on the chosen evaluator, then the best distinct candidates
+//! polished in f64 on the CPU by nonlinear conjugate gradient (argmin: Polak–Ribière with a
+//! More–Thuente line search satisfying the strong Wolfe conditions), gradients by central
+//! differences. The answer is chosen among the polished candidates as `--select` says.
+
+use std::f64::consts::PI;
+
+use argmin::core::{CostFunction, Executor, Gradient};
+use argmin::solver::conjugategradient::beta::PolakRibiere;
+use argmin::solver::conjugategradient::NonlinearConjugateGradient;
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::Result;
+use crate::evaluator::Evaluator;
+use crate::extremal::{integrate, Outcome, Status};
+use crate::params::Params;
+use crate::problem::Problem;
+
+/// How the answer is chosen among feasible hitting extremals.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Select {
+    /// As the paper (§8): lowest c1 = ∫(1−K) + K Σ f̂ dt.
+    Paper,
+    /// Lowest J = c1 + c2, the optimum of the optimal-control problem.
+    Cost,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    pub seed: u64,
+    pub population: usize,
+    pub generations: usize,
+    pub select: Select,
+    /// Distinct candidates polished.
+    pub polish: usize,
+}
+
+/// Where the work stands, for a progress bar.
+pub enum Progress {
+    Generation(usize, usize, f64),
+    Polish(usize, usize),
+}
+
+/// The answer and how it was found.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub params: Params,
+    pub outcome: Outcome,
+    pub feasible: bool,
+    pub evaluations: u64,
+    /// Best shooting cost after each generation.
+    pub history: Vec<f64>,
+}
+
+/// The smooth objective the GA ranks by and CG polishes: squared misses (ft²), the shortfall
+/// of separation, coordinated-arrival and ordering terms, plus the selected cost. Outcomes
+/// that did not arrive get a large constant plus their misses, so the GA still sees a slope.
+pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
+    let rq = &pb.scenario.requirements;
+    let n = o.n;
+    let misses: f64 = o.miss[..n].iter().sum();
+    if o.status != Status::Ok {
+        return 1e6 + misses;
+    }
+    let mut f: f64 = o.miss[..n].iter().map(|m| m * m).sum();
+    if n > 1 {
+        let short = (rq.min_separation - o.min_separation).max(0.0);
+        f += 100.0 * short * short;
+        if let Some(gap) = rq.arrival_gap {
+            let g = o.arrival[1] - o.arrival[0] - gap;
+            f += 1e4 * g * g;
+        }
+        if rq.second_no_later {
+            let late = (o.arrival[1] - o.arrival[0]).max(0.0);
+            f += 1e4 * late * late;
+        }
+    }
+    f + match select {
+        Select::Paper => o.c1,
+        Select::Cost => o.c1 + o.c2,
+    }
+}
+
+/// Whether an outcome meets the scenario's requirements (§8).
+pub fn feasible(pb: &Problem, o: &Outcome) -> bool {
+    let rq = &pb.scenario.requirements;
+    let n = o.n;
+    o.status == Status::Ok
+        && o.miss[..n].iter().all(|&m| m <= rq.miss)
+        && (n < 2 || o.min_separation >= rq.min_separation)
+        && rq.arrival_gap.is_none_or(|g| (o.arrival[1] - o.arrival[0] - g).abs() <= 0.02)
+        && (!rq.second_no_later || o.arrival[1] <= o.arrival[0])
+}
+
+fn genes(p: &Params) -> Vec<f64> {
+    if p.n == 1 {
+        vec![p.psi[0]]
+    } else {
+        vec![p.s(), p.psi[0], p.psi[1]]
+    }
+}
+
+fn from_genes(g: &[f64]) -> Params {
+    if g.len() == 1 {
+        Params::alone(wrap(g[0]))
+    } else {
+        Params::pair(g[0].clamp(1e-4, 1.0 - 1e-4), wrap(g[1]), wrap(g[2]))
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + PI).rem_euclid(2.0 * PI) - PI
+}
+
+/// Distance in the box, angles on the circle, s scaled to the angles' range.
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .map(|(k, (x, y))| {
+            let d = if a.len() > 1 && k == 0 { (x - y) * 2.0 * PI } else { wrap(x - y) };
+            d * d
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// One candidate in f64 on the CPU.
+pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
+    integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut ())
+}
+
+struct Polish<'a> {
+    pb: &'a Problem,
+    select: Select,
+}
+
+impl CostFunction for Polish<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
+        if x.len() > 1 && !(x[0] > 0.0 && x[0] < 1.0) {
+            return Ok(1e12);
+        }
+        Ok(objective(self.pb, &evaluate_f64(self.pb, &from_genes(x)), self.select))
+    }
+}
+
+impl Gradient for Polish<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, x: &Vec<f64>) -> std::result::Result<Vec<f64>, argmin::core::Error> {
+        // Central differences: the objective is smooth in the parameters while the event
+        // sequence stays the same; 1e-6 balances truncation (h²) against f64 noise.
+        let h = 1e-6;
+        let mut g = vec![0.0; x.len()];
+        for k in 0..x.len() {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[k] += h;
+            b[k] -= h;
+            g[k] = (self.cost(&a)? - self.cost(&b)?) / (2.0 * h);
+        }
+        Ok(g)
+    }
+}
+
+/// Polishes one candidate; returns it unchanged when CG cannot improve it.
+pub fn polish(pb: &Problem, p: &Params, select: Select, iters: u64) -> (Params, u64) {
+    let problem = Polish { pb, select };
+    let x0 = genes(p);
+    let f0 = problem.cost(&x0).unwrap_or(f64::INFINITY);
+    let solver = NonlinearConjugateGradient::new(MoreThuenteLineSearch::new(), PolakRibiere::new()).restart_iters(10);
+    let run = Executor::new(Polish { pb, select }, solver).configure(|s| s.param(x0.clone()).max_iters(iters)).run();
+    match run {
+        Ok(r) => {
+            let state = r.state();
+            let evals = state.counts.values().sum::<u64>();
+            match &state.best_param {
+                Some(best) if state.best_cost < f0 => (from_genes(best), evals),
+                _ => (*p, evals),
+            }
+        }
+        Err(_) => (*p, 0),
+    }
+}
+
+/// Runs the GA and the polish; deterministic for a seed on a backend.
+pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl FnMut(Progress)) -> Result<Plan> {
+    let n = pb.scenario.vehicles.len();
+    let dims = if n == 1 { 1 } else { 3 };
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let size = opts.population.max(8);
+    let mut pop: Vec<Vec<f64>> = (0..size)
+        .map(|_| {
+            if dims == 1 {
+                vec![rng.gen_range(-PI..PI)]
+            } else {
+                vec![rng.gen_range(0.01..0.99), rng.gen_range(-PI..PI), rng.gen_range(-PI..PI)]
+            }
+        })
+        .collect();
+    let mut evaluations = 0u64;
+    let mut history = Vec::new();
+    let mut scored: Vec<(f64, Vec<f64>)> = Vec::new();
+    let elite = (size / 50).max(2);
+    for gen in 0..opts.generations.max(1) {
+        let params: Vec<Params> = pop.iter().map(|g| from_genes(g)).collect();
+        let outs = ev.evaluate(pb, &params)?;
+        evaluations += params.len() as u64;
+        scored = pop.iter().cloned().zip(&outs).map(|(g, o)| (objective(pb, o, opts.select), g)).collect();
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+        history.push(scored[0].0);
+        progress(Progress::Generation(gen + 1, opts.generations, scored[0].0));
+        if gen + 1 == opts.generations {
+            break;
+        }
+        // Next generation: elites, then tournament selection, blend crossover, mutation
+        // with a step that shrinks as the generations go.
+        let frac = gen as f64 / opts.generations.max(2) as f64;
+        let sig_s = 0.08 * (1.0 - frac) + 0.005;
+        let sig_a = 0.4 * (1.0 - frac) + 0.01;
+        let mut next: Vec<Vec<f64>> = scored[..elite].iter().map(|(_, g)| g.clone()).collect();
+        let pick = |rng: &mut ChaCha8Rng| -> usize {
+            let a = rng.gen_range(0..size);
+            let b = rng.gen_range(0..size);
+            let c = rng.gen_range(0..size);
+            a.min(b).min(c)
+        };
+        while next.len() < size {
+            let (pa, pb_) = (&scored[pick(&mut rng)].1, &scored[pick(&mut rng)].1);
+            let mut child = pa.clone();
+            for k in 0..dims {
+                let d = if dims > 1 && k == 0 { pb_[k] - pa[k] } else { wrap(pb_[k] - pa[k]) };
+                let u: f64 = rng.gen_range(-0.3..1.3);
+                child[k] = pa[k] + u * d;
+                if rng.gen_bool(0.25) {
+                    let sig = if dims > 1 && k == 0 { sig_s } else { sig_a };
+                    let z: f64 = rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0);
+                    child[k] += sig * z;
+                }
+            }
+            if dims > 1 {
+                child[0] = child[0].clamp(0.001, 0.999);
+            }
+            for k in (if dims > 1 { 1 } else { 0 })..dims {
+                child[k] = wrap(child[k]);
+            }
+            next.push(child);
+        }
+        pop = next;
+    }
+    // The best distinct candidates (niches), polished in f64.
+    let mut seeds: Vec<Vec<f64>> = Vec::new();
+    for (_, g) in &scored {
+        if seeds.iter().all(|s| distance(s, g) > 0.05) {
+            seeds.push(g.clone());
+            if seeds.len() == opts.polish.max(1) {
+                break;
+            }
+        }
+    }
+    let mut best: Option<(f64, Params, Outcome)> = None;
+    for (k, g) in seeds.iter().enumerate() {
+        progress(Progress::Polish(k + 1, seeds.len()));
+        let (p, evals) = polish(pb, &from_genes(g), opts.select, 60);
+        evaluations += evals;
+        let o = evaluate_f64(pb, &p);
+        let score = objective(pb, &o, opts.select) + if feasible(pb, &o) { 0.0 } else { 1e9 };
+        if best.as_ref().is_none_or(|b| score < b.0) {
+            best = Some((score, p, o));
+        }
+    }
+    let (_, params, outcome) = best.expect("at least one candidate");
+    Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history })
+}
