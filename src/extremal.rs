@@ -91,6 +91,10 @@ pub struct Outcome {
     /// ill-conditioned (f32 headings, ~1e-7 rad, then move it by ~1e-7 r/(rate · V)).
     /// NaN where not measured (no arrival, or the GPU).
     pub arrival_rate: [f64; MAX_VEHICLES],
+    /// Signed miss at arrival: (v̂ × (p − T)), positive with the target on the right of the
+    /// track. Smooth through zero, unlike the miss, so shooting can solve for it (NaN where
+    /// no arrival happened).
+    pub cross_track: [f64; MAX_VEHICLES],
     /// Hamiltonian of the vehicles still flying just after the first arrival (costate form;
     /// NaN when there was none). Zero here is the transversality condition for J.
     pub h_after_first_arrival: f64,
@@ -111,6 +115,7 @@ impl Outcome {
             path_length: [0.0; MAX_VEHICLES],
             steps: 0,
             arrival_rate: [f64::NAN; MAX_VEHICLES],
+            cross_track: [f64::NAN; MAX_VEHICLES],
             h_after_first_arrival: f64::NAN,
         }
     }
@@ -125,6 +130,7 @@ impl Outcome {
             && f(&self.miss, &o.miss)
             && f(&self.path_length, &o.path_length)
             && f(&self.arrival_rate, &o.arrival_rate)
+            && f(&self.cross_track, &o.cross_track)
             && f(
                 &[self.min_separation, self.c1, self.c2, self.h_after_first_arrival],
                 &[o.min_separation, o.c1, o.c2, o.h_after_first_arrival],
@@ -726,6 +732,11 @@ impl<T: Real> Flight<T> {
                 // The slope is per unit step fraction: d/dτ = h d/dt.
                 out.arrival_rate[who] = last_slope.to_f64() / hf / v2;
                 out.miss[who] = dot(r, r).sqrt().to_f64();
+                if let Ok(ev) = dy.eval(&ye, &active) {
+                    let v = [ev.d[4 * who].to_f64(), ev.d[4 * who + 1].to_f64()];
+                    let sp = (v[0] * v[0] + v[1] * v[1]).sqrt().max(1e-300);
+                    out.cross_track[who] = (v[0] * r[1].to_f64() - v[1] * r[0].to_f64()) / sp;
+                }
                 out.final_pos[who] = dy.position(&ye, who);
                 if dy.form == Form::Paper {
                     match dy.paper_hamiltonian_after_arrival(&ye, &active, who) {

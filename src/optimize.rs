@@ -188,6 +188,81 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, iters: u64) -> (Params, 
     }
 }
 
+/// Shooting: Gauss–Newton steps (minimum-norm, with backtracking) on the signed misses of
+/// the vehicles, the residuals that are zero on the hitting extremals. From a GA candidate
+/// in the right basin this lands on the hitting manifold in a few steps, where CG then
+/// moves along it; CG alone on the squared misses crawls in the stiff valleys of strong
+/// repulsion.
+pub fn shoot(pb: &Problem, p: &Params, iters: usize) -> (Params, u64) {
+    let resid = |x: &[f64]| -> Option<Vec<f64>> {
+        if x.len() > 1 && !(x[0] > 0.0 && x[0] < 1.0) {
+            return None;
+        }
+        let o = evaluate_f64(pb, &from_genes(x));
+        if o.status != Status::Ok {
+            return None;
+        }
+        let r: Vec<f64> = o.cross_track[..o.n].to_vec();
+        r.iter().all(|v| v.is_finite()).then_some(r)
+    };
+    let mut x = genes(p);
+    let mut evals = 1u64;
+    let Some(mut r) = resid(&x) else { return (*p, evals) };
+    let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+    for _ in 0..iters {
+        if norm(&r) < 1e-6 {
+            break;
+        }
+        // Jacobian by central differences.
+        let (m, nx) = (r.len(), x.len());
+        let h = 1e-6;
+        let mut jac = vec![vec![0.0; nx]; m];
+        let mut ok = true;
+        for k in 0..nx {
+            let (mut a, mut b) = (x.clone(), x.clone());
+            a[k] += h;
+            b[k] -= h;
+            evals += 2;
+            match (resid(&a), resid(&b)) {
+                (Some(ra), Some(rb)) => {
+                    for i in 0..m {
+                        jac[i][k] = (ra[i] - rb[i]) / (2.0 * h);
+                    }
+                }
+                _ => ok = false,
+            }
+        }
+        if !ok {
+            break;
+        }
+        // Minimum-norm step: dx = −Jᵀ (J Jᵀ)⁻¹ r.
+        let jjt = nalgebra::DMatrix::from_fn(m, m, |i, j| (0..nx).map(|k| jac[i][k] * jac[j][k]).sum::<f64>());
+        let Some(inv) = jjt.try_inverse() else { break };
+        let rv = nalgebra::DVector::from_vec(r.clone());
+        let w = inv * rv;
+        let dx: Vec<f64> = (0..nx).map(|k| -(0..m).map(|i| jac[i][k] * w[i]).sum::<f64>()).collect();
+        let mut step = 1.0;
+        let mut improved = false;
+        for _ in 0..12 {
+            let cand: Vec<f64> = x.iter().zip(&dx).map(|(a, d)| a + step * d).collect();
+            evals += 1;
+            if let Some(rc) = resid(&cand) {
+                if norm(&rc) < norm(&r) {
+                    x = cand;
+                    r = rc;
+                    improved = true;
+                    break;
+                }
+            }
+            step *= 0.5;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (from_genes(&x), evals)
+}
+
 /// Runs the GA and the polish; deterministic for a seed on a backend.
 pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl FnMut(Progress)) -> Result<Plan> {
     let n = pb.scenario.vehicles.len();
@@ -266,8 +341,9 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
     let mut best: Option<(f64, Params, Outcome)> = None;
     for (k, g) in seeds.iter().enumerate() {
         progress(Progress::Polish(k + 1, seeds.len()));
-        let (p, evals) = polish(pb, &from_genes(g), opts.select, 60);
-        evaluations += evals;
+        let (p, e1) = shoot(pb, &from_genes(g), 20);
+        let (p, e2) = polish(pb, &p, opts.select, 60);
+        evaluations += e1 + e2;
         let o = evaluate_f64(pb, &p);
         let score = objective(pb, &o, opts.select) + if feasible(pb, &o) { 0.0 } else { 1e9 };
         if best.as_ref().is_none_or(|b| score < b.0) {

@@ -585,6 +585,7 @@ fn outcome(dy: &crate::dynamics::Dynamics<f32>, r: &GpuResult) -> Result<Outcome
         path_length: [0.0; MAX_VEHICLES],
         steps: r.steps as u64,
         arrival_rate: [f64::NAN; MAX_VEHICLES],
+        cross_track: [f64::NAN; MAX_VEHICLES],
         h_after_first_arrival: if r.pad == 1.0 { r.h_after as f64 } else { f64::NAN },
     };
     for i in 0..n {
