@@ -202,7 +202,11 @@ pub fn shoot(pb: &Problem, p: &Params, iters: usize) -> (Params, u64) {
         if o.status != Status::Ok {
             return None;
         }
-        let r: Vec<f64> = o.cross_track[..o.n].to_vec();
+        let mut r: Vec<f64> = o.cross_track[..o.n].to_vec();
+        if let (Some(gap), true) = (pb.scenario.requirements.arrival_gap, o.n > 1) {
+            // Coordinated arrival as a third residual, in length units (gap error × speed).
+            r.push((o.arrival[1] - o.arrival[0] - gap) * pb.scenario.vehicles[1].speed);
+        }
         r.iter().all(|v| v.is_finite()).then_some(r)
     };
     let mut x = genes(p);
