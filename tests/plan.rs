@@ -1,0 +1,127 @@
+//! `noe plan` end to end on the CPU backend with small populations and fixed seeds.
+
+mod common;
+
+use std::process::Command;
+
+fn plan(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_noe")).arg("plan").args(args).output().expect("runs noe")
+}
+
+fn result(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap()
+}
+
+const SMALL: [&str; 8] = ["--backend", "cpu", "--population", "1024", "--generations", "10", "--quiet", "--seed"];
+
+#[test]
+fn weak_repulsion_case1_is_solved_and_written() {
+    let d = tempfile::tempdir().unwrap();
+    let sc = common::scenario_path("collision-avoidance-w1000");
+    let o = plan(&[
+        sc.to_str().unwrap(),
+        "--out",
+        d.path().to_str().unwrap(),
+        SMALL[0],
+        SMALL[1],
+        SMALL[2],
+        SMALL[3],
+        SMALL[4],
+        SMALL[5],
+        SMALL[6],
+        SMALL[7],
+        "7",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = result(d.path());
+    assert_eq!(r["feasible"], true);
+    let v = r["vehicles"].as_array().unwrap();
+    let tf = v.iter().map(|x| x["arrival_s"].as_f64().unwrap()).fold(0.0, f64::max);
+    // Straight-line bound 20.000 s; the issue asks tf ≤ 20.2 s with misses ≤ 1 ft.
+    assert!(tf <= 20.2, "tf = {tf}");
+    for x in v {
+        assert!(x["miss"].as_f64().unwrap() <= 1.0);
+        assert!(x["alone_arrival_s"].as_f64().unwrap() > 0.0);
+    }
+    assert!(r["min_separation"].as_f64().unwrap() >= 30.0);
+    for f in ["trajectories.csv", "trajectories.geojson", "plot.svg"] {
+        let text = std::fs::read_to_string(d.path().join(f)).unwrap();
+        assert!(text.len() > 200, "{f} is nearly empty");
+    }
+    let gj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("trajectories.geojson")).unwrap()).unwrap();
+    assert_eq!(gj["features"].as_array().unwrap().len(), 4, "two coordinated and two alone paths");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_result() {
+    let sc = common::scenario_path("passing-overtake");
+    let run = || {
+        let d = tempfile::tempdir().unwrap();
+        let o = plan(&[
+            sc.to_str().unwrap(),
+            "--out",
+            d.path().to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--population",
+            "512",
+            "--generations",
+            "5",
+            "--polish",
+            "2",
+            "--quiet",
+            "--seed",
+            "3",
+        ]);
+        assert!(o.status.code().is_some());
+        let mut r = result(d.path());
+        r.as_object_mut().unwrap().remove("seconds");
+        r
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn an_unwritable_out_fails_before_any_work() {
+    let sc = common::scenario_path("collision-avoidance");
+    let d = tempfile::tempdir().unwrap();
+    let file = d.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let out = file.join("sub");
+    let t0 = std::time::Instant::now();
+    let o = plan(&[sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--out") && !e.contains("panicked"), "{e}");
+    assert!(t0.elapsed().as_secs_f64() < 5.0, "it did work first");
+}
+
+#[test]
+fn an_infeasible_scenario_reports_exit_code_3() {
+    let d = tempfile::tempdir().unwrap();
+    // 5 s cannot reach targets 1600 ft away at 80 ft/s.
+    let text = std::fs::read_to_string(common::scenario_path("collision-avoidance-w1000"))
+        .unwrap()
+        .replace("t_max = 60.0", "t_max = 5.0");
+    let sc = d.path().join("short.toml");
+    std::fs::write(&sc, text).unwrap();
+    let out = d.path().join("out");
+    let o = plan(&[
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--population",
+        "256",
+        "--generations",
+        "3",
+        "--polish",
+        "1",
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no feasible solution"));
+    assert_eq!(result(&out)["feasible"], false);
+}
