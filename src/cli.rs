@@ -52,7 +52,7 @@ pub struct PlanArgs {
     /// Candidates per generation.
     #[arg(long, default_value_t = 16384)]
     pub population: usize,
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 20)]
     pub generations: usize,
     /// Distinct candidates polished by conjugate gradient.
     #[arg(long, default_value_t = 8)]

@@ -15,7 +15,7 @@ pub enum BackendKind {
     Cpu,
     /// The WGSL kernels through wgpu; fails when no adapter exists.
     Gpu,
-    /// The GPU when an adapter exists, else the CPU (says so on stderr).
+    /// A hardware GPU adapter when there is one, else the CPU (says so on stderr).
     Auto,
 }
 
@@ -47,6 +47,12 @@ impl Evaluator {
             BackendKind::Cpu => Ok(Evaluator::Cpu(precision)),
             BackendKind::Gpu => Ok(Evaluator::Gpu(Box::new(GpuContext::new()?))),
             BackendKind::Auto => match GpuContext::new() {
+                // A software adapter (lavapipe) runs the kernels on these same CPU cores,
+                // slower than the CPU kernels themselves (see the benchmarks): take those.
+                Ok(g) if g.info.device_type == wgpu::DeviceType::Cpu => {
+                    eprintln!("noe: only a software GPU adapter ({}); evaluating on the CPU, which is faster here", g.adapter());
+                    Ok(Evaluator::Cpu(precision))
+                }
                 Ok(g) => Ok(Evaluator::Gpu(Box::new(g))),
                 Err(e) => {
                     eprintln!("noe: no GPU ({e}); evaluating on the CPU");
