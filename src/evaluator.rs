@@ -50,7 +50,10 @@ impl Evaluator {
                 // A software adapter (lavapipe) runs the kernels on these same CPU cores,
                 // slower than the CPU kernels themselves (see the benchmarks): take those.
                 Ok(g) if g.info.device_type == wgpu::DeviceType::Cpu => {
-                    eprintln!("noe: only a software GPU adapter ({}); evaluating on the CPU, which is faster here", g.adapter());
+                    eprintln!(
+                        "noe: only a software GPU adapter ({}); evaluating on the CPU, which is faster here",
+                        g.adapter()
+                    );
                     Ok(Evaluator::Cpu(precision))
                 }
                 Ok(g) => Ok(Evaluator::Gpu(Box::new(g))),

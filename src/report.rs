@@ -230,5 +230,22 @@ pub fn write_svg(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String]) 
         );
     }
     let _ = writeln!(s, "</svg>");
-    write(path, &s)
+    write(path, &s)?;
+    write_png(&path.with_extension("png"), &s)
+}
+
+/// Rasterises the SVG (resvg) to a PNG beside it; text uses the system's fonts.
+fn write_png(path: &Path, svg: &str) -> Result<()> {
+    let mut opt = resvg::usvg::Options::default();
+    opt.fontdb_mut().load_system_fonts();
+    let tree = resvg::usvg::Tree::from_str(svg, &opt).map_err(|e| Error::Terrain(format!("plot: {e}")))?;
+    let size = tree.size().to_int_size();
+    let mut pix = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| Error::Terrain("plot: empty image".into()))?;
+    pix.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(&tree, resvg::tiny_skia::Transform::default(), &mut pix.as_mut());
+    let png = pix.encode_png().map_err(|e| Error::Terrain(format!("plot: {e}")))?;
+    let tmp = path.with_extension("png.tmp");
+    std::fs::write(&tmp, png).map_err(|source| Error::Io { path: tmp.clone(), source })?;
+    std::fs::rename(&tmp, path).map_err(|source| Error::Io { path: path.to_path_buf(), source })
 }
