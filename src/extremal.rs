@@ -208,22 +208,16 @@ impl<T: Real> Recorder<T> for Trace {
     }
 }
 
-/// One classical RK4 step from (y, k1 = f(y)), written into `out`. The update y + δ is a
-/// compensated (Kahan) sum: `comp` carries the rounding lost by earlier updates and
-/// `out_comp` receives the new one. In f32 the rounding of y + δ (|δ| ≈ 4e-4 |y| per step)
-/// dominates the error by three orders of magnitude over the stages' own; compensation
-/// removes its accumulation.
+/// One classical RK4 step from (y, k1 = f(y)), written into `out`. The same arithmetic, in
+/// the same order, as `rk4` in shaders/integrate.wgsl.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub fn rk4_into<T: Real>(
     dy: &Dynamics<T>,
     y: &State<T>,
-    comp: &State<T>,
     k1: &State<T>,
     h: T,
     active: &[bool; MAX_VEHICLES],
     out: &mut State<T>,
-    out_comp: &mut State<T>,
 ) -> Result<(), Fault> {
     let half = h * T::c(0.5);
     let mut e = Eval::zero();
@@ -243,10 +237,7 @@ pub fn rk4_into<T: Real>(
     dy.eval_into(&ys, active, &mut e)?;
     let sixth = h / T::c(6.0);
     for j in 0..NS {
-        let d = sixth * (acc[j] + e.d[j]) - comp[j];
-        let s = y[j] + d;
-        out_comp[j] = (s - y[j]) - d;
-        out[j] = s;
+        out[j] = y[j] + sixth * (acc[j] + e.d[j]);
     }
     Ok(())
 }
@@ -267,8 +258,8 @@ pub fn rk4_step<T: Real>(
     h: T,
     active: &[bool; MAX_VEHICLES],
 ) -> Result<State<T>, Fault> {
-    let (mut o, mut c) = ([T::zero(); NS], [T::zero(); NS]);
-    rk4_into(dy, y, &[T::zero(); NS], k1, h, active, &mut o, &mut c)?;
+    let mut o = [T::zero(); NS];
+    rk4_into(dy, y, k1, h, active, &mut o)?;
     Ok(o)
 }
 
@@ -350,8 +341,6 @@ pub struct Flight<T: Real> {
     pub out: Outcome,
     pub active: [bool; MAX_VEHICLES],
     pub y: State<T>,
-    /// Kahan compensation of `y`.
-    pub comp: State<T>,
     /// The right-hand side at `y`.
     pub e: Eval<T>,
     pub t_base: f64,
@@ -368,17 +357,8 @@ impl<T: Real> Flight<T> {
         let mut active = [false; MAX_VEHICLES];
         active[..n].fill(true);
         let y = y0;
-        let mut f = Flight {
-            out,
-            active,
-            y,
-            comp: [T::zero(); NS],
-            e: Eval::zero(),
-            t_base: 0.0,
-            since: 0,
-            first_arrival_seen: false,
-            done: false,
-        };
+        let mut f =
+            Flight { out, active, y, e: Eval::zero(), t_base: 0.0, since: 0, first_arrival_seen: false, done: false };
         match dy.eval(&y, &active) {
             Ok(e) => f.e = e,
             Err(fault) => {
@@ -413,15 +393,14 @@ impl<T: Real> Flight<T> {
     #[inline]
     pub fn step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
         let mut y1 = [T::zero(); NS];
-        let mut comp1 = [T::zero(); NS];
         let mut e1 = Eval::zero();
         let remaining = set.t_max - (self.t_base + self.since as f64 * set.dt);
         if remaining >= set.dt {
             let h = T::c(set.dt);
-            let ok = rk4_into(dy, &self.y, &self.comp, &self.e.d, h, &self.active, &mut y1, &mut comp1)
+            let ok = rk4_into(dy, &self.y, &self.e.d, h, &self.active, &mut y1)
                 .and_then(|_| dy.eval_into(&y1, &self.active, &mut e1));
             if ok.is_ok() && !self.has_event(dy, set, &y1, &e1) {
-                self.accept(dy, set, &y1, &comp1, &e1, rec);
+                self.accept(dy, set, &y1, &e1, rec);
                 return;
             }
         }
@@ -459,14 +438,13 @@ impl<T: Real> Flight<T> {
         ev
     }
 
-    /// Takes a plain step (no event inside it) to (y1, comp1, e1).
+    /// Takes a plain step (no event inside it) to (y1, e1).
     #[inline(always)]
     pub fn accept<R: Recorder<T>>(
         &mut self,
         dy: &Dynamics<T>,
         set: &Settings,
         y1: &State<T>,
-        comp1: &State<T>,
         e1: &Eval<T>,
         rec: &mut R,
     ) {
@@ -485,7 +463,6 @@ impl<T: Real> Flight<T> {
             }
         }
         self.y = *y1;
-        self.comp = *comp1;
         self.e = *e1;
         self.since += 1;
         self.out.steps += 1;
@@ -501,17 +478,8 @@ impl<T: Real> Flight<T> {
         let rc2 = T::c(set.capture_radius * set.capture_radius);
         let rcol = T::c(set.collision_radius);
         let rcol2 = rcol * rcol;
-        let Flight {
-            mut out,
-            mut active,
-            mut y,
-            mut comp,
-            mut e,
-            mut t_base,
-            mut since,
-            mut first_arrival_seen,
-            mut done,
-        } = *self;
+        let Flight { mut out, mut active, mut y, mut e, mut t_base, mut since, mut first_arrival_seen, mut done } =
+            *self;
         let mut t: f64;
         let finish = |out: &mut Outcome, y: &State<T>, t: f64, active: &[bool; MAX_VEHICLES], status: Status| {
             finish_outcome(out, dy, y, t, active, status);
@@ -520,7 +488,6 @@ impl<T: Real> Flight<T> {
         let vel = |e: &Eval<T>, i: usize| [e.d[4 * i], e.d[4 * i + 1]];
         let mut y1 = [T::zero(); NS];
         let mut e1 = Eval::zero();
-        let mut comp1 = [T::zero(); NS];
         'body: {
             t = t_base + since as f64 * set.dt;
             let remaining = set.t_max - t;
@@ -531,8 +498,8 @@ impl<T: Real> Flight<T> {
             }
             let hf = set.dt.min(remaining);
             let h = T::c(hf);
-            if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h, &active, &mut y1, &mut comp1)
-                .and_then(|_| dy.eval_into(&y1, &active, &mut e1))
+            if let Err(f) =
+                rk4_into(dy, &y, &e.d, h, &active, &mut y1).and_then(|_| dy.eval_into(&y1, &active, &mut e1))
             {
                 if f == Fault::LeftTerrain {
                     // Locate the exit inside the step (bisection on the sub-step length), so
@@ -544,7 +511,7 @@ impl<T: Real> Flight<T> {
                         if mid <= lo || mid >= hi {
                             break;
                         }
-                        let inside = rk4_into(dy, &y, &comp, &e.d, h * mid, &active, &mut y1, &mut comp1)
+                        let inside = rk4_into(dy, &y, &e.d, h * mid, &active, &mut y1)
                             .and_then(|_| dy.eval_into(&y1, &active, &mut e1));
                         if inside.is_ok() {
                             lo = mid;
@@ -597,7 +564,6 @@ impl<T: Real> Flight<T> {
             }
             // Refine the arrival time first, so that the separation below is taken up to it.
             let mut ye = y;
-            let mut comp_e = comp;
             let mut last_slope = T::zero();
             if who != usize::MAX {
                 let mut ee = Eval::zero();
@@ -621,7 +587,7 @@ impl<T: Real> Flight<T> {
                 };
                 let mut ok = false;
                 for _ in 0..3 {
-                    let fault = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e)
+                    let fault = rk4_into(dy, &y, &e.d, h * tau_ev, &active, &mut ye)
                         .and_then(|_| dy.eval_into(&ye, &active, &mut ee));
                     if let Err(f) = fault {
                         finish(&mut out, &y, t, &active, Status::from_fault(f));
@@ -645,7 +611,7 @@ impl<T: Real> Flight<T> {
                 }
                 if !ok {
                     // Not converged in three Newton steps: keep the last estimate's state.
-                    if let Err(f) = rk4_into(dy, &y, &comp, &e.d, h * tau_ev, &active, &mut ye, &mut comp_e) {
+                    if let Err(f) = rk4_into(dy, &y, &e.d, h * tau_ev, &active, &mut ye) {
                         finish(&mut out, &y, t, &active, Status::from_fault(f));
                         done = true;
                         break 'body;
@@ -742,7 +708,6 @@ impl<T: Real> Flight<T> {
                     match dy.paper_hamiltonian_after_arrival(&ye, &active, who) {
                         Ok(hp) => {
                             ye[crate::dynamics::PAPER_H] = hp;
-                            comp_e[crate::dynamics::PAPER_H] = T::zero();
                         }
                         Err(f) => {
                             finish(&mut out, &ye, te, &active, Status::from_fault(f));
@@ -754,7 +719,6 @@ impl<T: Real> Flight<T> {
                 active[who] = false;
                 out.steps += 1;
                 y = ye;
-                comp = comp_e;
                 t = te;
                 t_base = te;
                 since = 0;
@@ -793,7 +757,6 @@ impl<T: Real> Flight<T> {
                 }
             }
             std::mem::swap(&mut y, &mut y1);
-            std::mem::swap(&mut comp, &mut comp1);
             std::mem::swap(&mut e, &mut e1);
             since += 1;
             t = t_base + since as f64 * set.dt;
@@ -802,7 +765,7 @@ impl<T: Real> Flight<T> {
                 rec.record(t, dy, &y, &e, &active);
             }
         }
-        *self = Flight { out, active, y, comp, e, t_base, since, first_arrival_seen, done };
+        *self = Flight { out, active, y, e, t_base, since, first_arrival_seen, done };
     }
 }
 
