@@ -30,6 +30,18 @@ pub enum Command {
     /// Plan: genetic algorithm over (s, psi1, psi2), CG polish in f64, the answer chosen as
     /// --select says; writes result.json, trajectories.csv/.geojson and plot.svg.
     Plan(PlanArgs),
+    /// Inspect a DEM file (SRTM .hgt, ESRI .asc, optionally .gz).
+    #[command(subcommand)]
+    Terrain(TerrainCommand),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum TerrainCommand {
+    /// Format, size, CRS, bounds, pixel size, min/max and voids, as JSON.
+    Info {
+        /// The DEM file.
+        file: PathBuf,
+    },
 }
 
 #[derive(Args, Debug)]

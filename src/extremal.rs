@@ -148,6 +148,10 @@ impl Outcome {
 pub trait Recorder<T: Real> {
     const ACTIVE: bool;
     fn record(&mut self, _t: f64, _dy: &Dynamics<T>, _y: &State<T>, _e: &Eval<T>, _active: &[bool; MAX_VEHICLES]) {}
+    /// An arrival: recorders that thin the trajectory keep these points.
+    fn record_event(&mut self, t: f64, dy: &Dynamics<T>, y: &State<T>, e: &Eval<T>, active: &[bool; MAX_VEHICLES]) {
+        self.record(t, dy, y, e, active);
+    }
 }
 impl<T: Real> Recorder<T> for () {
     const ACTIVE: bool = false;
@@ -185,17 +189,6 @@ impl Trace {
             }
         }
     }
-    /// Records an event point regardless of decimation.
-    pub fn force<T: Real>(
-        &mut self,
-        t: f64,
-        dy: &Dynamics<T>,
-        y: &State<T>,
-        e: &Eval<T>,
-        active: &[bool; MAX_VEHICLES],
-    ) {
-        self.push(t, dy, y, e, active);
-    }
 }
 
 impl<T: Real> Recorder<T> for Trace {
@@ -205,6 +198,9 @@ impl<T: Real> Recorder<T> for Trace {
             self.push(t, dy, y, e, active);
         }
         self.count += 1;
+    }
+    fn record_event(&mut self, t: f64, dy: &Dynamics<T>, y: &State<T>, e: &Eval<T>, active: &[bool; MAX_VEHICLES]) {
+        self.push(t, dy, y, e, active);
     }
 }
 
@@ -332,10 +328,9 @@ fn dot<T: Real>(a: [T; 2], b: [T; 2]) -> T {
     a[0] * b[0] + a[1] * b[1]
 }
 
-/// Integrates one candidate from its initial state.
-/// One candidate's flight, advanced one step (or one event) at a time. `integrate` runs it
-/// to the end; the lane kernel (`cpu::lanes`) runs plain steps for many flights at once and
-/// hands a flight back to `step` whenever its step holds an event.
+/// One candidate's flight, advanced one step (or one event) at a time; `integrate` runs it
+/// to the end. Plain steps take a short path (`has_event`, `accept`), the loop shape of the
+/// WGSL kernel's plain-step loop; steps with events take the general path.
 #[derive(Clone, Copy, Debug)]
 pub struct Flight<T: Real> {
     pub out: Outcome,
@@ -680,7 +675,7 @@ impl<T: Real> Flight<T> {
                 let te = t + hf * tau_ev.to_f64();
                 if R::ACTIVE {
                     if let Ok(ee) = dy.eval(&ye, &active) {
-                        rec.record(te, dy, &ye, &ee, &active);
+                        rec.record_event(te, dy, &ye, &ee, &active);
                     }
                 }
                 for i in 0..n {

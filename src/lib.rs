@@ -6,6 +6,7 @@
 //! [`extremal`] (the kernel) → outputs.
 
 pub mod cpu;
+pub mod dem;
 pub mod dynamics;
 pub mod error;
 pub mod evaluator;

@@ -27,6 +27,12 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval(a),
         Command::Bench(a) => bench(a),
         Command::Plan(a) => plan(a),
+        Command::Terrain(cli::TerrainCommand::Info { file }) => noe::dem::read(&file)
+            .map(|d| {
+                println!("{}", serde_json::to_string_pretty(&d.info()).unwrap());
+                ExitCode::SUCCESS
+            })
+            .map_err(Into::into),
     };
     match r {
         Ok(code) => code,

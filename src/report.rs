@@ -17,7 +17,7 @@ pub struct Path2 {
     pub points: Vec<TracePoint>,
 }
 
-/// Samples a candidate's trajectory in f64 (every `every` steps, events always).
+/// Samples a candidate's trajectory in f64 (every `every` steps, and every arrival).
 pub fn trace(pb: &Problem, p: &Params, every: u64) -> Vec<TracePoint> {
     let mut tr = Trace::new(every);
     integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut tr);

@@ -415,7 +415,7 @@ impl GpuContext {
         // loop against one limit of 65535 and silently breaks out when it is reached (seen,
         // before the per-vehicle loops were unrolled and the event code moved out of the
         // step loop: passes of 600 steps cut some candidates mid-step).
-        let budget = self.split.budget.clamp(1, max_budget(n));
+        let budget = self.split.budget.clamp(1, MAX_BUDGET);
         let mut prob = problem_uniform(pb, &dy, budget, init_stride);
         let pipeline = self.pipeline(n, pb.model == Model::Ltp);
         prob.count = pop.len() as u32;
@@ -519,9 +519,7 @@ impl GpuContext {
 /// Most plain steps per pass. The plain-step loop holds no nested loop (the per-vehicle
 /// loops are unrolled), so llvmpipe's limit of 65535 nested iterations only meets the
 /// general step's root-finding loops (≤ ~200 per pass); the bound keeps passes short.
-pub fn max_budget(_n: usize) -> u32 {
-    4096
-}
+pub const MAX_BUDGET: u32 = 4096;
 
 fn terrain_key(c: &[f32], w: u32, h: u32) -> u64 {
     // FNV-1a over the coefficients: a changed terrain is re-uploaded.

@@ -1,0 +1,276 @@
+//! Digital elevation models read from files (first formats: SRTM `.hgt` and ESRI ASCII grid,
+//! either gzip-compressed). A [`Dem`] is a north-up grid of samples with its georeference;
+//! voids are counted and filled.
+
+use std::io::Read;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+
+/// Coordinate reference of a DEM.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub enum Crs {
+    /// Geographic WGS 84 (EPSG:4326), degrees.
+    Geographic,
+    /// Projected or unknown, in the file's units (ESRI grids carry no CRS).
+    Unknown,
+}
+
+/// A north-up grid: sample (r, c) lies at (x0 + c·dx, y0 − r·dy), row 0 the northern edge
+/// (x = longitude or easting, y = latitude or northing; pixel-is-point).
+#[derive(Clone, Debug)]
+pub struct Dem {
+    pub format: &'static str,
+    pub cols: usize,
+    pub rows: usize,
+    pub x0: f64,
+    pub y0: f64,
+    pub dx: f64,
+    pub dy: f64,
+    pub crs: Crs,
+    /// Heights in metres, row-major.
+    pub data: Vec<f32>,
+    /// Voids (NoData) found and filled.
+    pub voids: usize,
+}
+
+fn bad(path: &Path, msg: impl Into<String>) -> Error {
+    Error::Scenario { path: path.to_path_buf(), message: msg.into() }
+}
+
+/// Reads a DEM by its extension (`.hgt`, `.asc`, each optionally `.gz`).
+pub fn read(path: &Path) -> Result<Dem> {
+    let raw = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let name = path.file_name().map(|s| s.to_string_lossy().to_lowercase()).unwrap_or_default();
+    let (bytes, name) = if let Some(stem) = name.strip_suffix(".gz") {
+        // Cap the inflated size: a 3601×3601 SRTM tile is 26 MB; 512 MiB is far past any
+        // tile and keeps a gzip bomb from exhausting memory.
+        let mut out = Vec::new();
+        flate2::read::GzDecoder::new(&raw[..])
+            .take(512 << 20)
+            .read_to_end(&mut out)
+            .map_err(|e| bad(path, format!("not a valid gzip stream: {e}")))?;
+        (out, stem.to_string())
+    } else {
+        (raw, name)
+    };
+    if name.ends_with(".hgt") {
+        read_hgt(path, &name, &bytes)
+    } else if name.ends_with(".asc") {
+        read_asc(path, &bytes)
+    } else {
+        Err(Error::Unsupported {
+            what: format!("{}: the DEM format", path.display()),
+            fix: "use an SRTM .hgt or ESRI ASCII .asc file (optionally .gz)".into(),
+        })
+    }
+}
+
+/// SRTM: headerless big-endian i16, 1201² (3″) or 3601² (1″), SW corner from the name.
+fn read_hgt(path: &Path, name: &str, b: &[u8]) -> Result<Dem> {
+    let n = match b.len() {
+        2_884_802 => 1201,
+        25_934_402 => 3601,
+        len => {
+            return Err(bad(
+                path,
+                format!("{len} bytes: an SRTM tile has 2884802 (1201×1201, 3″) or 25934402 (3601×3601, 1″); the file is truncated or not SRTM"),
+            ))
+        }
+    };
+    let stem = name.trim_end_matches(".hgt").to_uppercase();
+    let parse = || -> Option<(f64, f64)> {
+        let (ns, rest) = stem.split_at(1);
+        let lat: f64 = rest.get(..2)?.parse().ok()?;
+        let (ew, lon) = rest.get(2..3).zip(rest.get(3..6))?;
+        let lon: f64 = lon.parse().ok()?;
+        let lat = if ns == "N" {
+            lat
+        } else if ns == "S" {
+            -lat
+        } else {
+            return None;
+        };
+        let lon = if ew == "E" {
+            lon
+        } else if ew == "W" {
+            -lon
+        } else {
+            return None;
+        };
+        Some((lat, lon))
+    };
+    let (lat0, lon0) = parse().ok_or_else(|| bad(path, "the name must give the south-west corner, as N44W072.hgt"))?;
+    let mut data = Vec::with_capacity(n * n);
+    let mut voids = 0;
+    for c in b.chunks_exact(2) {
+        let v = i16::from_be_bytes([c[0], c[1]]);
+        if v == -32768 {
+            voids += 1;
+            data.push(f32::NAN);
+        } else {
+            data.push(v as f32);
+        }
+    }
+    let d = 1.0 / (n - 1) as f64;
+    let mut dem = Dem {
+        format: "SRTM hgt",
+        cols: n,
+        rows: n,
+        x0: lon0,
+        y0: lat0 + 1.0,
+        dx: d,
+        dy: d,
+        crs: Crs::Geographic,
+        data,
+        voids,
+    };
+    fill_voids(&mut dem);
+    Ok(dem)
+}
+
+/// ESRI ASCII grid: a header (ncols, nrows, xll/yll corner or center, cellsize, NODATA_value)
+/// then rows from north to south.
+fn read_asc(path: &Path, b: &[u8]) -> Result<Dem> {
+    let text = std::str::from_utf8(b).map_err(|_| bad(path, "not text: an ESRI ASCII grid is plain text"))?;
+    let mut words = text.split_ascii_whitespace().peekable();
+    let (mut ncols, mut nrows, mut cell) = (None, None, None);
+    let (mut xll, mut yll, mut center) = (None, None, false);
+    let mut nodata: Option<f64> = None;
+    while let Some(w) = words.peek() {
+        if w.parse::<f64>().is_ok() {
+            break;
+        }
+        let key = words.next().unwrap().to_lowercase();
+        let val = words.next().ok_or_else(|| bad(path, format!("header `{key}` has no value")))?;
+        let num: f64 = val.parse().map_err(|_| bad(path, format!("header `{key}` = `{val}` is not a number")))?;
+        match key.as_str() {
+            "ncols" => ncols = Some(num),
+            "nrows" => nrows = Some(num),
+            "xllcorner" => xll = Some(num),
+            "yllcorner" => yll = Some(num),
+            "xllcenter" => {
+                xll = Some(num);
+                center = true;
+            }
+            "yllcenter" => yll = Some(num),
+            "cellsize" => cell = Some(num),
+            "nodata_value" => nodata = Some(num),
+            _ => return Err(bad(path, format!("unknown header `{key}`"))),
+        }
+    }
+    let need = |v: Option<f64>, k: &str| v.ok_or_else(|| bad(path, format!("header `{k}` is missing")));
+    let (nc, nr, cs) = (need(ncols, "ncols")?, need(nrows, "nrows")?, need(cell, "cellsize")?);
+    let (xll, yll) = (need(xll, "xllcorner")?, need(yll, "yllcorner")?);
+    if !(nc >= 2.0 && nr >= 2.0 && nc * nr <= 4e8 && nc.fract() == 0.0 && nr.fract() == 0.0) {
+        return Err(bad(path, format!("ncols × nrows = {nc} × {nr}: must be whole numbers ≥ 2 and at most 4e8 cells")));
+    }
+    if !(cs > 0.0) {
+        return Err(bad(path, format!("cellsize = {cs}: must be > 0")));
+    }
+    let (cols, rows) = (nc as usize, nr as usize);
+    let mut data = Vec::with_capacity(cols * rows);
+    let mut voids = 0;
+    for w in words {
+        let v: f64 = w.parse().map_err(|_| bad(path, format!("sample {} = `{w}` is not a number", data.len())))?;
+        if nodata == Some(v) {
+            voids += 1;
+            data.push(f32::NAN);
+        } else {
+            data.push(v as f32);
+        }
+        if data.len() > cols * rows {
+            break;
+        }
+    }
+    if data.len() != cols * rows {
+        return Err(bad(path, format!("{} samples for a {cols}×{rows} grid", data.len())));
+    }
+    // Sample centres: a corner origin is half a cell outside the first sample.
+    let off = if center { 0.0 } else { 0.5 * cs };
+    let mut dem = Dem {
+        format: "ESRI ASCII grid",
+        cols,
+        rows,
+        x0: xll + off,
+        y0: yll + off + (rows - 1) as f64 * cs,
+        dx: cs,
+        dy: cs,
+        crs: Crs::Unknown,
+        data,
+        voids,
+    };
+    fill_voids(&mut dem);
+    Ok(dem)
+}
+
+/// Fills voids by repeated averaging of valid 4-neighbours (inward from the void's edge);
+/// a grid with no valid sample is filled with 0.
+fn fill_voids(dem: &mut Dem) {
+    if dem.voids == 0 {
+        return;
+    }
+    let (c, r) = (dem.cols, dem.rows);
+    let mut left = dem.voids;
+    while left > 0 {
+        let mut next = dem.data.clone();
+        let mut filled = 0;
+        for i in 0..r {
+            for j in 0..c {
+                let k = i * c + j;
+                if !dem.data[k].is_nan() {
+                    continue;
+                }
+                let (mut s, mut n) = (0.0f64, 0);
+                for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                    let (ii, jj) = (i as i64 + di, j as i64 + dj);
+                    if ii >= 0 && jj >= 0 && (ii as usize) < r && (jj as usize) < c {
+                        let v = dem.data[ii as usize * c + jj as usize];
+                        if !v.is_nan() {
+                            s += v as f64;
+                            n += 1;
+                        }
+                    }
+                }
+                if n > 0 {
+                    next[k] = (s / n as f64) as f32;
+                    filled += 1;
+                }
+            }
+        }
+        dem.data = next;
+        if filled == 0 {
+            dem.data.iter_mut().filter(|v| v.is_nan()).for_each(|v| *v = 0.0);
+            break;
+        }
+        left -= filled;
+    }
+}
+
+impl Dem {
+    pub fn min_max(&self) -> (f32, f32) {
+        self.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
+    }
+
+    /// West, south, east, north of the sample centres.
+    pub fn bounds(&self) -> [f64; 4] {
+        [self.x0, self.y0 - (self.rows - 1) as f64 * self.dy, self.x0 + (self.cols - 1) as f64 * self.dx, self.y0]
+    }
+
+    /// A summary for `noe terrain info`.
+    pub fn info(&self) -> serde_json::Value {
+        let (lo, hi) = self.min_max();
+        serde_json::json!({
+            "format": self.format,
+            "cols": self.cols,
+            "rows": self.rows,
+            "crs": match self.crs { Crs::Geographic => "EPSG:4326 (WGS 84, degrees)", Crs::Unknown => "unknown (file units)" },
+            "bounds_wsen": self.bounds(),
+            "pixel_size": [self.dx, self.dy],
+            "min_m": lo,
+            "max_m": hi,
+            "voids": self.voids,
+            "voids_filled_by": "repeated averaging of valid 4-neighbours",
+        })
+    }
+}

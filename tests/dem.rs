@@ -1,0 +1,69 @@
+//! DEM readers on the real files of ../shared/terrain (read in place, never copied).
+
+use std::path::PathBuf;
+
+fn shared(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/terrain").join(rel)
+}
+
+#[test]
+fn srtm_tile_georeference_and_mount_washington() {
+    let d = noe::dem::read(&shared("srtm/N44W072.hgt")).unwrap();
+    assert_eq!((d.cols, d.rows, d.voids), (1201, 1201, 0));
+    assert_eq!(d.bounds(), [-72.0, 44.0, -71.0, 45.0]);
+    let (lo, hi) = d.min_max();
+    assert_eq!((lo, hi), (115.0, 1908.0));
+    // PROVENANCE.md: the maximum is at row 875, column 836 (Mount Washington).
+    let k = d.data.iter().position(|&v| v == 1908.0).unwrap();
+    assert_eq!((k / 1201, k % 1201), (875, 836));
+}
+
+#[test]
+fn gzipped_full_resolution_tile() {
+    let d = noe::dem::read(&shared("srtm/S46W066.hgt.gz")).unwrap();
+    assert_eq!((d.cols, d.rows), (3601, 3601));
+    let (lo, hi) = d.min_max();
+    assert_eq!((lo, hi), (-3.0, 146.0));
+    assert_eq!(d.bounds(), [-66.0, -46.0, -65.0, -45.0]);
+}
+
+#[test]
+fn esri_ascii_grid() {
+    let d = noe::dem::read(&shared("asc/jacksboro_fault_dem.asc")).unwrap();
+    assert_eq!((d.cols, d.rows, d.voids), (403, 344, 0));
+    let (lo, hi) = d.min_max();
+    assert_eq!((lo, hi), (236.0, 1076.0));
+}
+
+#[test]
+fn truncated_or_foreign_files_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let short = dir.path().join("N44W072.hgt");
+    std::fs::write(&short, vec![0u8; 1000]).unwrap();
+    let e = noe::dem::read(&short).unwrap_err().to_string();
+    assert!(e.contains("N44W072.hgt") && e.contains("1000 bytes") && e.contains("truncated"), "{e}");
+    let asc = dir.path().join("x.asc");
+    std::fs::write(&asc, "ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3 4 5\n").unwrap();
+    let e = noe::dem::read(&asc).unwrap_err().to_string();
+    assert!(e.contains("x.asc") && e.contains("5 samples"), "{e}");
+    let gz = dir.path().join("y.hgt.gz");
+    std::fs::write(&gz, b"not gzip").unwrap();
+    assert!(noe::dem::read(&gz).unwrap_err().to_string().contains("gzip"));
+    let other = dir.path().join("z.png");
+    std::fs::write(&other, b"png").unwrap();
+    assert!(noe::dem::read(&other).unwrap_err().to_string().contains("DEM format"));
+}
+
+#[test]
+fn voids_are_counted_and_filled() {
+    let dir = tempfile::tempdir().unwrap();
+    let asc = dir.path().join("v.asc");
+    std::fs::write(
+        &asc,
+        "ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 10\nNODATA_value -9999\n1 1 1\n1 -9999 1\n1 1 1\n",
+    )
+    .unwrap();
+    let d = noe::dem::read(&asc).unwrap();
+    assert_eq!(d.voids, 1);
+    assert_eq!(d.data[4], 1.0);
+}
