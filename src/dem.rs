@@ -58,10 +58,12 @@ pub fn read(path: &Path) -> Result<Dem> {
         read_hgt(path, &name, &bytes)
     } else if name.ends_with(".asc") {
         read_asc(path, &bytes)
+    } else if name.ends_with(".tif") || name.ends_with(".tiff") {
+        read_geotiff(path, &bytes)
     } else {
         Err(Error::Unsupported {
             what: format!("{}: the DEM format", path.display()),
-            fix: "use an SRTM .hgt or ESRI ASCII .asc file (optionally .gz)".into(),
+            fix: "use an SRTM .hgt, ESRI ASCII .asc or GeoTIFF .tif file (optionally .gz)".into(),
         })
     }
 }
@@ -122,6 +124,91 @@ fn read_hgt(path: &Path, name: &str, b: &[u8]) -> Result<Dem> {
         dx: d,
         dy: d,
         crs: Crs::Geographic,
+        data,
+        voids,
+    };
+    fill_voids(&mut dem);
+    Ok(dem)
+}
+
+/// GeoTIFF (one band; integer or float samples; strips or tiles; uncompressed, LZW or
+/// Deflate through the `tiff` crate) with ModelPixelScale + ModelTiepoint. The decoder's
+/// limits refuse absurd dimensions before allocating.
+fn read_geotiff(path: &Path, b: &[u8]) -> Result<Dem> {
+    use tiff::decoder::{Decoder, DecodingResult, Limits};
+    use tiff::tags::Tag;
+    let terr = |e: tiff::TiffError| bad(path, format!("GeoTIFF: {e}"));
+    let mut limits = Limits::default();
+    limits.decoding_buffer_size = 1 << 30;
+    limits.intermediate_buffer_size = 1 << 30;
+    let mut dec = Decoder::new(std::io::Cursor::new(b)).map_err(terr)?.with_limits(limits);
+    let (w, h) = dec.dimensions().map_err(terr)?;
+    if (w as u64) * (h as u64) > 400_000_000 || w < 2 || h < 2 {
+        return Err(bad(path, format!("GeoTIFF of {w}×{h} samples: at most 4e8 and at least 2×2 are read")));
+    }
+    let scale = dec
+        .get_tag_f64_vec(Tag::from_u16_exhaustive(33550))
+        .map_err(|_| bad(path, "GeoTIFF without ModelPixelScale (tag 33550): not georeferenced"))?;
+    let tie = dec
+        .get_tag_f64_vec(Tag::from_u16_exhaustive(33922))
+        .map_err(|_| bad(path, "GeoTIFF without ModelTiepoint (tag 33922): not georeferenced"))?;
+    if scale.len() < 2 || tie.len() < 6 || !(scale[0] > 0.0 && scale[1] > 0.0) {
+        return Err(bad(path, "GeoTIFF georeference tags are malformed"));
+    }
+    // GeoKeys: 1024 model type (2 = geographic), 1025 raster type (1 = area, 2 = point).
+    let keys: Vec<u64> = match dec.find_tag(Tag::from_u16_exhaustive(34735)).map_err(terr)? {
+        Some(v) => v.into_u64_vec().unwrap_or_default(),
+        None => Vec::new(),
+    };
+    let key = |id: u64| keys.chunks(4).skip(1).find(|k| k.len() == 4 && k[0] == id && k[1] == 0).map(|k| k[3]);
+    let geographic = key(1024) == Some(2);
+    let pixel_is_area = key(1025) != Some(2);
+    let nodata: Option<f64> = dec
+        .get_tag_ascii_string(Tag::from_u16_exhaustive(42113))
+        .ok()
+        .and_then(|s| s.trim().trim_end_matches('\0').parse().ok());
+    let img = dec.read_image().map_err(terr)?;
+    let vals: Vec<f64> = match img {
+        DecodingResult::I16(v) => v.into_iter().map(f64::from).collect(),
+        DecodingResult::U16(v) => v.into_iter().map(f64::from).collect(),
+        DecodingResult::I32(v) => v.into_iter().map(f64::from).collect(),
+        DecodingResult::U8(v) => v.into_iter().map(f64::from).collect(),
+        DecodingResult::F32(v) => v.into_iter().map(f64::from).collect(),
+        DecodingResult::F64(v) => v,
+        _ => {
+            return Err(bad(path, "GeoTIFF sample format not supported: use int16, uint16, int32, float32 or float64"))
+        }
+    };
+    if vals.len() != (w as usize) * (h as usize) {
+        return Err(bad(path, format!("GeoTIFF has {} samples for {w}×{h} (more than one band?)", vals.len())));
+    }
+    let mut voids = 0;
+    let data: Vec<f32> = vals
+        .into_iter()
+        .map(|v| {
+            if nodata == Some(v) || !v.is_finite() || v < -1e30 {
+                voids += 1;
+                f32::NAN
+            } else {
+                v as f32
+            }
+        })
+        .collect();
+    // Tiepoint: raster (i, j) ↔ model (x, y). Pixel-is-area puts the model point at the cell
+    // corner; samples are taken at cell centres.
+    let (dx, dy) = (scale[0], scale[1]);
+    let half = if pixel_is_area { 0.5 } else { 0.0 };
+    let x0 = tie[3] + (half - tie[0]) * dx;
+    let y0 = tie[4] - (half - tie[1]) * dy;
+    let mut dem = Dem {
+        format: "GeoTIFF",
+        cols: w as usize,
+        rows: h as usize,
+        x0,
+        y0,
+        dx,
+        dy,
+        crs: if geographic { Crs::Geographic } else { Crs::Unknown },
         data,
         voids,
     };

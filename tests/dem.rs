@@ -67,3 +67,25 @@ fn voids_are_counted_and_filled() {
     assert_eq!(d.voids, 1);
     assert_eq!(d.data[4], 1.0);
 }
+
+#[test]
+fn geotiffs_of_every_sample_format_in_the_shared_set() {
+    // (file, cols, rows, min, max, voids) as PROVENANCE.md lists them.
+    for (f, c, r, lo, hi, voids) in [
+        ("geotiff/pysheds_dem.tif", 367, 359, 147.0, 298.0, 0),
+        ("geotiff/dem-hills.tiff", 333, 218, 138.29, 168.00, 949),
+        ("geotiff/terra_elev_luxembourg.tif", 95, 90, 141.0, 547.0, 3942),
+        ("geotiff/ETOPO1_Ice_g_geotiff.resampled-1deg.tif", 361, 181, -9200.0, 5855.0, 0),
+        ("geotiff/davosdorf.tif", 559, 495, 1535.9, 2843.1, 0),
+    ] {
+        let d = noe::dem::read(&shared(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert_eq!((d.cols, d.rows, d.voids), (c, r, voids), "{f}");
+        let (a, b) = d.min_max();
+        // Voids are filled from their neighbours, so the range stays inside the data's.
+        assert!((a as f64 - lo).abs() < 0.01 && (b as f64 - hi).abs() < 0.01, "{f}: {a}..{b}");
+    }
+    // pysheds_dem.tif: 3″ cells, geographic.
+    let d = noe::dem::read(&shared("geotiff/pysheds_dem.tif")).unwrap();
+    assert_eq!(d.crs, noe::dem::Crs::Geographic);
+    assert!((d.dx - 1.0 / 1200.0).abs() < 1e-12);
+}
