@@ -81,8 +81,9 @@ fn geotiffs_of_every_sample_format_in_the_shared_set() {
         let d = noe::dem::read(&shared(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert_eq!((d.cols, d.rows, d.voids), (c, r, voids), "{f}");
         let (a, b) = d.min_max();
-        // Voids are filled from their neighbours, so the range stays inside the data's.
-        assert!((a as f64 - lo).abs() < 0.01 && (b as f64 - hi).abs() < 0.01, "{f}: {a}..{b}");
+        // PROVENANCE.md rounds to 0.1 m or 0.01 m; voids are filled from their neighbours,
+        // so the range stays inside the data's.
+        assert!((a as f64 - lo).abs() < 0.06 && (b as f64 - hi).abs() < 0.06, "{f}: {a}..{b}");
     }
     // pysheds_dem.tif: 3″ cells, geographic.
     let d = noe::dem::read(&shared("geotiff/pysheds_dem.tif")).unwrap();
