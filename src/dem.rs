@@ -58,12 +58,14 @@ pub fn read(path: &Path) -> Result<Dem> {
         read_hgt(path, &name, &bytes)
     } else if name.ends_with(".asc") {
         read_asc(path, &bytes)
+    } else if name.ends_with(".dt0") || name.ends_with(".dt1") || name.ends_with(".dt2") {
+        read_dted(path, &bytes)
     } else if name.ends_with(".tif") || name.ends_with(".tiff") {
         read_geotiff(path, &bytes)
     } else {
         Err(Error::Unsupported {
             what: format!("{}: the DEM format", path.display()),
-            fix: "use an SRTM .hgt, ESRI ASCII .asc or GeoTIFF .tif file (optionally .gz)".into(),
+            fix: "use an SRTM .hgt, DTED .dt0/.dt1/.dt2, ESRI ASCII .asc or GeoTIFF .tif file (optionally .gz)".into(),
         })
     }
 }
@@ -123,6 +125,78 @@ fn read_hgt(path: &Path, name: &str, b: &[u8]) -> Result<Dem> {
         y0: lat0 + 1.0,
         dx: d,
         dy: d,
+        crs: Crs::Geographic,
+        data,
+        voids,
+    };
+    fill_voids(&mut dem);
+    Ok(dem)
+}
+
+/// DTED levels 0–2: UHL/DSI/ACC headers (80 + 648 + 2700 bytes), then one record per
+/// longitude line, west to east, of latitude samples south to north, each a big-endian
+/// signed-magnitude i16 (−32767 is a void), framed by an 8-byte header and a 4-byte checksum.
+fn read_dted(path: &Path, b: &[u8]) -> Result<Dem> {
+    if b.len() < 3428 || &b[0..3] != b"UHL" {
+        return Err(bad(path, "not DTED: no UHL header at the start of the file"));
+    }
+    let field = |a: usize, n: usize| std::str::from_utf8(&b[a..a + n]).ok().map(str::trim);
+    let num = |a: usize, n: usize| field(a, n).and_then(|s| s.parse::<u32>().ok());
+    let angle = |a: usize| -> Option<f64> {
+        let s = field(a, 8)?;
+        let (d, m, sec, h) = (
+            s.get(0..3)?.parse::<f64>().ok()?,
+            s.get(3..5)?.parse::<f64>().ok()?,
+            s.get(5..7)?.parse::<f64>().ok()?,
+            s.get(7..8)?,
+        );
+        let v = d + m / 60.0 + sec / 3600.0;
+        Some(if h == "W" || h == "S" { -v } else { v })
+    };
+    let hdr = || bad(path, "DTED UHL header fields are malformed");
+    let (lon0, lat0) = (angle(4).ok_or_else(hdr)?, angle(12).ok_or_else(hdr)?);
+    let (dlon, dlat) = (num(20, 4).ok_or_else(hdr)? as f64 / 36000.0, num(24, 4).ok_or_else(hdr)? as f64 / 36000.0);
+    let (nlon, nlat) = (num(47, 4).ok_or_else(hdr)? as usize, num(51, 4).ok_or_else(hdr)? as usize);
+    if nlon < 2 || nlat < 2 || dlon <= 0.0 || dlat <= 0.0 {
+        return Err(hdr());
+    }
+    let rec = 8 + 2 * nlat + 4;
+    let want = 3428 + nlon * rec;
+    if b.len() < want {
+        return Err(bad(
+            path,
+            format!("{} bytes; {nlon} records of {nlat} samples need {want}: the file is truncated", b.len()),
+        ));
+    }
+    let mut data = vec![0f32; nlon * nlat];
+    let mut voids = 0;
+    for c in 0..nlon {
+        let r0 = 3428 + c * rec;
+        if b[r0] != 0xAA {
+            return Err(bad(path, format!("record {c} does not start with the 0xAA sentinel")));
+        }
+        for k in 0..nlat {
+            let w = u16::from_be_bytes([b[r0 + 8 + 2 * k], b[r0 + 9 + 2 * k]]);
+            let mag = (w & 0x7fff) as f32;
+            let v = if w & 0x8000 != 0 { -mag } else { mag };
+            // Row 0 is the northern edge; record samples run south to north.
+            let row = nlat - 1 - k;
+            data[row * nlon + c] = if v == -32767.0 {
+                voids += 1;
+                f32::NAN
+            } else {
+                v
+            };
+        }
+    }
+    let mut dem = Dem {
+        format: "DTED",
+        cols: nlon,
+        rows: nlat,
+        x0: lon0,
+        y0: lat0 + (nlat - 1) as f64 * dlat,
+        dx: dlon,
+        dy: dlat,
         crs: Crs::Geographic,
         data,
         voids,

@@ -90,3 +90,25 @@ fn geotiffs_of_every_sample_format_in_the_shared_set() {
     assert_eq!(d.crs, noe::dem::Crs::Geographic);
     assert!((d.dx - 1.0 / 1200.0).abs() < 1e-12);
 }
+
+#[test]
+fn dted_level2_gzipped() {
+    let d = noe::dem::read(&shared("dted/e015_n42.dt2.gz")).unwrap();
+    assert_eq!((d.cols, d.rows, d.voids), (3601, 3601, 0));
+    assert_eq!(d.bounds(), [15.0, 42.0, 16.0, 43.0]);
+    assert_eq!(d.min_max(), (-4.0, 114.0));
+    // A truncated copy is refused with the sizes.
+    let dir = tempfile::tempdir().unwrap();
+    let raw = {
+        use std::io::Read;
+        let mut v = Vec::new();
+        flate2::read::GzDecoder::new(std::fs::File::open(shared("dted/e015_n42.dt2.gz")).unwrap())
+            .read_to_end(&mut v)
+            .unwrap();
+        v
+    };
+    let cut = dir.path().join("cut.dt2");
+    std::fs::write(&cut, &raw[..raw.len() / 2]).unwrap();
+    let e = noe::dem::read(&cut).unwrap_err().to_string();
+    assert!(e.contains("cut.dt2") && e.contains("truncated"), "{e}");
+}
