@@ -6,8 +6,25 @@ fn shared(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/terrain").join(rel)
 }
 
+/// The real DEMs live beside the checkout (../shared/terrain). Under CI=true they must be
+/// there; elsewhere a test without them is skipped with the reason printed.
+fn have_shared() -> bool {
+    let dir = shared("");
+    if dir.is_dir() {
+        return true;
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("CI=true and {} is missing", dir.display());
+    }
+    eprintln!("SKIPPED: {} is missing (the shared terrain files sit beside the checkout)", dir.display());
+    false
+}
+
 #[test]
 fn srtm_tile_georeference_and_mount_washington() {
+    if !have_shared() {
+        return;
+    }
     let d = noe::dem::read(&shared("srtm/N44W072.hgt")).unwrap();
     assert_eq!((d.cols, d.rows, d.voids), (1201, 1201, 0));
     assert_eq!(d.bounds(), [-72.0, 44.0, -71.0, 45.0]);
@@ -20,6 +37,9 @@ fn srtm_tile_georeference_and_mount_washington() {
 
 #[test]
 fn gzipped_full_resolution_tile() {
+    if !have_shared() {
+        return;
+    }
     let d = noe::dem::read(&shared("srtm/S46W066.hgt.gz")).unwrap();
     assert_eq!((d.cols, d.rows), (3601, 3601));
     let (lo, hi) = d.min_max();
@@ -29,6 +49,9 @@ fn gzipped_full_resolution_tile() {
 
 #[test]
 fn esri_ascii_grid() {
+    if !have_shared() {
+        return;
+    }
     let d = noe::dem::read(&shared("asc/jacksboro_fault_dem.asc")).unwrap();
     assert_eq!((d.cols, d.rows, d.voids), (403, 344, 0));
     let (lo, hi) = d.min_max();
@@ -70,6 +93,9 @@ fn voids_are_counted_and_filled() {
 
 #[test]
 fn geotiffs_of_every_sample_format_in_the_shared_set() {
+    if !have_shared() {
+        return;
+    }
     // (file, cols, rows, min, max, voids) as PROVENANCE.md lists them.
     for (f, c, r, lo, hi, voids) in [
         ("geotiff/pysheds_dem.tif", 367, 359, 147.0, 298.0, 0),
@@ -93,6 +119,9 @@ fn geotiffs_of_every_sample_format_in_the_shared_set() {
 
 #[test]
 fn dted_level2_gzipped() {
+    if !have_shared() {
+        return;
+    }
     let d = noe::dem::read(&shared("dted/e015_n42.dt2.gz")).unwrap();
     assert_eq!((d.cols, d.rows, d.voids), (3601, 3601, 0));
     assert_eq!(d.bounds(), [15.0, 42.0, 16.0, 43.0]);
