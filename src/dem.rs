@@ -413,6 +413,22 @@ impl Dem {
         self.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
     }
 
+    /// Bilinear height at (x, y) in the DEM's coordinates; `None` outside the samples.
+    pub fn bilinear(&self, x: f64, y: f64) -> Option<f64> {
+        let u = (x - self.x0) / self.dx;
+        let v = (self.y0 - y) / self.dy;
+        if !(u >= 0.0 && v >= 0.0 && u <= (self.cols - 1) as f64 && v <= (self.rows - 1) as f64) {
+            return None;
+        }
+        let (c, r) = ((u.floor() as usize).min(self.cols - 2), (v.floor() as usize).min(self.rows - 2));
+        let (fu, fv) = (u - c as f64, v - r as f64);
+        let at = |r: usize, c: usize| self.data[r * self.cols + c] as f64;
+        Some(
+            (1.0 - fv) * ((1.0 - fu) * at(r, c) + fu * at(r, c + 1))
+                + fv * ((1.0 - fu) * at(r + 1, c) + fu * at(r + 1, c + 1)),
+        )
+    }
+
     /// West, south, east, north of the sample centres.
     pub fn bounds(&self) -> [f64; 4] {
         [self.x0, self.y0 - (self.rows - 1) as f64 * self.dy, self.x0 + (self.cols - 1) as f64 * self.dx, self.y0]

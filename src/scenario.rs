@@ -114,6 +114,9 @@ struct RawTerrain {
     hills: Vec<RawHill>,
     /// Explicit region [x_min, x_max, y_min, y_max] instead of the starts and targets ± margin.
     extent: Option<[f64; 4]>,
+    /// kind = "file": the DEM, and the geographic point [lat, lon] of the local origin.
+    file: Option<String>,
+    origin: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -173,8 +176,17 @@ pub struct Requirements {
 #[derive(Clone, Debug)]
 pub enum TerrainSpec {
     Flat,
-    Plane { h0: f64, gx: f64, gy: f64 },
+    Plane {
+        h0: f64,
+        gx: f64,
+        gy: f64,
+    },
     Hills(Vec<Hill>),
+    /// A geographic DEM resampled into the local frame around `origin` = [lat, lon].
+    File {
+        path: PathBuf,
+        origin: [f64; 2],
+    },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -367,10 +379,35 @@ impl Scenario {
                 }
                 TerrainSpec::Hills(hills)
             }
+            "file" => {
+                let f =
+                    t.file.as_ref().ok_or_else(|| c.msg("terrain.kind = \"file\" needs terrain.file (a DEM path)"))?;
+                let origin = t.origin.ok_or_else(|| {
+                    c.msg("terrain.kind = \"file\" needs terrain.origin = [lat, lon] of the local (0, 0)")
+                })?;
+                c.range("terrain.origin", origin[0], origin[0].abs() < 89.0, "latitude must lie in (−89°, 89°)")?;
+                c.range("terrain.origin", origin[1], origin[1].abs() <= 180.0, "longitude must lie in [−180°, 180°]")?;
+                // A relative path is tried beside the scenario, then from the working
+                // directory (the project root); the error names both.
+                let p = PathBuf::from(f);
+                let beside = path.parent().map(|d| d.join(&p)).unwrap_or_else(|| p.clone());
+                let path_found = if p.is_absolute() || p.exists() {
+                    p.clone()
+                } else if beside.exists() {
+                    beside.clone()
+                } else {
+                    return Err(c.msg(format!(
+                        "terrain.file = \"{f}\" not found (tried {} and {})",
+                        p.display(),
+                        beside.display()
+                    )));
+                };
+                TerrainSpec::File { path: path_found, origin }
+            }
             other => {
-                return Err(
-                    c.msg(format!("terrain.kind = \"{other}\" is unknown; use \"flat\", \"plane\" or \"hills\""))
-                )
+                return Err(c.msg(format!(
+                    "terrain.kind = \"{other}\" is unknown; use \"flat\", \"plane\", \"hills\" or \"file\""
+                )))
             }
         };
 
@@ -425,6 +462,45 @@ impl Scenario {
             TerrainSpec::Plane { h0, gx, gy } => {
                 let (h0, gx, gy) = (*h0, *gx, *gy);
                 Terrain::from_fn(x0, x1, y0, y1, s, "plane", move |x, y| h0 + gx * x + gy * y)?
+            }
+            TerrainSpec::File { path, origin } => {
+                let dem = crate::dem::read(path)?;
+                if dem.crs != crate::dem::Crs::Geographic {
+                    return Err(Error::Unsupported {
+                        what: format!("{}: a DEM in a projected or unknown CRS", path.display()),
+                        fix: "use a geographic (EPSG:4326) DEM for now".into(),
+                    });
+                }
+                // Local level frame: x north, y east, in the scenario's unit, about origin.
+                let unit = if self.units == "ft" { 0.3048 } else { 1.0 };
+                let r_earth = 6_371_008.8;
+                let (lat0, lon0) = (origin[0], origin[1]);
+                let coslat = lat0.to_radians().cos();
+                let outside = std::cell::Cell::new(false);
+                let t = Terrain::from_fn(x0, x1, y0, y1, s, path.display().to_string(), |x, y| {
+                    let lat = lat0 + (x * unit / r_earth).to_degrees();
+                    let lon = lon0 + (y * unit / (r_earth * coslat)).to_degrees();
+                    match dem.bilinear(lon, lat) {
+                        Some(h) => h / unit,
+                        None => {
+                            outside.set(true);
+                            0.0
+                        }
+                    }
+                })?;
+                if outside.get() {
+                    return Err(Error::OutOfRange {
+                        path: self.path.clone(),
+                        key: "terrain.origin".into(),
+                        value: format!("{origin:?}"),
+                        expected: format!(
+                            "puts the scenario's region outside {} (bounds W,S,E,N {:?})",
+                            path.display(),
+                            dem.bounds()
+                        ),
+                    });
+                }
+                t
             }
             TerrainSpec::Hills(hills) => Terrain::from_fn(x0, x1, y0, y1, s, "hills", |x, y| {
                 hills

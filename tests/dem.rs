@@ -141,3 +141,23 @@ fn dted_level2_gzipped() {
     let e = noe::dem::read(&cut).unwrap_err().to_string();
     assert!(e.contains("cut.dt2") && e.contains("truncated"), "{e}");
 }
+
+#[test]
+fn case3_on_real_terrain_loads_in_the_local_frame() {
+    if !have_shared() {
+        return;
+    }
+    // Run from the project root, as the README says; the file path is root-relative.
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    std::env::set_current_dir(&root).unwrap();
+    let pb =
+        noe::problem::Problem::load(&root.join("scenarios/coordinated-arrival-real.toml"), Default::default()).unwrap();
+    let (lo, hi) = pb.terrain.min_max();
+    // pysheds_dem.tif spans 147…298 m = 482…978 ft; this 5 km window lies inside that.
+    assert!(lo > 482.0 - 1e-6 && hi < 978.0 + 1e-6 && hi > lo, "{lo}..{hi} ft");
+    let text = std::fs::read_to_string(root.join("scenarios/coordinated-arrival-real.toml"))
+        .unwrap()
+        .replace("pysheds_dem.tif", "missing.tif");
+    let e = noe::scenario::Scenario::parse(&text, std::path::Path::new("x.toml")).unwrap_err().to_string();
+    assert!(e.contains("missing.tif") && e.contains("not found"), "{e}");
+}
