@@ -94,7 +94,7 @@ pub fn write_svg(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String]) 
     let pad = 0.08 * (x1 - x0).max(y1 - y0).max(1.0);
     let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
     let (w, h) = (760.0, 760.0 * (x1 - x0) / (y1 - y0));
-    let (ml, mt, mb, mr) = (70.0, 20.0, 50.0, 230.0);
+    let (ml, mt, mb, mr) = (70.0, 20.0, 50.0, 320.0);
     let sx = |y: f64| ml + (y - y0) / (y1 - y0) * w;
     let sy = |x: f64| mt + (x1 - x) / (x1 - x0) * h;
     let mut s = String::new();
@@ -127,7 +127,7 @@ pub fn write_svg(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String]) 
                 ((150.0 + 90.0 * v) * shade, (190.0 + 40.0 * v) * shade, (150.0 + 60.0 * (1.0 - v)) * shade);
             let _ = writeln!(
                 s,
-                r#"<rect x="{:.1}" y="{:.1}" width="{:.2}" height="{:.2}" fill="rgb({:.0},{:.0},{:.0})"/>"#,
+                r#"<rect x="{:.1}" y="{:.1}" width="{:.2}" height="{:.2}" fill="rgb({:.0},{:.0},{:.0})" shape-rendering="crispEdges"/>"#,
                 ml + b as f64 * w / cells as f64,
                 mt + a as f64 * h / cells as f64,
                 w / cells as f64 + 0.5,
