@@ -137,11 +137,6 @@ impl Outcome {
             )
             && self.final_pos.iter().zip(&o.final_pos).all(|(a, b)| f(a, b))
     }
-
-    /// Latest arrival time.
-    pub fn tf(&self) -> f64 {
-        self.arrival[..self.n].iter().copied().fold(0.0, f64::max)
-    }
 }
 
 /// Receives the trajectory as it is integrated (for traces); `()` records nothing.
@@ -673,14 +668,20 @@ impl<T: Real> Flight<T> {
             if who != usize::MAX {
                 let he = h * tau_ev;
                 let te = t + hf * tau_ev.to_f64();
+                // The right-hand side at the event, once: trace, path length, cross-track
+                // (as the kernel's `ke`).
+                let e_at = dy.eval(&ye, &active).ok();
                 if R::ACTIVE {
-                    if let Ok(ee) = dy.eval(&ye, &active) {
-                        rec.record_event(te, dy, &ye, &ee, &active);
+                    if let Some(ee) = &e_at {
+                        rec.record_event(te, dy, &ye, ee, &active);
                     }
                 }
                 for i in 0..n {
                     if active[i] {
-                        out.path_length[i] += path_increment(&e, i, dy, &ye, &active, he);
+                        // Trapezoid on the horizontal speed over the partial step.
+                        let a = vel(&e, i);
+                        let b = e_at.as_ref().map_or(a, |ee| vel(ee, i));
+                        out.path_length[i] += 0.5 * he.to_f64() * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64();
                     }
                 }
                 let r = [ye[4 * who] - dy.target[who][0], ye[4 * who + 1] - dy.target[who][1]];
@@ -693,7 +694,7 @@ impl<T: Real> Flight<T> {
                 // The slope is per unit step fraction: d/dτ = h d/dt.
                 out.arrival_rate[who] = last_slope.to_f64() / hf / v2;
                 out.miss[who] = dot(r, r).sqrt().to_f64();
-                if let Ok(ev) = dy.eval(&ye, &active) {
+                if let Some(ev) = &e_at {
                     let v = [ev.d[4 * who].to_f64(), ev.d[4 * who + 1].to_f64()];
                     let sp = (v[0] * v[0] + v[1] * v[1]).sqrt().max(1e-300);
                     out.cross_track[who] = (v[0] * r[1].to_f64() - v[1] * r[0].to_f64()) / sp;
@@ -792,21 +793,4 @@ pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &
         f.step(dy, set, rec);
     }
     f.out
-}
-
-/// Path length over a partial step, by the trapezoid rule on the horizontal speed.
-fn path_increment<T: Real>(
-    e0: &Eval<T>,
-    i: usize,
-    dy: &Dynamics<T>,
-    ye: &State<T>,
-    active: &[bool; MAX_VEHICLES],
-    he: T,
-) -> f64 {
-    let a = [e0.d[4 * i], e0.d[4 * i + 1]];
-    let b = match dy.eval(ye, active) {
-        Ok(ee) => [ee.d[4 * i], ee.d[4 * i + 1]],
-        Err(_) => a,
-    };
-    0.5 * he.to_f64() * (dot(a, a).sqrt() + dot(b, b).sqrt()).to_f64()
 }
