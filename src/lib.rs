@@ -11,6 +11,7 @@ pub mod dynamics;
 pub mod error;
 pub mod evaluator;
 pub mod extremal;
+pub mod geo;
 pub mod gpu;
 pub mod optimize;
 pub mod params;

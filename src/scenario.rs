@@ -6,7 +6,12 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
+use crate::geo::{Crs, LocalFrame};
 use crate::terrain::Terrain;
+
+/// Most samples per side of a terrain grid (+2 padding): WebGPU's guaranteed
+/// max_texture_dimension_2d, so one grid serves the GPU and the CPU alike.
+pub const MAX_GRID_SIDE: usize = 8192 - 2;
 
 /// Most vehicles a scenario may have (the kernels keep per-vehicle state in fixed arrays).
 pub const MAX_VEHICLES: usize = 4;
@@ -105,7 +110,11 @@ struct RawHill {
 #[serde(deny_unknown_fields)]
 struct RawTerrain {
     kind: String,
+    /// Grid spacing in the scenario's unit (`resolution` is the same key).
+    #[serde(alias = "resolution")]
     spacing: Option<f64>,
+    /// Gaussian smoothing of the resampled grid: σ in the scenario's unit (0: none).
+    smoothing: Option<f64>,
     margin: Option<f64>,
     h0: Option<f64>,
     gx: Option<f64>,
@@ -114,9 +123,13 @@ struct RawTerrain {
     hills: Vec<RawHill>,
     /// Explicit region [x_min, x_max, y_min, y_max] instead of the starts and targets ± margin.
     extent: Option<[f64; 4]>,
-    /// kind = "file": the DEM, and the geographic point [lat, lon] of the local origin.
+    /// kind = "file": the DEM, and the local origin as a geographic point [lat, lon] or a
+    /// point [easting, northing] of the DEM's projected CRS.
     file: Option<String>,
     origin: Option<[f64; 2]>,
+    origin_projected: Option<[f64; 2]>,
+    /// The DEM's CRS as "EPSG:n", for files that carry none (ESRI grids) or to override it.
+    crs: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -182,11 +195,21 @@ pub enum TerrainSpec {
         gy: f64,
     },
     Hills(Vec<Hill>),
-    /// A geographic DEM resampled into the local frame around `origin` = [lat, lon].
+    /// A DEM resampled into the local frame about its origin.
     File {
         path: PathBuf,
-        origin: [f64; 2],
+        origin: Origin,
+        crs: Option<Crs>,
     },
+}
+
+/// Where the local frame's (0, 0) lies on a DEM.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Origin {
+    /// [lat, lon] in degrees (a geographic or UTM DEM).
+    Geographic([f64; 2]),
+    /// [easting, northing] in the DEM's projected metres.
+    Projected([f64; 2]),
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -212,6 +235,8 @@ pub struct Scenario {
     pub requirements: Requirements,
     pub terrain_spec: TerrainSpec,
     pub spacing: f64,
+    /// Gaussian σ applied to the grid (scenario unit; 0: none).
+    pub smoothing: f64,
     pub margin: f64,
     pub extent: Option<[f64; 4]>,
     pub vehicles: Vec<Vehicle>,
@@ -325,6 +350,13 @@ impl Scenario {
         let t = &raw.terrain;
         let spacing = t.spacing.unwrap_or(20.0);
         c.range("terrain.spacing", spacing, spacing > 0.0, "must be > 0")?;
+        let smoothing = t.smoothing.unwrap_or(0.0);
+        c.range(
+            "terrain.smoothing",
+            smoothing,
+            smoothing >= 0.0,
+            "must be ≥ 0 (Gaussian σ in the scenario's unit; 0: none)",
+        )?;
         let margin = t.margin.unwrap_or(1000.0);
         c.range("terrain.margin", margin, margin >= 0.0, "must be ≥ 0")?;
         let only = |key: &str, present: bool, kind: &str| -> Result<()> {
@@ -382,13 +414,34 @@ impl Scenario {
             "file" => {
                 let f =
                     t.file.as_ref().ok_or_else(|| c.msg("terrain.kind = \"file\" needs terrain.file (a DEM path)"))?;
-                let origin = t.origin.ok_or_else(|| {
-                    c.msg("terrain.kind = \"file\" needs terrain.origin = [lat, lon] of the local (0, 0)")
-                })?;
-                c.range("terrain.origin", origin[0], origin[0].abs() < 89.0, "latitude must lie in (−89°, 89°)")?;
-                c.range("terrain.origin", origin[1], origin[1].abs() <= 180.0, "longitude must lie in [−180°, 180°]")?;
-                // A relative path is tried beside the scenario, then from the working
-                // directory (the project root); the error names both.
+                let origin = match (t.origin, t.origin_projected) {
+                    (Some(o), None) => {
+                        c.range("terrain.origin", o[0], o[0].abs() < 89.0, "latitude must lie in (−89°, 89°)")?;
+                        c.range("terrain.origin", o[1], o[1].abs() <= 180.0, "longitude must lie in [−180°, 180°]")?;
+                        Origin::Geographic(o)
+                    }
+                    (None, Some(o)) => {
+                        c.range("terrain.origin_projected", o[0], true, "must be finite")?;
+                        c.range("terrain.origin_projected", o[1], true, "must be finite")?;
+                        Origin::Projected(o)
+                    }
+                    _ => {
+                        return Err(c.msg(
+                            "terrain.kind = \"file\" needs exactly one of terrain.origin = [lat, lon] or terrain.origin_projected = [easting, northing] (the local (0, 0))",
+                        ))
+                    }
+                };
+                let crs = match &t.crs {
+                    None => None,
+                    Some(text) => Some(Crs::parse(text).ok_or_else(|| Error::OutOfRange {
+                        path: path.to_path_buf(),
+                        key: "terrain.crs".into(),
+                        value: format!("\"{text}\""),
+                        expected: "must read \"EPSG:<code>\", e.g. \"EPSG:4326\" or \"EPSG:32617\"".into(),
+                    })?),
+                };
+                // A relative path is tried from the working directory (the project root),
+                // then beside the scenario; the error names both.
                 let p = PathBuf::from(f);
                 let beside = path.parent().map(|d| d.join(&p)).unwrap_or_else(|| p.clone());
                 let path_found = if p.is_absolute() || p.exists() {
@@ -397,12 +450,12 @@ impl Scenario {
                     beside.clone()
                 } else {
                     return Err(c.msg(format!(
-                        "terrain.file = \"{f}\" not found (tried {} and {})",
+                        "terrain.file = \"{f}\" not found (tried {} and {}); run from the project root or give an absolute path",
                         p.display(),
                         beside.display()
                     )));
                 };
-                TerrainSpec::File { path: path_found, origin }
+                TerrainSpec::File { path: path_found, origin, crs }
             }
             other => {
                 return Err(c.msg(format!(
@@ -432,6 +485,7 @@ impl Scenario {
             },
             terrain_spec,
             spacing,
+            smoothing,
             margin,
             extent: raw.terrain.extent,
             vehicles,
@@ -453,54 +507,29 @@ impl Scenario {
         (r.0 - m, r.1 + m, r.2 - m, r.3 + m)
     }
 
-    /// Builds the terrain grid; every start and target must lie on it.
+    /// Builds the terrain grid; every start and target must lie on it. A region whose grid
+    /// would pass [`MAX_GRID_SIDE`] samples a side is downsampled (coarser spacing) with a
+    /// warning on stderr, for every backend alike.
     pub fn build_terrain(&self) -> Result<Terrain> {
         let (x0, x1, y0, y1) = self.region();
-        let s = self.spacing;
-        let terrain = match &self.terrain_spec {
+        let (s, nx, ny) = self.grid_spacing(x0, x1, y0, y1)?;
+        if s > self.spacing {
+            eprintln!(
+                "noe: warning: {}: the terrain region needs {}×{} samples at terrain.spacing = {}; downsampled to spacing {s:.4} ({nx}×{ny}) to stay within the {MAX_GRID_SIDE}-sample texture side",
+                self.path.display(),
+                ((x1 - x0) / self.spacing).ceil() + 1.0,
+                ((y1 - y0) / self.spacing).ceil() + 1.0,
+                self.spacing
+            );
+        }
+        let mut terrain = match &self.terrain_spec {
             TerrainSpec::Flat => Terrain::from_fn(x0, x1, y0, y1, s, "flat", |_, _| 0.0)?,
             TerrainSpec::Plane { h0, gx, gy } => {
                 let (h0, gx, gy) = (*h0, *gx, *gy);
                 Terrain::from_fn(x0, x1, y0, y1, s, "plane", move |x, y| h0 + gx * x + gy * y)?
             }
-            TerrainSpec::File { path, origin } => {
-                let dem = crate::dem::read(path)?;
-                if dem.crs != crate::dem::Crs::Geographic {
-                    return Err(Error::Unsupported {
-                        what: format!("{}: a DEM in a projected or unknown CRS", path.display()),
-                        fix: "use a geographic (EPSG:4326) DEM for now".into(),
-                    });
-                }
-                // Local level frame: x north, y east, in the scenario's unit, about origin.
-                let unit = if self.units == "ft" { 0.3048 } else { 1.0 };
-                let r_earth = 6_371_008.8;
-                let (lat0, lon0) = (origin[0], origin[1]);
-                let coslat = lat0.to_radians().cos();
-                let outside = std::cell::Cell::new(false);
-                let t = Terrain::from_fn(x0, x1, y0, y1, s, path.display().to_string(), |x, y| {
-                    let lat = lat0 + (x * unit / r_earth).to_degrees();
-                    let lon = lon0 + (y * unit / (r_earth * coslat)).to_degrees();
-                    match dem.bilinear(lon, lat) {
-                        Some(h) => h / unit,
-                        None => {
-                            outside.set(true);
-                            0.0
-                        }
-                    }
-                })?;
-                if outside.get() {
-                    return Err(Error::OutOfRange {
-                        path: self.path.clone(),
-                        key: "terrain.origin".into(),
-                        value: format!("{origin:?}"),
-                        expected: format!(
-                            "puts the scenario's region outside {} (bounds W,S,E,N {:?})",
-                            path.display(),
-                            dem.bounds()
-                        ),
-                    });
-                }
-                t
+            TerrainSpec::File { path, origin, crs } => {
+                self.resample_dem(path, *origin, crs.as_ref(), (x0, x1, y0, y1), s)?
             }
             TerrainSpec::Hills(hills) => Terrain::from_fn(x0, x1, y0, y1, s, "hills", |x, y| {
                 hills
@@ -512,14 +541,8 @@ impl Scenario {
                     .sum()
             })?,
         };
-        let cells = terrain.nx * terrain.ny;
-        if cells > 100_000_000 {
-            return Err(Error::OutOfRange {
-                path: self.path.clone(),
-                key: "terrain.spacing".into(),
-                value: format!("{s}"),
-                expected: format!("gives {cells} samples; increase the spacing or reduce terrain.margin"),
-            });
+        if self.smoothing > 0.0 {
+            terrain = terrain.smoothed(self.smoothing)?;
         }
         for (i, v) in self.vehicles.iter().enumerate() {
             for (what, p) in [("start", v.start), ("target", v.target)] {
@@ -540,5 +563,114 @@ impl Scenario {
             }
         }
         Ok(terrain)
+    }
+
+    /// The grid spacing for a region: the scenario's, or coarser when a side would pass
+    /// [`MAX_GRID_SIDE`]; refuses more than 1e8 samples before anything is allocated.
+    fn grid_spacing(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> Result<(f64, usize, usize)> {
+        let count = |s: f64| (((x1 - x0) / s).ceil() + 1.0, ((y1 - y0) / s).ceil() + 1.0);
+        let mut s = self.spacing;
+        let (nx, ny) = count(s);
+        if nx.max(ny) > MAX_GRID_SIDE as f64 {
+            s = ((x1 - x0).max(y1 - y0) / (MAX_GRID_SIDE - 1) as f64) * (1.0 + 1e-9);
+        }
+        let (nx, ny) = count(s);
+        if !(nx * ny <= 1e8) {
+            return Err(Error::OutOfRange {
+                path: self.path.clone(),
+                key: "terrain.spacing".into(),
+                value: format!("{}", self.spacing),
+                expected: format!("gives {nx}×{ny} samples; increase the spacing or reduce terrain.margin"),
+            });
+        }
+        Ok((s, nx as usize, ny as usize))
+    }
+
+    /// Metres per scenario unit.
+    pub fn unit_m(&self) -> f64 {
+        if self.units == "ft" {
+            0.3048
+        } else {
+            1.0
+        }
+    }
+
+    /// Resamples a DEM (bilinear) into the local level frame over the region: only the
+    /// window the region touches is decoded; heights become the scenario's unit.
+    fn resample_dem(
+        &self,
+        path: &Path,
+        origin: Origin,
+        crs: Option<&Crs>,
+        (x0, x1, y0, y1): (f64, f64, f64, f64),
+        s: f64,
+    ) -> Result<Terrain> {
+        let unit = self.unit_m();
+        let mut frame: Option<LocalFrame> = None;
+        let mut err: Option<Error> = None;
+        let dem = crate::dem::read_window(path, |g| {
+            let crs = crs.cloned().unwrap_or_else(|| g.crs.clone());
+            let f = match origin {
+                Origin::Geographic([lat, lon]) => LocalFrame::at_geographic(crs.clone(), unit, lat, lon),
+                Origin::Projected([e, n]) => LocalFrame::at_projected(crs.clone(), unit, e, n),
+            };
+            let Some(f) = f else {
+                let fix = match origin {
+                    Origin::Geographic(_) => format!(
+                        "terrain.origin = [lat, lon] needs a DEM in EPSG:4326 or UTM, and {} is {}: give terrain.origin_projected = [easting, northing] in its coordinates, or terrain.crs when the file has none",
+                        path.display(),
+                        crs.describe()
+                    ),
+                    Origin::Projected(_) => format!(
+                        "terrain.origin_projected needs a projected DEM, and {} is {}: give terrain.origin = [lat, lon]",
+                        path.display(),
+                        crs.describe()
+                    ),
+                };
+                return Err(Error::Scenario { path: self.path.clone(), message: fix });
+            };
+            // The region's outline in DEM coordinates (its edges, sampled: a projection
+            // bends them) gives the window, padded by two samples for the bilinear taps.
+            let (mut a, mut b, mut c, mut d) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+            for k in 0..=64 {
+                let u = k as f64 / 64.0;
+                for (x, y) in [
+                    (x0 + u * (x1 - x0), y0),
+                    (x0 + u * (x1 - x0), y1),
+                    (x0, y0 + u * (y1 - y0)),
+                    (x1, y0 + u * (y1 - y0)),
+                ] {
+                    let (p, q) = f.to_dem(x, y);
+                    (a, b, c, d) = (a.min(p), b.max(p), c.min(q), d.max(q));
+                }
+            }
+            let w = g.window_for(a, b, c, d, 2);
+            if w.is_none() {
+                err = Some(Error::OutOfRange {
+                    path: self.path.clone(),
+                    key: match origin {
+                        Origin::Geographic(_) => "terrain.origin".into(),
+                        Origin::Projected(_) => "terrain.origin_projected".into(),
+                    },
+                    value: format!("{origin:?}"),
+                    expected: format!(
+                        "puts the scenario's region (DEM x {a:.6}…{b:.6}, y {c:.6}…{d:.6}) outside {} (bounds W,S,E,N {:?}); move the origin or shrink terrain.margin",
+                        path.display(),
+                        g.bounds()
+                    ),
+                });
+                return Err(Error::Terrain("region outside the DEM".into()));
+            }
+            frame = Some(f);
+            Ok(w)
+        })
+        .map_err(|e| err.take().unwrap_or(e))?;
+        let frame = frame.expect("the window was chosen with a frame");
+        let mut t = Terrain::from_fn(x0, x1, y0, y1, s, path.display().to_string(), |x, y| {
+            let (p, q) = frame.to_dem(x, y);
+            dem.bilinear(p, q).map_or(f64::NAN, |h| h / unit)
+        })?;
+        t.frame = Some(frame);
+        Ok(t)
     }
 }

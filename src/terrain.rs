@@ -46,6 +46,8 @@ pub struct Terrain {
     pub is_flat: bool,
     /// Where the grid came from, for reports.
     pub source: String,
+    /// Where the local frame lies on the Earth (or in a projected CRS), for a DEM's grid.
+    pub frame: Option<crate::geo::LocalFrame>,
 }
 
 /// Solves the interpolation conditions along one line: `(c[i-1] + 4c[i] + c[i+1]) / 6 = f[i]`
@@ -157,7 +159,20 @@ impl Terrain {
         }
         let is_flat = heights.iter().all(|&h| h == heights[0]);
         let coeffs_f32 = coeffs.iter().map(|&c| c as f32).collect();
-        Ok(Terrain { x0, y0, dx, dy, nx, ny, heights, coeffs_f64: coeffs, coeffs_f32, is_flat, source: source.into() })
+        Ok(Terrain {
+            x0,
+            y0,
+            dx,
+            dy,
+            nx,
+            ny,
+            heights,
+            coeffs_f64: coeffs,
+            coeffs_f32,
+            is_flat,
+            source: source.into(),
+            frame: None,
+        })
     }
 
     /// Samples a height function on a grid covering `[x_min, x_max] × [y_min, y_max]`.
@@ -182,6 +197,53 @@ impl Terrain {
             }
         }
         Self::from_grid(x_min, y_min, spacing, spacing, nx, ny, heights, source)
+    }
+
+    /// The same grid smoothed by a separable Gaussian of σ = `sigma` (the grid's unit),
+    /// truncated at 3σ, edges renormalised: the interpolant is rebuilt from the result.
+    pub fn smoothed(&self, sigma: f64) -> Result<Self> {
+        let blur = |n: usize, d: f64, get: &dyn Fn(usize) -> f64| -> Vec<f64> {
+            let r = (3.0 * sigma / d).ceil() as isize;
+            let w: Vec<f64> = (-r..=r).map(|k| (-0.5 * (k as f64 * d / sigma).powi(2)).exp()).collect();
+            (0..n as isize)
+                .map(|i| {
+                    let (mut s, mut ws) = (0.0, 0.0);
+                    for (j, wk) in (-r..=r).zip(&w) {
+                        let k = i + j;
+                        if k >= 0 && (k as usize) < n {
+                            s += wk * get(k as usize);
+                            ws += wk;
+                        }
+                    }
+                    s / ws
+                })
+                .collect()
+        };
+        let (nx, ny) = (self.nx, self.ny);
+        let mut h = self.heights.clone();
+        for ix in 0..nx {
+            let row = blur(ny, self.dy, &|iy| self.heights[ix * ny + iy]);
+            h[ix * ny..(ix + 1) * ny].copy_from_slice(&row);
+        }
+        let mut out = h.clone();
+        for iy in 0..ny {
+            let col = blur(nx, self.dx, &|ix| h[ix * ny + iy]);
+            for ix in 0..nx {
+                out[ix * ny + iy] = col[ix];
+            }
+        }
+        let mut t = Self::from_grid(
+            self.x0,
+            self.y0,
+            self.dx,
+            self.dy,
+            nx,
+            ny,
+            out,
+            format!("{} (smoothed, σ = {sigma})", self.source),
+        )?;
+        t.frame = self.frame.clone();
+        Ok(t)
     }
 
     pub fn x_max(&self) -> f64 {
