@@ -17,7 +17,7 @@ fn problem(name: &str, model: Model, steps: f64) -> Problem {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("population");
     g.sample_size(10);
-    let cases = [("collision-avoidance", Model::Simplified), ("coordinated-arrival", Model::Ltp)];
+    let cases = [("collision-avoidance", Model::Simplified), ("coordinated-arrival-hills", Model::Ltp)];
     let mut backends = vec![("cpu-f32", Evaluator::Cpu(Precision::F32)), ("cpu-f64", Evaluator::Cpu(Precision::F64))];
     match Evaluator::open(BackendKind::Gpu, Precision::F32) {
         Ok(e) => backends.push(("gpu", e)),

@@ -30,7 +30,8 @@ pub enum Command {
     /// Plan: genetic algorithm over (s, psi1, psi2), CG polish in f64, the answer chosen as
     /// --select says; writes result.json, trajectories.csv/.geojson and plot.svg.
     Plan(PlanArgs),
-    /// Inspect a DEM file (SRTM .hgt, ESRI .asc, optionally .gz).
+    /// Inspect or draw a DEM file (SRTM .hgt, DTED .dt0/1/2, ESRI .asc, GeoTIFF; optionally
+    /// .gz) or a scenario's terrain.
     #[command(subcommand)]
     Terrain(TerrainCommand),
 }
@@ -41,6 +42,19 @@ pub enum TerrainCommand {
     Info {
         /// The DEM file.
         file: PathBuf,
+    },
+    /// Draw a hillshade with hypsometric tint and contours as a PNG. Given a scenario (.toml),
+    /// draw its terrain with the region dashed, starts as circles and targets as crosses
+    /// (a DEM-backed scenario shows the DEM around the region).
+    Render {
+        /// A DEM file or a scenario TOML.
+        input: PathBuf,
+        /// The PNG to write.
+        #[arg(long, value_name = "FILE.png")]
+        out: PathBuf,
+        /// Pixels along the longer side.
+        #[arg(long, default_value_t = 1200)]
+        size: u32,
     },
 }
 

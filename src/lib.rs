@@ -18,6 +18,7 @@ pub mod params;
 pub mod population;
 pub mod problem;
 pub mod real;
+pub mod render;
 pub mod report;
 pub mod scenario;
 pub mod terrain;

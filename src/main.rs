@@ -33,6 +33,7 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             })
             .map_err(Into::into),
+        Command::Terrain(cli::TerrainCommand::Render { input, out, size }) => render(&input, &out, size),
     };
     match r {
         Ok(code) => code,
@@ -41,6 +42,25 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+fn render(input: &Path, out: &Path, size: u32) -> anyhow::Result<ExitCode> {
+    let is_scenario = input.extension().is_some_and(|e| e == "toml");
+    let r = if is_scenario {
+        noe::render::render_scenario(input, out, size)
+    } else {
+        noe::render::render_file(input, out, size)
+    }?;
+    println!(
+        "wrote {} ({}×{} px, {:.1}…{:.1} m, contours every {} m)",
+        out.display(),
+        r.width,
+        r.height,
+        r.min_m,
+        r.max_m,
+        r.contour_interval_m
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn finite(x: f64) -> serde_json::Value {

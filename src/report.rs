@@ -40,9 +40,22 @@ pub fn write_csv(path: &Path, points: &[TracePoint]) -> Result<()> {
     write(path, &s)
 }
 
-/// GeoJSON in the local frame (x north, y east as [east, north] pairs), one LineString per
-/// path with its properties; the CRS is named as local.
+/// GeoJSON, one LineString per path with its properties. On georeferenced terrain the
+/// coordinates are [lon, lat, h in metres] (RFC 7946), or [easting, northing, h in metres]
+/// with a `crs` member naming the CRS when the DEM's projection cannot be inverted; on
+/// synthetic terrain they are the local frame's [east y, north x, h] in the scenario's unit.
 pub fn write_geojson(path: &Path, pb: &Problem, paths: &[Path2]) -> Result<()> {
+    let frame = pb.terrain.frame.as_ref();
+    let unit = pb.scenario.unit_m();
+    let coords = |q: &TracePoint| -> [f64; 3] {
+        match frame {
+            Some(f) => {
+                let [a, b] = f.to_output(q.x, q.y);
+                [a, b, q.h * unit]
+            }
+            None => [q.y, q.x, q.h],
+        }
+    };
     let feats: Vec<serde_json::Value> = paths
         .iter()
         .map(|p| {
@@ -52,21 +65,37 @@ pub fn write_geojson(path: &Path, pb: &Problem, paths: &[Path2]) -> Result<()> {
                     "vehicle": p.vehicle + 1,
                     "kind": if p.alone { "alone" } else { "coordinated" },
                     "arrival_s": p.arrival,
-                    "units": pb.scenario.units,
+                    "units": if frame.is_some() { "m" } else { pb.scenario.units.as_str() },
                 },
                 "geometry": {
                     "type": "LineString",
-                    "coordinates": p.points.iter().map(|q| [q.y, q.x, q.h]).collect::<Vec<_>>(),
+                    "coordinates": p.points.iter().map(coords).collect::<Vec<_>>(),
                 },
             })
         })
         .collect();
-    let doc = serde_json::json!({
+    let mut doc = serde_json::json!({
         "type": "FeatureCollection",
         "name": pb.scenario.name,
-        "crs_note": format!("local level frame of the scenario: [east y, north x, height] in {}", pb.scenario.units),
         "features": feats,
     });
+    match frame {
+        Some(f) => {
+            let crs = f.output_crs();
+            doc["coordinate_system"] = serde_json::json!(crs.describe());
+            if crs != crate::geo::Crs::Geographic {
+                if let Some(urn) = crs.urn() {
+                    doc["crs"] = serde_json::json!({"type": "name", "properties": {"name": urn}});
+                }
+            }
+        }
+        None => {
+            doc["coordinate_system"] = serde_json::json!(format!(
+                "local level frame of the scenario (synthetic terrain): [east y, north x, height] in {}",
+                pb.scenario.units
+            ));
+        }
+    }
     write(path, &serde_json::to_string_pretty(&doc).unwrap())
 }
 

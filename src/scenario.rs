@@ -464,6 +464,15 @@ impl Scenario {
             }
         };
 
+        let units = raw.units.clone().unwrap_or_else(|| "ft".into());
+        if units != "ft" && units != "m" {
+            return Err(Error::OutOfRange {
+                path: path.to_path_buf(),
+                key: "units".into(),
+                value: format!("\"{units}\""),
+                expected: "must be \"ft\" or \"m\" (lengths, heights and speeds of the scenario)".into(),
+            });
+        }
         let form = raw.form.unwrap_or(Form::Costate);
         let model = raw.model.unwrap_or(Model::Simplified);
         Ok(Scenario {
@@ -472,7 +481,7 @@ impl Scenario {
                 .name
                 .unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()),
             description: raw.description.unwrap_or_default(),
-            units: raw.units.unwrap_or_else(|| "ft".into()),
+            units,
             model,
             form,
             cost: Cost { k, w, h_ref, h_scale },
@@ -567,7 +576,7 @@ impl Scenario {
 
     /// The grid spacing for a region: the scenario's, or coarser when a side would pass
     /// [`MAX_GRID_SIDE`]; refuses more than 1e8 samples before anything is allocated.
-    fn grid_spacing(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> Result<(f64, usize, usize)> {
+    pub fn grid_spacing(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> Result<(f64, usize, usize)> {
         let count = |s: f64| (((x1 - x0) / s).ceil() + 1.0, ((y1 - y0) / s).ceil() + 1.0);
         let mut s = self.spacing;
         let (nx, ny) = count(s);

@@ -122,8 +122,46 @@ fn paper_form_needs_the_simplified_model() {
     let d = tempfile::tempdir().unwrap();
     let csv = write(d.path(), "p.csv", "s,psi1,psi2\n0.5,-2.0,-0.6\n");
     fails_with(
-        &["eval", &scenario("coordinated-arrival"), "--params", &csv, "--form", "paper"],
+        &["eval", &scenario("coordinated-arrival-hills"), "--params", &csv, "--form", "paper"],
         &["--form paper", "simplified"],
     );
     fails_with(&["eval", &scenario("missing-file"), "--params", &csv], &["missing-file.toml"]);
+}
+
+#[test]
+fn terrain_render_draws_a_png_of_a_scenario_or_a_dem() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("hills.png");
+    let o = noe(&[
+        "terrain",
+        "render",
+        &scenario("coordinated-arrival-hills"),
+        "--out",
+        out.to_str().unwrap(),
+        "--size",
+        "300",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = std::fs::read(&out).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // 300 px on the longer side; the hills' region is square.
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 300);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("contours every"));
+    let dem = common::root().join("../shared/terrain/asc/jacksboro_fault_dem.asc");
+    if dem.exists() {
+        let out = d.path().join("dem.png");
+        let o = noe(&["terrain", "render", dem.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        // The drawn (resampled) heights lie within the DEM's 236…1076 m.
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        let range = text.split(" px, ").nth(1).and_then(|r| r.split(" m,").next()).unwrap();
+        let (lo, hi) = range.split_once('…').unwrap();
+        let (lo, hi): (f64, f64) = (lo.parse().unwrap(), hi.parse().unwrap());
+        assert!(lo >= 236.0 && hi <= 1076.0 && hi - lo > 700.0, "{text}");
+    }
+    let missing = d.path().join("nope.hgt");
+    let o = noe(&["terrain", "render", missing.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("nope.hgt"), "{}", stderr(&o));
+    // The earlier PNG is left as it was.
+    assert_eq!(std::fs::read(&out).unwrap(), png);
 }

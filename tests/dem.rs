@@ -150,14 +150,313 @@ fn case3_on_real_terrain_loads_in_the_local_frame() {
     // Run from the project root, as the README says; the file path is root-relative.
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     std::env::set_current_dir(&root).unwrap();
-    let pb =
-        noe::problem::Problem::load(&root.join("scenarios/coordinated-arrival-real.toml"), Default::default()).unwrap();
+    let pb = noe::problem::Problem::load(&root.join("scenarios/coordinated-arrival.toml"), Default::default()).unwrap();
     let (lo, hi) = pb.terrain.min_max();
     // pysheds_dem.tif spans 147…298 m = 482…978 ft; this 5 km window lies inside that.
     assert!(lo > 482.0 - 1e-6 && hi < 978.0 + 1e-6 && hi > lo, "{lo}..{hi} ft");
-    let text = std::fs::read_to_string(root.join("scenarios/coordinated-arrival-real.toml"))
+    let text = std::fs::read_to_string(root.join("scenarios/coordinated-arrival.toml"))
         .unwrap()
         .replace("pysheds_dem.tif", "missing.tif");
     let e = noe::scenario::Scenario::parse(&text, std::path::Path::new("x.toml")).unwrap_err().to_string();
     assert!(e.contains("missing.tif") && e.contains("not found"), "{e}");
+}
+
+/// The window a reader decodes is exactly the same samples as the whole file's decode cut
+/// to that window: hgt rows, DTED records, GeoTIFF tiles (pysheds, 16×16) and strips (Davos,
+/// 3 rows each; Luxembourg, LZW).
+#[test]
+fn windowed_reads_equal_the_whole_file_cut_to_the_window() {
+    if !have_shared() {
+        return;
+    }
+    for f in [
+        "srtm/N44W072.hgt",
+        "dted/e015_n42.dt2.gz",
+        "geotiff/pysheds_dem.tif",
+        "geotiff/davosdorf.tif",
+        "geotiff/ETOPO1_Ice_g_geotiff.resampled-1deg.tif",
+    ] {
+        let full = noe::dem::read(&shared(f)).unwrap();
+        let w = noe::dem::Window { c0: 37, c1: 37 + 61, r0: 23, r1: 23 + 45 };
+        let part = noe::dem::read_window(&shared(f), |_| Ok(Some(w))).unwrap();
+        assert_eq!((part.cols, part.rows), (61, 45), "{f}");
+        assert_eq!(part.file, full.file, "{f}");
+        assert!(
+            (part.x0 - (full.x0 + 37.0 * full.dx)).abs() < 1e-9 && (part.y0 - (full.y0 - 23.0 * full.dy)).abs() < 1e-9
+        );
+        for r in 0..45 {
+            for c in 0..61 {
+                assert_eq!(part.data[r * 61 + c], full.data[(r + 23) * full.cols + c + 37], "{f} ({r}, {c})");
+            }
+        }
+    }
+}
+
+/// A small GeoTIFF written with the tiff crate's encoder: f32 samples from `h(col, row)`,
+/// Deflate, georeferenced by `georef` (tag, values) and GeoKeys.
+fn synthetic_geotiff(
+    path: &std::path::Path,
+    (w, h): (u32, u32),
+    height: impl Fn(u32, u32) -> f32,
+    georef: &[(u16, Vec<f64>)],
+    geokeys: &[u16],
+) {
+    use tiff::encoder::{colortype::Gray32Float, compression::Deflate, TiffEncoder};
+    use tiff::tags::Tag;
+    let data: Vec<f32> = (0..h).flat_map(|r| (0..w).map(move |c| (r, c))).map(|(r, c)| height(c, r)).collect();
+    let file = std::fs::File::create(path).unwrap();
+    let mut enc = TiffEncoder::new(file).unwrap();
+    let mut img = enc.new_image_with_compression::<Gray32Float, _>(w, h, Deflate::default()).unwrap();
+    for (tag, v) in georef {
+        img.encoder().write_tag(Tag::Unknown(*tag), &v[..]).unwrap();
+    }
+    img.encoder().write_tag(Tag::Unknown(34735), geokeys).unwrap();
+    img.write_data(&data).unwrap();
+}
+
+const UTM_SCENARIO: &str = r#"
+units = "ft"
+[cost]
+K = 0.1
+W = 810000.0
+h_scale = 100.0
+[terrain]
+kind = "file"
+file = "FILE"
+origin = [32.55, -97.45]
+spacing = 100.0
+margin = 1000.0
+[[vehicles]]
+start = [0.0, 0.0]
+target = [3000.0, 2000.0]
+speed = 80.0
+"#;
+
+/// A UTM (EPSG:32614) GeoTIFF georeferenced by ModelTransformation, Deflate, float32, over a
+/// plane h = 200 + 0.01 (E − E₀) + 0.02 (N − N₀) m: the scenario's origin given as lat/lon
+/// lands on the transverse-Mercator point of that lat/lon, heights become feet, and local
+/// north is true north (1000 m north moves the UTM point 1000 m × the scale factor, turned
+/// by the meridian convergence).
+#[test]
+fn utm_geotiff_with_model_transformation_maps_into_the_local_frame() {
+    use noe::geo::TransverseMercator;
+    let dir = tempfile::tempdir().unwrap();
+    let tif = dir.path().join("utm.tif");
+    let tm = TransverseMercator::utm(14, true);
+    let (e_o, n_o) = tm.forward(32.55, -97.45);
+    // 30 m pixels, upper-left corner 3 km west and north of the origin.
+    let (e_ul, n_ul) = ((e_o - 3000.0).floor(), (n_o + 3000.0).floor());
+    let plane = |e: f64, n: f64| 200.0 + 0.01 * (e - e_o) + 0.02 * (n - n_o);
+    let xform = vec![30.0, 0.0, 0.0, e_ul, 0.0, -30.0, 0.0, n_ul, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+    // GeoKeys: version 1.1.0, 3 keys: model type projected, raster pixel-is-area, EPSG:32614.
+    let keys = [1u16, 1, 0, 3, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, 32614];
+    synthetic_geotiff(
+        &tif,
+        (200, 200),
+        |c, r| plane(e_ul + 30.0 * (c as f64 + 0.5), n_ul - 30.0 * (r as f64 + 0.5)) as f32,
+        &[(34264, xform)],
+        &keys,
+    );
+    let d = noe::dem::read(&tif).unwrap();
+    assert!(matches!(d.crs, noe::geo::Crs::Utm { zone: 14, north: true, epsg: 32614 }), "{:?}", d.crs);
+    let text = UTM_SCENARIO.replace("FILE", tif.to_str().unwrap());
+    let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("utm.toml")).unwrap();
+    let pb = noe::problem::Problem::new(s, Default::default()).unwrap();
+    let frame = pb.terrain.frame.as_ref().expect("a DEM-backed terrain has its frame");
+    let (e, n) = frame.to_dem(0.0, 0.0);
+    assert!((e - e_o).abs() < 1e-6 && (n - n_o).abs() < 1e-6, "origin at ({e}, {n}), expected ({e_o}, {n_o})");
+    // f32 samples of ~200 m carry 1.5e-5 m; bilinear is exact on a plane.
+    let h0 = pb.terrain.height(0.0, 0.0).unwrap() * 0.3048;
+    assert!((h0 - 200.0).abs() < 1e-3, "{h0}");
+    for (x, y) in [(2500.0, 1700.0), (-900.0, 2900.0), (3900.0, -800.0)] {
+        let (e, n) = frame.to_dem(x, y);
+        let h = pb.terrain.height(x, y).unwrap() * 0.3048;
+        assert!((h - plane(e, n)).abs() < 2e-3, "({x}, {y}): {h} vs {}", plane(e, n));
+    }
+    let (e1, n1) = frame.to_dem(1000.0 / 0.3048, 0.0);
+    let (de, dn) = (e1 - e_o, n1 - n_o);
+    let k = de.hypot(dn) / 1000.0;
+    let gamma = de.atan2(dn).to_degrees();
+    // Scale factor and convergence Δλ = 1.55° east of zone 14's central meridian (99° W) at
+    // 32.55° N: k ≈ 0.9996 (1 + (Δλ cos φ)²/2) = 0.99986, and true north lies γ ≈ Δλ sin φ
+    // = 0.834° west of grid north (the series' higher terms are below 1e-5 and 0.002°).
+    assert!((k - 0.99986).abs() < 1e-5, "k = {k}");
+    assert!((gamma + 0.834).abs() < 0.002, "γ = {gamma}°");
+    // GeoJSON: lon/lat; back through the frame.
+    let (lat, lon) = frame.to_geographic(0.0, 0.0).unwrap();
+    assert!((lat - 32.55).abs() < 1e-12 && (lon + 97.45).abs() < 1e-12);
+}
+
+/// A projected CRS noe cannot invert (Davos, CH1903/LV03, EPSG:21781): the origin is a
+/// projected point, local x is grid north; a lat/lon origin is refused with the fix.
+#[test]
+fn projected_dem_takes_a_projected_origin() {
+    if !have_shared() {
+        return;
+    }
+    let f = shared("geotiff/davosdorf.tif");
+    let d = noe::dem::read(&f).unwrap();
+    assert_eq!(d.crs, noe::geo::Crs::Projected { epsg: Some(21781) });
+    let text = UTM_SCENARIO
+        .replace("FILE", f.to_str().unwrap())
+        .replace("origin = [32.55, -97.45]", "origin_projected = [781000.0, 187000.0]")
+        .replace("units = \"ft\"", "units = \"m\"")
+        .replace("target = [3000.0, 2000.0]", "target = [1000.0, 800.0]");
+    let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("davos.toml")).unwrap();
+    let pb = noe::problem::Problem::new(s, Default::default()).unwrap();
+    for (x, y) in [(0.0, 0.0), (700.0, -300.0), (1500.0, 1800.0)] {
+        let want = d.bilinear(781000.0 + y, 187000.0 + x).unwrap();
+        let got = pb.terrain.height(x, y).unwrap();
+        // Grid samples are the DEM's bilinear values exactly; between them the B-spline
+        // differs from bilinear by the curvature of the 10 m data (tens of cm on alpine slopes).
+        assert!((got - want).abs() < 3.0, "({x}, {y}): {got} vs {want}");
+    }
+    assert_eq!(pb.terrain.frame.as_ref().unwrap().output_crs(), noe::geo::Crs::Projected { epsg: Some(21781) });
+    let bad = text.replace("origin_projected = [781000.0, 187000.0]", "origin = [46.8, 9.83]");
+    let s = noe::scenario::Scenario::parse(&bad, std::path::Path::new("davos.toml")).unwrap();
+    let e = noe::problem::Problem::new(s, Default::default()).unwrap_err().to_string();
+    assert!(e.contains("origin_projected") && e.contains("EPSG:21781"), "{e}");
+}
+
+/// A minimal little-endian TIFF: one strip, the given entries (tag, type, value) sorted.
+fn tiny_tiff(entries: &[(u16, u16, u32)], payload: &[u8]) -> Vec<u8> {
+    let mut e: Vec<(u16, u16, u32)> = entries.to_vec();
+    e.sort();
+    let ifd_len = 2 + 12 * e.len() + 4;
+    let data_at = 8 + ifd_len as u32;
+    let mut b = b"II*\0".to_vec();
+    b.extend(8u32.to_le_bytes());
+    b.extend((e.len() as u16).to_le_bytes());
+    for (tag, ty, v) in e {
+        let v = if tag == 273 { data_at } else { v };
+        b.extend(tag.to_le_bytes());
+        b.extend(ty.to_le_bytes());
+        b.extend(1u32.to_le_bytes());
+        if ty == 3 {
+            b.extend((v as u16).to_le_bytes());
+            b.extend([0, 0]);
+        } else {
+            b.extend(v.to_le_bytes());
+        }
+    }
+    b.extend(0u32.to_le_bytes());
+    b.extend(payload);
+    b
+}
+
+fn header(w: u32, h: u32, compression: u32, bits: u32, format: u32, bytes: u32) -> Vec<(u16, u16, u32)> {
+    vec![
+        (256, 4, w),
+        (257, 4, h),
+        (258, 3, bits),
+        (259, 3, compression),
+        (262, 3, 1),
+        (273, 4, 0),
+        (277, 3, 1),
+        (278, 4, h),
+        (279, 4, bytes),
+        (339, 3, format),
+    ]
+}
+
+#[test]
+fn geotiff_headers_that_lie_are_refused_before_any_sample_buffer() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = |name: &str, bytes: Vec<u8>| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).unwrap();
+        noe::dem::read(&p).unwrap_err().to_string()
+    };
+    // 10⁶ × 10⁶ int16 (2 TB): refused from the header alone.
+    let e = case("huge.tif", tiny_tiff(&header(1_000_000, 1_000_000, 1, 16, 2, u32::MAX), &[0; 64]));
+    assert!(e.contains("huge.tif") && e.contains("1000000×1000000") && e.contains("corrupt"), "{e}");
+    // 20000 × 20000 uncompressed in a 200-byte file.
+    let e = case("short.tif", tiny_tiff(&header(20_000, 20_000, 1, 16, 2, 800_000_000), &[0; 64]));
+    assert!(e.contains("short.tif") && e.contains("truncated"), "{e}");
+    // JPEG compression (7) and 64-bit integer samples are named, with the fix.
+    let e = case("jpeg.tif", tiny_tiff(&header(4, 4, 7, 16, 2, 32), &[0; 32]));
+    assert!(e.contains("jpeg.tif") && e.contains("compression 7") && e.contains("Deflate"), "{e}");
+    // Not georeferenced.
+    let e = case("plain.tif", tiny_tiff(&header(4, 4, 1, 16, 2, 32), &[0; 32]));
+    assert!(e.contains("plain.tif") && e.contains("not georeferenced"), "{e}");
+    // Not a TIFF at all.
+    let e = case("text.tif", b"hello, not a tiff".to_vec());
+    assert!(e.contains("text.tif") && e.contains("GeoTIFF"), "{e}");
+}
+
+/// Smoothing keeps the mean of a grid and lowers its steepest slope: a Gaussian hill of σ_h
+/// blurred by σ_s becomes one of σ' = √(σ_h² + σ_s²) with amplitude (σ_h/σ')², so its peak
+/// slope falls by σ_h³/σ'³ (0.86 for the 1200 ft hill and σ_s = 400 ft).
+#[test]
+fn smoothing_lowers_slopes_and_keeps_the_mean() {
+    let pb = noe::problem::Problem::load(
+        &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/coordinated-arrival-hills.toml"),
+        Default::default(),
+    )
+    .unwrap();
+    let t = &pb.terrain;
+    let s = t.smoothed(400.0).unwrap();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!((mean(&s.heights) - mean(&t.heights)).abs() < 0.02 * mean(&t.heights).abs().max(1.0));
+    let steep = |t: &noe::terrain::Terrain| {
+        let mut m = 0.0f64;
+        for ix in 1..t.nx - 1 {
+            for iy in 1..t.ny - 1 {
+                let q = t.sample(t.x0 + ix as f64 * t.dx, t.y0 + iy as f64 * t.dy).unwrap();
+                m = m.max(q.hx.hypot(q.hy));
+            }
+        }
+        m
+    };
+    let ratio = steep(&s) / steep(t);
+    assert!(ratio < 0.9 && ratio > 0.7, "{ratio}");
+}
+
+/// A region too large for one texture gets a coarser spacing (both backends use it).
+#[test]
+fn a_region_past_the_texture_side_is_downsampled() {
+    let text = std::fs::read_to_string(
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/coordinated-arrival-hills.toml"),
+    )
+    .unwrap()
+    .replace("spacing = 100.0", "spacing = 1.0");
+    let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("big.toml")).unwrap();
+    let (x0, x1, y0, y1) = s.region();
+    let (sp, nx, ny) = s.grid_spacing(x0, x1, y0, y1).unwrap();
+    assert!(nx.max(ny) <= noe::scenario::MAX_GRID_SIDE && nx.max(ny) >= noe::scenario::MAX_GRID_SIDE - 1, "{nx}×{ny}");
+    assert!(sp > 1.0 && sp < 1.4, "{sp}");
+    let (sp, _, _) = s.grid_spacing(x0, x1, y0, y1 - 9000.0).unwrap();
+    assert!(sp > 1.0);
+}
+
+/// GeoJSON over a georeferenced terrain carries [lon, lat, h m]: case 3's start 10000 ft
+/// north and east of the origin (32.55 N, 97.45 W) lies 3048 m / M north and 3048 m /
+/// (N cos φ) east of it.
+#[test]
+fn geojson_on_real_terrain_is_lon_lat() {
+    if !have_shared() {
+        return;
+    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    std::env::set_current_dir(&root).unwrap();
+    let pb = noe::problem::Problem::load(&root.join("scenarios/coordinated-arrival.toml"), Default::default()).unwrap();
+    let pt = |x: f64, y: f64| noe::extremal::TracePoint { t: 0.0, vehicle: 0, x, y, h: 700.0, psi: 0.0 };
+    let paths = [noe::report::Path2 {
+        vehicle: 0,
+        alone: false,
+        arrival: 62.5,
+        points: vec![pt(10000.0, 10000.0), pt(15000.0, 10000.0)],
+    }];
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("t.geojson");
+    noe::report::write_geojson(&f, &pb, &paths).unwrap();
+    let gj: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
+    let c = &gj["features"][0]["geometry"]["coordinates"][0];
+    let (m, n) = noe::geo::radii(32.55);
+    let lat = 32.55 + (3048.0 / m).to_degrees();
+    let lon = -97.45 + (3048.0 / (n * 32.55f64.to_radians().cos())).to_degrees();
+    assert!((c[0].as_f64().unwrap() - lon).abs() < 1e-9 && (c[1].as_f64().unwrap() - lat).abs() < 1e-9, "{c}");
+    assert!((c[2].as_f64().unwrap() - 700.0 * 0.3048).abs() < 1e-9);
+    assert!(gj["coordinate_system"].as_str().unwrap().contains("EPSG:4326"));
+    assert!(gj.get("crs").is_none(), "RFC 7946 lon/lat carries no crs member");
 }

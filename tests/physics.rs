@@ -395,7 +395,7 @@ fn dt_halving(pb: &Problem) {
 #[test]
 fn dt_halving_changes_little_at_the_default_step() {
     for name in
-        ["collision-avoidance", "passing", "collision-avoidance-w1000", "passing-overtake", "coordinated-arrival"]
+        ["collision-avoidance", "passing", "collision-avoidance-w1000", "passing-overtake", "coordinated-arrival-hills"]
     {
         for model in [Model::Simplified, Model::Ltp] {
             dt_halving(&load(name, Overrides { model: Some(model), ..Default::default() }));
@@ -406,7 +406,7 @@ fn dt_halving_changes_little_at_the_default_step() {
 #[test]
 fn compact_and_paper_parameters_convert_both_ways() {
     for model in [Model::Simplified, Model::Ltp] {
-        let pb = load("coordinated-arrival", Overrides { model: Some(model), ..Default::default() });
+        let pb = load("coordinated-arrival-hills", Overrides { model: Some(model), ..Default::default() });
         for p in random_population(&pb.geom, 50, 9) {
             if p.psi[0].cos().abs() < 1e-3 {
                 continue;
