@@ -38,9 +38,11 @@ pub enum Command {
 
 #[derive(Subcommand, Debug)]
 pub enum TerrainCommand {
-    /// Format, size, CRS, bounds, pixel size, min/max and voids, as JSON.
+    /// Format, size, CRS, bounds, pixel size, min/max and voids of a DEM, as JSON; given a
+    /// scenario (.toml), the grid it builds (size, spacing, region, heights, georeference)
+    /// and the seconds it took to open, crop and resample the DEM.
     Info {
-        /// The DEM file.
+        /// A DEM file or a scenario TOML.
         file: PathBuf,
     },
     /// Draw a hillshade with hypsometric tint and contours as a PNG. Given a scenario (.toml),

@@ -27,12 +27,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval(a),
         Command::Bench(a) => bench(a),
         Command::Plan(a) => plan(a),
-        Command::Terrain(cli::TerrainCommand::Info { file }) => noe::dem::read(&file)
-            .map(|d| {
-                println!("{}", serde_json::to_string_pretty(&d.info()).unwrap());
-                ExitCode::SUCCESS
-            })
-            .map_err(Into::into),
+        Command::Terrain(cli::TerrainCommand::Info { file }) => terrain_info(&file),
         Command::Terrain(cli::TerrainCommand::Render { input, out, size }) => render(&input, &out, size),
     };
     match r {
@@ -42,6 +37,34 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// A DEM's header and statistics, or the grid a scenario builds (its DEM window opened,
+/// cropped and resampled into the local frame).
+fn terrain_info(input: &Path) -> anyhow::Result<ExitCode> {
+    let info = if input.extension().is_some_and(|e| e == "toml") {
+        let t0 = Instant::now();
+        let pb = Problem::load(input, Overrides::default())?;
+        let t = &pb.terrain;
+        let (lo, hi) = t.min_max();
+        json!({
+            "scenario": input.display().to_string(),
+            "source": t.source,
+            "grid": [t.nx, t.ny],
+            "spacing": [t.dx, t.dy],
+            "region_x": [t.x0, t.x_max()],
+            "region_y": [t.y0, t.y_max()],
+            "units": pb.scenario.units,
+            "min": lo,
+            "max": hi,
+            "frame": t.frame,
+            "seconds": t0.elapsed().as_secs_f64(),
+        })
+    } else {
+        noe::dem::read(input)?.info()
+    };
+    println!("{}", serde_json::to_string_pretty(&info).unwrap());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn render(input: &Path, out: &Path, size: u32) -> anyhow::Result<ExitCode> {

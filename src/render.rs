@@ -113,6 +113,10 @@ pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Res
                             c = [0, 1, 2].map(|q| p[0].1[q] + f * (p[1].1[q] - p[0].1[q]));
                         }
                     }
+                    // Sea level and below (DEMs store the sea as 0) as water.
+                    if z <= 0.0 && lo <= 0.0 {
+                        c = [150.0, 185.0, 215.0];
+                    }
                     let s = 0.35 + 0.65 * shade;
                     let mut rgb = c.map(|v| v * s);
                     // Contours: where the level index changes to the right or below; every

@@ -165,3 +165,14 @@ fn terrain_render_draws_a_png_of_a_scenario_or_a_dem() {
     // The earlier PNG is left as it was.
     assert_eq!(std::fs::read(&out).unwrap(), png);
 }
+
+#[test]
+fn terrain_info_of_a_scenario_reports_the_grid_it_builds() {
+    let o = noe(&["terrain", "info", &scenario("coordinated-arrival-hills")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // Region: starts/targets 10000…15000 ft ± 3000 ft margin at 100 ft → 111 samples a side.
+    assert_eq!(v["grid"], serde_json::json!([111, 111]));
+    assert_eq!(v["spacing"], serde_json::json!([100.0, 100.0]));
+    assert!(v["frame"].is_null(), "synthetic terrain has no georeference");
+}

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Runs every DEM fuzz target for SECONDS (default 600) each, one after another, from the
+# project root: corpora in fuzz/corpus/<target>, crashes in fuzz/artifacts/<target>.
+set -u
+secs=${1:-600}
+cd "$(dirname "$0")/.."
+for t in geotiff dted asc hgt; do
+  mkdir -p fuzz/corpus/$t
+  cargo +nightly fuzz run -O $t fuzz/corpus/$t fuzz/seeds/$t -- \
+    -max_total_time=$secs -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 \
+    > fuzz/$t.log 2>&1
+  echo "$t: exit $?" >> fuzz/summary.log
+done
