@@ -3,11 +3,28 @@
 use rayon::prelude::*;
 
 use crate::dynamics::Dynamics;
-use crate::extremal::{integrate, Outcome, Settings};
+use crate::extremal::{integrate, integrate_lanes, Outcome, Settings};
 use crate::params::{Params, StartGeometry};
 use crate::real::Real;
 
-/// Evaluates a population with the scalar reference kernel, in precision T.
+/// Evaluates a population in precision T: chunks of candidates in parallel (rayon), each
+/// chunk integrated [`LANES`](crate::extremal::LANES) candidates at a time ([`integrate_lanes`]; the same results
+/// as the scalar reference kernel, bit for bit).
 pub fn evaluate<T: Real>(dy: &Dynamics<T>, geom: &StartGeometry, pop: &[Params], set: &Settings) -> Vec<Outcome> {
+    pop.par_chunks(64)
+        .flat_map_iter(|chunk| {
+            let y0s: Vec<_> = chunk.iter().map(|p| geom.initial_state::<T>(p, dy.form)).collect();
+            integrate_lanes(dy, &y0s, set)
+        })
+        .collect()
+}
+
+/// Evaluates a population with the scalar reference kernel (one candidate at a time).
+pub fn evaluate_scalar<T: Real>(
+    dy: &Dynamics<T>,
+    geom: &StartGeometry,
+    pop: &[Params],
+    set: &Settings,
+) -> Vec<Outcome> {
     pop.par_iter().with_min_len(16).map(|p| integrate(dy, geom.initial_state::<T>(p, dy.form), set, &mut ())).collect()
 }

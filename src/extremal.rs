@@ -786,6 +786,101 @@ fn finish_outcome<T: Real>(
     out.c2 = y[C2].to_f64();
 }
 
+/// Candidates advanced together by [`integrate_lanes`].
+pub const LANES: usize = 4;
+
+/// Integrates candidates `LANES` at a time, RK4 stage by stage across the lanes. One
+/// candidate's step is a chain of dependent long-latency operations (each stage needs the
+/// last; each holds a square root and divisions), so one candidate alone leaves the core
+/// waiting; the lanes' chains are independent and the core overlaps them. Each lane runs
+/// exactly the scalar kernel's arithmetic (the same functions, the same order), so results
+/// are identical bit for bit to [`integrate`]; a lane with an event takes the scalar general
+/// step, and a finished lane is refilled from the queue at once.
+pub fn integrate_lanes<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    const L: usize = LANES;
+    let mut out: Vec<Option<Outcome>> = vec![None; y0s.len()];
+    let mut next = 0;
+    let mut lanes: [Option<(usize, Flight<T>)>; L] = Default::default();
+    let mut refill = |slot: &mut Option<(usize, Flight<T>)>, out: &mut Vec<Option<Outcome>>| {
+        *slot = None;
+        while next < y0s.len() {
+            let k = next;
+            next += 1;
+            let f = Flight::start(dy, y0s[k], &mut ());
+            if f.done {
+                out[k] = Some(f.out);
+            } else {
+                *slot = Some((k, f));
+                return;
+            }
+        }
+    };
+    for slot in lanes.iter_mut() {
+        refill(slot, &mut out);
+    }
+    let h = T::c(set.dt);
+    let half = h * T::c(0.5);
+    let sixth = h / T::c(6.0);
+    let zero_state = [T::zero(); NS];
+    let mut ys = [zero_state; L];
+    let mut acc = [zero_state; L];
+    let mut e = [Eval::zero(); L];
+    let mut y1 = [zero_state; L];
+    let mut e1 = [Eval::zero(); L];
+    while lanes.iter().any(Option::is_some) {
+        // Which lanes take a plain step (a full dt before t_max), and whether it evaluates.
+        let mut ok = [false; L];
+        for (l, slot) in lanes.iter().enumerate() {
+            if let Some((_, f)) = slot {
+                ok[l] = set.t_max - (f.t_base + f.since as f64 * set.dt) >= set.dt;
+            }
+        }
+        // rk4_into, one stage for every lane in turn.
+        for stage in 0..3 {
+            for l in 0..L {
+                if !ok[l] {
+                    continue;
+                }
+                let f = &lanes[l].as_ref().unwrap().1;
+                let (k, w) = if stage == 0 { (&f.e.d, half) } else { (&e[l].d, if stage == 1 { half } else { h }) };
+                if stage == 0 {
+                    acc[l] = f.e.d;
+                }
+                axpy_into(&f.y, w, k, &mut ys[l]);
+                ok[l] = dy.eval_into(&ys[l], &f.active, &mut e[l]).is_ok();
+                if ok[l] && stage < 2 {
+                    for j in 0..NS {
+                        acc[l][j] = acc[l][j] + T::c(2.0) * e[l].d[j];
+                    }
+                }
+            }
+        }
+        for l in 0..L {
+            if !ok[l] {
+                continue;
+            }
+            let f = &lanes[l].as_ref().unwrap().1;
+            for j in 0..NS {
+                y1[l][j] = f.y[j] + sixth * (acc[l][j] + e[l].d[j]);
+            }
+            ok[l] = dy.eval_into(&y1[l], &f.active, &mut e1[l]).is_ok();
+        }
+        for l in 0..L {
+            let Some((k, f)) = lanes[l].as_mut() else { continue };
+            if ok[l] && !f.has_event(dy, set, &y1[l], &e1[l]) {
+                f.accept(dy, set, &y1[l], &e1[l], &mut ());
+            } else {
+                f.event_step(dy, set, &mut ());
+            }
+            if f.done {
+                out[*k] = Some(f.out);
+                refill(&mut lanes[l], &mut out);
+            }
+        }
+    }
+    out.into_iter().map(|o| o.expect("every candidate finishes")).collect()
+}
+
 /// Integrates one candidate from its initial state.
 pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &Settings, rec: &mut R) -> Outcome {
     let mut f = Flight::start(dy, y0, rec);

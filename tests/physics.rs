@@ -451,3 +451,30 @@ fn leaving_the_grid_is_reported() {
     assert_eq!(o.status, Status::LeftTerrain);
     assert!(!o.arrived[0]);
 }
+
+/// The lane-interleaved CPU kernel (the batch path) gives the scalar kernel's results bit for
+/// bit, in both precisions, on case 1 (arrivals, close passes, collisions), LTP over hills
+/// (terrain, leaving the grid) and the paper form (singular candidates).
+#[test]
+fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
+    let cases = [
+        common::load("collision-avoidance", Default::default()),
+        hills(),
+        common::load("collision-avoidance", Overrides { form: Some(noe::scenario::Form::Paper), ..Default::default() }),
+    ];
+    for pb in &cases {
+        // 203 candidates: not a multiple of the lane count, so lanes run empty at the end.
+        let pop = noe::population::random_population(&pb.geom, 203, 11);
+        let a = noe::cpu::evaluate::<f64>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
+        let b = noe::cpu::evaluate_scalar::<f64>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
+        let c = noe::cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
+        let d = noe::cpu::evaluate_scalar::<f32>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
+        let mut statuses = std::collections::BTreeSet::new();
+        for k in 0..pop.len() {
+            assert!(a[k].same_bits(&b[k]), "f64 candidate {k}: {:?} vs {:?}", a[k], b[k]);
+            assert!(c[k].same_bits(&d[k]), "f32 candidate {k}: {:?} vs {:?}", c[k], d[k]);
+            statuses.insert(a[k].status.name());
+        }
+        assert!(statuses.len() >= 2, "the sample should mix outcomes: {statuses:?}");
+    }
+}
