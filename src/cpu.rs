@@ -8,13 +8,18 @@ use crate::params::{Params, StartGeometry};
 use crate::real::Real;
 
 /// Evaluates a population in precision T: chunks of candidates in parallel (rayon), each
-/// chunk integrated [`LANES`](crate::extremal::LANES) candidates at a time ([`integrate_lanes`]; the same results
-/// as the scalar reference kernel, bit for bit).
+/// chunk by the structure-of-arrays kernel ([`crate::lanes`]) where it applies, else
+/// [`LANES`](crate::extremal::LANES) candidates at a time ([`integrate_lanes`]); both give
+/// the scalar reference kernel's results bit for bit.
 pub fn evaluate<T: Real>(dy: &Dynamics<T>, geom: &StartGeometry, pop: &[Params], set: &Settings) -> Vec<Outcome> {
     pop.par_chunks(64)
         .flat_map_iter(|chunk| {
             let y0s: Vec<_> = chunk.iter().map(|p| geom.initial_state::<T>(p, dy.form)).collect();
-            integrate_lanes(dy, &y0s, set)
+            if crate::lanes::applies(dy) {
+                crate::lanes::integrate(dy, &y0s, set)
+            } else {
+                integrate_lanes(dy, &y0s, set)
+            }
         })
         .collect()
 }

@@ -13,6 +13,7 @@ pub mod evaluator;
 pub mod extremal;
 pub mod geo;
 pub mod gpu;
+pub mod lanes;
 pub mod optimize;
 pub mod params;
 pub mod population;

@@ -1,0 +1,398 @@
+//! The CPU batch kernel in structure-of-arrays form: [`L`] candidates per block, every state
+//! slot an array over the lanes, so the plain RK4 step — the hot loop — runs as vector
+//! instructions (SSE2 everywhere; AVX2 or AVX-512 when the CPU has them, chosen at run time).
+//!
+//! It mirrors the scalar kernel of `extremal.rs` + `dynamics.rs` operation for operation
+//! (same formulas, same order, no fused multiply-adds), so every lane's numbers are the
+//! scalar kernel's bit for bit. Only plain steps run here: a lane whose step holds an event
+//! (arrival, closest approach, collision, fault, t_max) is handed to its scalar [`Flight`]
+//! for that step. Arrived vehicles are computed and discarded by selects.
+//!
+//! It applies where the terrain does not enter the right-hand side — the simplified model
+//! on flat ground or with K = 0 (cases 1 and 2) — in the costate form; other problems take
+//! the lane-interleaved scalar kernel ([`crate::extremal::integrate_lanes`]).
+
+use crate::dynamics::{Dynamics, C1, C2, NS};
+use crate::extremal::{Flight, Outcome, Settings};
+use crate::real::Real;
+use crate::scenario::{Form, Model, MAX_VEHICLES};
+
+/// Lanes per block: 16 f32 fill an AVX-512 register, 16 f64 two (two independent chains
+/// hide the latency of the square roots and divisions; 8 lanes measured 10% slower).
+pub const L: usize = 16;
+
+type V<T> = [T; L];
+/// Which vehicles fly, per lane.
+type Act = [[bool; L]; MAX_VEHICLES];
+
+/// Whether the SoA kernel can take this problem's plain steps.
+pub fn applies<T: Real>(dy: &Dynamics<T>) -> bool {
+    dy.form == Form::Costate && dy.model == Model::Simplified && !dy.needs_slope && dy.n >= 1
+}
+
+/// The lanes' states and right-hand sides, slot-major.
+struct Block<T> {
+    y: [V<T>; NS],
+    k: [V<T>; NS],
+    // Scratch of the step.
+    ys: [V<T>; NS],
+    acc: [V<T>; NS],
+    e: [V<T>; NS],
+    y1: [V<T>; NS],
+    k1: [V<T>; NS],
+}
+
+impl<T: Real> Block<T> {
+    fn new() -> Box<Self> {
+        let z = [[T::zero(); L]; NS];
+        Box::new(Block { y: z, k: z, ys: z, acc: z, e: z, y1: z, k1: z })
+    }
+}
+
+/// The right-hand side of the costate form, simplified model, terrain constant (mirrors
+/// `Dynamics::eval_costate` with the flat `terrain_rhs` sample). `fault[l]` is set where the
+/// scalar kernel would return a fault; that lane's values are then meaningless.
+#[inline(always)]
+fn eval<T: Real>(dy: &Dynamics<T>, act: &Act, y: &[V<T>; NS], d: &mut [V<T>; NS], fault: &mut [bool; L]) {
+    let n = dy.n;
+    let zero = T::zero();
+    let one = T::one();
+    let h0 = T::c(dy.terrain.heights[0]);
+    let umax = T::c((dy.terrain.nx - 1) as f64);
+    let vmax = T::c((dy.terrain.ny - 1) as f64);
+    // Simplified basis, as `Dynamics::basis` returns it.
+    let (e1, e2) = ([one, zero], [zero, one]);
+    let mut mask = [zero; L];
+    let mut dl = [[[zero; L]; 2]; MAX_VEHICLES];
+    for i in 0..n {
+        let v = dy.speed[i];
+        for l in 0..L {
+            let (rx, ry, lx, ly) = (y[4 * i][l], y[4 * i + 1][l], y[4 * i + 2][l], y[4 * i + 3][l]);
+            let u = dy.start_grid[i][0] + rx * dy.inv_dx;
+            let w = dy.start_grid[i][1] + ry * dy.inv_dy;
+            let inside = (u >= zero) & (u <= umax) & (w >= zero) & (w <= vmax);
+            let on = act[i][l];
+            // An arrived vehicle is skipped by the scalar kernel: no mask term, no fault, a
+            // zero right-hand side. Here it is computed and discarded (a select), so the
+            // flying lanes' arithmetic is the scalar kernel's.
+            let m = mask[l] + (h0 - dy.h_ref) * dy.inv_h_scale;
+            mask[l] = if on { m } else { mask[l] };
+            let (p, q) = (zero, zero);
+            let a = lx * e1[0] + ly * e1[1];
+            let b = lx * e2[0] + ly * e2[1];
+            let m2 = a * a + b * b;
+            fault[l] |= on & (!inside | !(m2 > zero) | !m2.is_finite());
+            let inv_m = one / m2.sqrt();
+            let (c, s) = (-a * inv_m, -b * inv_m);
+            d[4 * i][l] = if on { v * (c * e1[0] + s * e2[0]) } else { zero };
+            d[4 * i + 1][l] = if on { v * (c * e1[1] + s * e2[1]) } else { zero };
+            dl[i][0][l] = if on { -dy.k * p * dy.inv_h_scale } else { zero };
+            dl[i][1][l] = if on { -dy.k * q * dy.inv_h_scale } else { zero };
+        }
+    }
+    // `Dynamics::collision_terms`, every pair flying.
+    let two_w = T::c(2.0) * dy.w;
+    let mut sum = [zero; L];
+    for i in 0..n {
+        for j in i + 1..n {
+            let off = dy.start_offset[i][j];
+            for l in 0..L {
+                let on = act[i][l] & act[j][l];
+                let dx = off[0] + (y[4 * i][l] - y[4 * j][l]);
+                let dyy = off[1] + (y[4 * i + 1][l] - y[4 * j + 1][l]);
+                let dd = dx * dx + dyy * dyy;
+                let inv = one / dd;
+                let f = two_w * inv * inv;
+                let (s0, a0, a1, b0, b1) = (
+                    sum[l] + inv,
+                    dl[i][0][l] + f * dx,
+                    dl[i][1][l] + f * dyy,
+                    dl[j][0][l] - f * dx,
+                    dl[j][1][l] - f * dyy,
+                );
+                // Selects, not branches, so the loop stays vector code.
+                sum[l] = if on { s0 } else { sum[l] };
+                dl[i][0][l] = if on { a0 } else { dl[i][0][l] };
+                dl[i][1][l] = if on { a1 } else { dl[i][1][l] };
+                dl[j][0][l] = if on { b0 } else { dl[j][0][l] };
+                dl[j][1][l] = if on { b1 } else { dl[j][1][l] };
+            }
+        }
+    }
+    for i in 0..n {
+        for l in 0..L {
+            let on = act[i][l];
+            d[4 * i + 2][l] = if on { dl[i][0][l] } else { zero };
+            d[4 * i + 3][l] = if on { dl[i][1][l] } else { zero };
+        }
+    }
+    for l in 0..L {
+        let time_and_mask = (one - dy.k) + dy.k * mask[l];
+        d[C1][l] = time_and_mask;
+        d[C2][l] = dy.w * sum[l];
+    }
+}
+
+/// The slots a problem with n vehicles uses.
+#[inline(always)]
+fn slots(n: usize) -> impl Iterator<Item = usize> {
+    (0..4 * n).chain([C1, C2])
+}
+
+/// One plain step of every lane (mirrors `rk4_into` and the right-hand side at its end,
+/// then `Flight::has_event`); `plain[l]` comes back true where the lane's step is plain.
+#[inline(always)]
+fn step<T: Real>(dy: &Dynamics<T>, set: &Settings, act: &Act, b: &mut Block<T>, plain: &mut [bool; L]) {
+    let n = dy.n;
+    let h = T::c(set.dt);
+    let half = h * T::c(0.5);
+    let two = T::c(2.0);
+    let mut fault = [false; L];
+    for j in slots(n) {
+        for l in 0..L {
+            b.acc[j][l] = b.k[j][l];
+            b.ys[j][l] = b.y[j][l] + half * b.k[j][l];
+        }
+    }
+    eval(dy, act, &b.ys, &mut b.e, &mut fault);
+    for (stage, w) in [(1, half), (2, h)] {
+        for j in slots(n) {
+            for l in 0..L {
+                b.acc[j][l] = b.acc[j][l] + two * b.e[j][l];
+                b.ys[j][l] = b.y[j][l] + w * b.e[j][l];
+            }
+        }
+        let _ = stage;
+        eval(dy, act, &b.ys, &mut b.e, &mut fault);
+    }
+    let sixth = h / T::c(6.0);
+    for j in slots(n) {
+        for l in 0..L {
+            b.y1[j][l] = b.y[j][l] + sixth * (b.acc[j][l] + b.e[j][l]);
+        }
+    }
+    eval(dy, act, &b.y1, &mut b.k1, &mut fault);
+    // Events, as `Flight::has_event`.
+    let rc2 = T::c(set.capture_radius * set.capture_radius);
+    let rcol = T::c(set.collision_radius);
+    let zero = T::zero();
+    let mut ev = [false; L];
+    for i in 0..n {
+        let tg = dy.target[i];
+        for l in 0..L {
+            let r0 = [b.y[4 * i][l] - tg[0], b.y[4 * i + 1][l] - tg[1]];
+            let r1 = [b.y1[4 * i][l] - tg[0], b.y1[4 * i + 1][l] - tg[1]];
+            let g0 = r0[0] * b.k[4 * i][l] + r0[1] * b.k[4 * i + 1][l];
+            let g1 = r1[0] * b.k1[4 * i][l] + r1[1] * b.k1[4 * i + 1][l];
+            ev[l] |=
+                act[i][l] & (((g0 < zero) & (g1 >= zero)) | ((rc2 > zero) & (r1[0] * r1[0] + r1[1] * r1[1] <= rc2)));
+        }
+        for j in i + 1..n {
+            let off = dy.start_offset[i][j];
+            for l in 0..L {
+                let d0 = [off[0] + b.y[4 * i][l] - b.y[4 * j][l], off[1] + b.y[4 * i + 1][l] - b.y[4 * j + 1][l]];
+                let d1 = [off[0] + b.y1[4 * i][l] - b.y1[4 * j][l], off[1] + b.y1[4 * i + 1][l] - b.y1[4 * j + 1][l]];
+                let w0 = [b.k[4 * i][l] - b.k[4 * j][l], b.k[4 * i + 1][l] - b.k[4 * j + 1][l]];
+                let w1 = [b.k1[4 * i][l] - b.k1[4 * j][l], b.k1[4 * i + 1][l] - b.k1[4 * j + 1][l]];
+                let approach = (d0[0] * w0[0] + d0[1] * w0[1] < zero) & (d1[0] * w1[0] + d1[1] * w1[1] > zero);
+                ev[l] |= act[i][l] & act[j][l] & (approach | (d1[0] * d1[0] + d1[1] * d1[1] < rcol * rcol));
+            }
+        }
+    }
+    for l in 0..L {
+        plain[l] = plain[l] & !fault[l] & !ev[l];
+    }
+}
+
+/// What a lane holds.
+enum Lane<T: Real> {
+    Empty,
+    /// Flown in the block: the block holds y and the right-hand side, and these the rest.
+    Block {
+        index: usize,
+        flight: Box<Flight<T>>,
+    },
+}
+
+/// Per-lane accumulators of the plain steps (written back to the flight on hand-over).
+struct Acc {
+    act: Act,
+    path: [[f64; L]; MAX_VEHICLES],
+    min_sep: [f64; L],
+    since: [u64; L],
+    steps: [u64; L],
+    t_base: [f64; L],
+}
+
+/// Integrates candidates through the SoA kernel; results in input order.
+pub fn integrate<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>], set: &Settings) -> Vec<Outcome> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the features the function is compiled for.
+            return unsafe { integrate_avx512(dy, y0s, set) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { integrate_avx2(dy, y0s, set) };
+        }
+    }
+    integrate_generic(dy, y0s, set)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,avx")]
+unsafe fn integrate_avx512<T: Real>(
+    dy: &Dynamics<T>,
+    y0s: &[crate::dynamics::State<T>],
+    set: &Settings,
+) -> Vec<Outcome> {
+    integrate_generic(dy, y0s, set)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx")]
+unsafe fn integrate_avx2<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>], set: &Settings) -> Vec<Outcome> {
+    integrate_generic(dy, y0s, set)
+}
+
+#[inline(always)]
+fn integrate_generic<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>], set: &Settings) -> Vec<Outcome> {
+    debug_assert!(applies(dy));
+    let n = dy.n;
+    let mut out: Vec<Option<Outcome>> = vec![None; y0s.len()];
+    let mut next = 0usize;
+    let mut b = Block::<T>::new();
+    let mut acc = Acc {
+        act: [[false; L]; MAX_VEHICLES],
+        path: [[0.0; L]; MAX_VEHICLES],
+        min_sep: [f64::INFINITY; L],
+        since: [0; L],
+        steps: [0; L],
+        t_base: [0.0; L],
+    };
+    let mut lanes: Vec<Lane<T>> = (0..L).map(|_| Lane::Empty).collect();
+    // A benign state for lanes not in the block (heading defined, vehicles apart), so their
+    // arithmetic stays ordinary numbers.
+    let benign = {
+        let mut s = [T::zero(); NS];
+        for i in 0..n {
+            s[4 * i + 2] = -T::one();
+        }
+        s
+    };
+    let load = |b: &mut Block<T>, acc: &mut Acc, l: usize, f: &Flight<T>| {
+        for j in 0..NS {
+            b.y[j][l] = f.y[j];
+            b.k[j][l] = f.e.d[j];
+        }
+        for i in 0..MAX_VEHICLES {
+            acc.path[i][l] = f.out.path_length[i];
+            acc.act[i][l] = f.active[i];
+        }
+        acc.min_sep[l] = f.out.min_separation;
+        acc.since[l] = f.since;
+        acc.steps[l] = f.out.steps;
+        acc.t_base[l] = f.t_base;
+    };
+    let park = |b: &mut Block<T>, acc: &mut Acc, l: usize| {
+        for i in 0..MAX_VEHICLES {
+            acc.act[i][l] = false;
+        }
+        for j in 0..NS {
+            b.y[j][l] = benign[j];
+            b.k[j][l] = T::zero();
+        }
+    };
+    // Puts the next candidate that does not finish at once into lane l.
+    let mut fill = |l: usize, b: &mut Block<T>, acc: &mut Acc, out: &mut Vec<Option<Outcome>>| -> Lane<T> {
+        while next < y0s.len() {
+            let index = next;
+            next += 1;
+            let f = Box::new(Flight::start(dy, y0s[index], &mut ()));
+            if f.done {
+                out[index] = Some(f.out);
+                continue;
+            }
+            load(b, acc, l, &f);
+            return Lane::Block { index, flight: f };
+        }
+        park(b, acc, l);
+        Lane::Empty
+    };
+    for l in 0..L {
+        lanes[l] = fill(l, &mut b, &mut acc, &mut out);
+    }
+    let hf = set.dt;
+    while lanes.iter().any(|x| !matches!(x, Lane::Empty)) {
+        let mut plain = [false; L];
+        for l in 0..L {
+            plain[l] = matches!(lanes[l], Lane::Block { .. })
+                && set.t_max - (acc.t_base[l] + acc.since[l] as f64 * set.dt) >= set.dt;
+        }
+        if plain.iter().any(|&p| p) {
+            step(dy, set, &acc.act, &mut b, &mut plain);
+        }
+        // Accept the plain lanes (mirrors `Flight::accept`).
+        for i in 0..n {
+            for l in 0..L {
+                let (a, c) = ([b.k[4 * i][l], b.k[4 * i + 1][l]], [b.k1[4 * i][l], b.k1[4 * i + 1][l]]);
+                let p = acc.path[i][l]
+                    + 0.5 * hf * ((a[0] * a[0] + a[1] * a[1]).sqrt() + (c[0] * c[0] + c[1] * c[1]).sqrt()).to_f64();
+                acc.path[i][l] = if plain[l] & acc.act[i][l] { p } else { acc.path[i][l] };
+            }
+            for j in i + 1..n {
+                let off = dy.start_offset[i][j];
+                for l in 0..L {
+                    let d1 =
+                        [off[0] + b.y1[4 * i][l] - b.y1[4 * j][l], off[1] + b.y1[4 * i + 1][l] - b.y1[4 * j + 1][l]];
+                    let m = acc.min_sep[l].min((d1[0] * d1[0] + d1[1] * d1[1]).sqrt().to_f64());
+                    acc.min_sep[l] = if plain[l] & acc.act[i][l] & acc.act[j][l] { m } else { acc.min_sep[l] };
+                }
+            }
+        }
+        for j in slots(n) {
+            for l in 0..L {
+                b.y[j][l] = if plain[l] { b.y1[j][l] } else { b.y[j][l] };
+                b.k[j][l] = if plain[l] { b.k1[j][l] } else { b.k[j][l] };
+            }
+        }
+        for l in 0..L {
+            acc.since[l] += plain[l] as u64;
+            acc.steps[l] += plain[l] as u64;
+        }
+        // Lanes with something else to do take the scalar kernel's step.
+        for l in 0..L {
+            if plain[l] {
+                continue;
+            }
+            let lane = std::mem::replace(&mut lanes[l], Lane::Empty);
+            let Lane::Block { index, flight: mut f } = lane else { continue };
+            {
+                for j in 0..NS {
+                    f.y[j] = b.y[j][l];
+                }
+                // The full evaluation (headings, running cost) at y: the block keeps only d,
+                // and the scalar kernel computes it from y the same way.
+                if let Ok(e) = dy.eval(&f.y, &f.active) {
+                    f.e = e;
+                }
+                for i in 0..MAX_VEHICLES {
+                    f.out.path_length[i] = acc.path[i][l];
+                }
+                f.out.min_separation = acc.min_sep[l];
+                f.since = acc.since[l];
+                f.out.steps = acc.steps[l];
+            }
+            f.step(dy, set, &mut ());
+            lanes[l] = if f.done {
+                out[index] = Some(f.out);
+                fill(l, &mut b, &mut acc, &mut out)
+            } else {
+                load(&mut b, &mut acc, l, &f);
+                Lane::Block { index, flight: f }
+            };
+        }
+    }
+    out.into_iter().map(|o| o.expect("every candidate finishes")).collect()
+}
