@@ -8,14 +8,14 @@
 //! (arrival, closest approach, collision, fault, t_max) is handed to its scalar [`Flight`]
 //! for that step. Arrived vehicles are computed and discarded by selects.
 //!
-//! It applies where the terrain does not enter the right-hand side — the simplified model
-//! on flat ground or with K = 0 (cases 1 and 2) — in the costate form; other problems take
-//! the lane-interleaved scalar kernel ([`crate::extremal::integrate_lanes`]).
+//! It takes the costate form, both models, flat or sampled terrain; the paper's 7-ODE form
+//! takes the lane-interleaved scalar kernel ([`crate::extremal::integrate_lanes`]).
 
-use crate::dynamics::{Dynamics, C1, C2, NS};
+use crate::dynamics::{ltp_basis_gradients, Dynamics, C1, C2, NS};
 use crate::extremal::{Flight, Outcome, Settings};
 use crate::real::Real;
 use crate::scenario::{Form, Model, MAX_VEHICLES};
+use crate::terrain::{bspline_weights, Terrain, TerrainSample};
 
 /// Lanes per block: 16 f32 fill an AVX-512 register, 16 f64 two (two independent chains
 /// hide the latency of the square roots and divisions; 8 lanes measured 10% slower).
@@ -27,7 +27,7 @@ type Act = [[bool; L]; MAX_VEHICLES];
 
 /// Whether the SoA kernel can take this problem's plain steps.
 pub fn applies<T: Real>(dy: &Dynamics<T>) -> bool {
-    dy.form == Form::Costate && dy.model == Model::Simplified && !dy.needs_slope && dy.n >= 1
+    dy.form == Form::Costate && dy.n >= 1
 }
 
 /// The lanes' states and right-hand sides, slot-major.
@@ -49,45 +49,176 @@ impl<T: Real> Block<T> {
     }
 }
 
-/// The right-hand side of the costate form, simplified model, terrain constant (mirrors
-/// `Dynamics::eval_costate` with the flat `terrain_rhs` sample). `fault[l]` is set where the
-/// scalar kernel would return a fault; that lane's values are then meaningless.
+/// The terrain under every lane, field by field.
+struct Samples<T> {
+    h: V<T>,
+    hx: V<T>,
+    hy: V<T>,
+    hxx: V<T>,
+    hxy: V<T>,
+    hyy: V<T>,
+}
+
+impl<T: Real> Samples<T> {
+    fn flat(h0: T) -> Self {
+        let z = [T::zero(); L];
+        Samples { h: [h0; L], hx: z, hy: z, hxx: z, hxy: z, hyy: z }
+    }
+    #[inline(always)]
+    fn at(&self, l: usize) -> TerrainSample<T> {
+        TerrainSample {
+            h: self.h[l],
+            hx: self.hx[l],
+            hy: self.hy[l],
+            hxx: self.hxx[l],
+            hxy: self.hxy[l],
+            hyy: self.hyy[l],
+        }
+    }
+}
+
+/// `Terrain::sample_grid_inside` for every lane (the same operations in the same order):
+/// the cell and fractions, the 4×4 coefficients gathered, then the weighted sums as vector
+/// code.
+#[inline(always)]
+fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples<T> {
+    let zero = T::zero();
+    let one = T::one();
+    let umax = T::c((t.nx - 1) as f64);
+    let vmax = T::c((t.ny - 1) as f64);
+    let py = t.ny + 2;
+    let c = T::coeffs(t);
+    let (mut tu, mut tv, mut base) = ([zero; L], [zero; L], [0usize; L]);
+    for l in 0..L {
+        let iu = u[l].floor().min(umax - one);
+        let iv = v[l].floor().min(vmax - one);
+        tu[l] = u[l] - iu;
+        tv[l] = v[l] - iv;
+        base[l] = iu.to_f64() as usize * py + iv.to_f64() as usize;
+    }
+    // Padded index of coefficient (iu − 1 + a, iv − 1 + b) is (iu + a)·py + (iv + b).
+    let mut cf = [[zero; L]; 16];
+    for l in 0..L {
+        for a in 0..4 {
+            let row = &c[base[l] + a * py..base[l] + a * py + 4];
+            for b in 0..4 {
+                cf[4 * a + b][l] = row[b];
+            }
+        }
+    }
+    let mut s = Samples::flat(zero);
+    for l in 0..L {
+        let (wu, dwu, d2wu) = bspline_weights(tu[l]);
+        let (wv, dwv, d2wv) = bspline_weights(tv[l]);
+        let (mut h, mut hx, mut hy, mut hxx, mut hxy, mut hyy) = (zero, zero, zero, zero, zero, zero);
+        for a in 0..4 {
+            let (mut r0, mut r1, mut r2) = (zero, zero, zero);
+            for b in 0..4 {
+                let x = cf[4 * a + b][l];
+                r0 = r0 + wv[b] * x;
+                r1 = r1 + dwv[b] * x;
+                if HESS {
+                    r2 = r2 + d2wv[b] * x;
+                }
+            }
+            h = h + wu[a] * r0;
+            hx = hx + dwu[a] * r0;
+            hy = hy + wu[a] * r1;
+            if HESS {
+                hxx = hxx + d2wu[a] * r0;
+                hxy = hxy + dwu[a] * r1;
+                hyy = hyy + wu[a] * r2;
+            }
+        }
+        let idx = T::c(1.0 / t.dx);
+        let idy = T::c(1.0 / t.dy);
+        s.h[l] = h;
+        s.hx[l] = hx * idx;
+        s.hy[l] = hy * idy;
+        if HESS {
+            s.hxx[l] = hxx * idx * idx;
+            s.hxy[l] = hxy * idx * idy;
+            s.hyy[l] = hyy * idy * idy;
+        }
+    }
+    s
+}
+
+/// The right-hand side of the costate form (mirrors `Dynamics::eval_costate`): `LTP` the
+/// model, `TERRAIN` whether the terrain enters (`Dynamics::needs_slope`; else the flat
+/// sample of `terrain_rhs`). `fault[l]` is set where the scalar kernel would return a
+/// fault; that lane's values are then meaningless (a lane off the grid is sampled at the
+/// nearest grid point and discarded).
 #[inline(always)]
 fn eval<T: Real>(dy: &Dynamics<T>, act: &Act, y: &[V<T>; NS], d: &mut [V<T>; NS], fault: &mut [bool; L]) {
+    match (dy.model == Model::Ltp, dy.needs_slope) {
+        (false, false) => eval_impl::<T, false, false>(dy, act, y, d, fault),
+        (false, true) => eval_impl::<T, false, true>(dy, act, y, d, fault),
+        (true, _) => eval_impl::<T, true, true>(dy, act, y, d, fault),
+    }
+}
+
+#[inline(always)]
+fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool>(
+    dy: &Dynamics<T>,
+    act: &Act,
+    y: &[V<T>; NS],
+    d: &mut [V<T>; NS],
+    fault: &mut [bool; L],
+) {
     let n = dy.n;
     let zero = T::zero();
     let one = T::one();
     let h0 = T::c(dy.terrain.heights[0]);
     let umax = T::c((dy.terrain.nx - 1) as f64);
     let vmax = T::c((dy.terrain.ny - 1) as f64);
-    // Simplified basis, as `Dynamics::basis` returns it.
-    let (e1, e2) = ([one, zero], [zero, one]);
     let mut mask = [zero; L];
     let mut dl = [[[zero; L]; 2]; MAX_VEHICLES];
     for i in 0..n {
         let v = dy.speed[i];
+        // Grid coordinates (as `Dynamics::terrain_at`), then the terrain of every lane.
+        let (mut uc, mut wc, mut inside) = ([zero; L], [zero; L], [false; L]);
         for l in 0..L {
-            let (rx, ry, lx, ly) = (y[4 * i][l], y[4 * i + 1][l], y[4 * i + 2][l], y[4 * i + 3][l]);
-            let u = dy.start_grid[i][0] + rx * dy.inv_dx;
-            let w = dy.start_grid[i][1] + ry * dy.inv_dy;
-            let inside = (u >= zero) & (u <= umax) & (w >= zero) & (w <= vmax);
+            let u = dy.start_grid[i][0] + y[4 * i][l] * dy.inv_dx;
+            let w = dy.start_grid[i][1] + y[4 * i + 1][l] * dy.inv_dy;
+            inside[l] = (u >= zero) & (u <= umax) & (w >= zero) & (w <= vmax);
+            uc[l] = if inside[l] { u } else { u.max(zero).min(umax) };
+            wc[l] = if inside[l] { w } else { w.max(zero).min(vmax) };
+        }
+        let tl = if TERRAIN { sample::<T, LTP>(dy.terrain, &uc, &wc) } else { Samples::flat(h0) };
+        for l in 0..L {
+            let (lx, ly) = (y[4 * i + 2][l], y[4 * i + 3][l]);
+            let inside = inside[l];
+            let ts = tl.at(l);
             let on = act[i][l];
             // An arrived vehicle is skipped by the scalar kernel: no mask term, no fault, a
             // zero right-hand side. Here it is computed and discarded (a select), so the
             // flying lanes' arithmetic is the scalar kernel's.
-            let m = mask[l] + (h0 - dy.h_ref) * dy.inv_h_scale;
+            let m = mask[l] + (ts.h - dy.h_ref) * dy.inv_h_scale;
             mask[l] = if on { m } else { mask[l] };
-            let (p, q) = (zero, zero);
+            let (p, q) = (ts.hx, ts.hy);
+            let (e1, e2) = if LTP {
+                let a1 = (one + p * p).sqrt();
+                let a2 = (one + p * p + q * q).sqrt();
+                ([one / a1, zero], [-p * q / (a1 * a2), a1 / a2])
+            } else {
+                ([one, zero], [zero, one])
+            };
             let a = lx * e1[0] + ly * e1[1];
             let b = lx * e2[0] + ly * e2[1];
             let m2 = a * a + b * b;
             fault[l] |= on & (!inside | !(m2 > zero) | !m2.is_finite());
             let inv_m = one / m2.sqrt();
             let (c, s) = (-a * inv_m, -b * inv_m);
+            let mut g = [-dy.k * p * dy.inv_h_scale, -dy.k * q * dy.inv_h_scale];
+            if LTP {
+                let (ga, gb) = ltp_basis_gradients(lx, ly, &ts);
+                g = [g[0] - v * (c * ga[0] + s * gb[0]), g[1] - v * (c * ga[1] + s * gb[1])];
+            }
             d[4 * i][l] = if on { v * (c * e1[0] + s * e2[0]) } else { zero };
             d[4 * i + 1][l] = if on { v * (c * e1[1] + s * e2[1]) } else { zero };
-            dl[i][0][l] = if on { -dy.k * p * dy.inv_h_scale } else { zero };
-            dl[i][1][l] = if on { -dy.k * q * dy.inv_h_scale } else { zero };
+            dl[i][0][l] = if on { g[0] } else { zero };
+            dl[i][1][l] = if on { g[1] } else { zero };
         }
     }
     // `Dynamics::collision_terms`, every pair flying.

@@ -273,6 +273,15 @@ impl Terrain {
         if !(u >= T::zero() && u <= umax && v >= T::zero() && v <= vmax) {
             return None;
         }
+        Some(self.sample_grid_inside::<T, HESS>(u, v))
+    }
+
+    /// [`Self::sample_grid`] for (u, v) known to lie on the grid (the structure-of-arrays
+    /// kernel clamps lanes that left it, then discards their values).
+    #[inline(always)]
+    pub fn sample_grid_inside<T: Real, const HESS: bool>(&self, u: T, v: T) -> TerrainSample<T> {
+        let umax = T::c((self.nx - 1) as f64);
+        let vmax = T::c((self.ny - 1) as f64);
         let iu = u.floor().min(umax - T::one());
         let iv = v.floor().min(vmax - T::one());
         let (tu, tv) = (u - iu, v - iv);
@@ -311,7 +320,7 @@ impl Terrain {
             s.hxy = s.hxy * idx * idy;
             s.hyy = s.hyy * idy * idy;
         }
-        Some(s)
+        s
     }
 
     /// Evaluates the interpolant (with Hessian) at a local point in f64.
