@@ -464,42 +464,12 @@ fn integrate_generic<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>
         if plain.iter().any(|&p| p) {
             step(dy, set, &acc.act, &mut b, &mut plain);
         }
-        // Accept the plain lanes (mirrors `Flight::accept`).
-        for i in 0..n {
-            for l in 0..L {
-                let (a, c) = ([b.k[4 * i][l], b.k[4 * i + 1][l]], [b.k1[4 * i][l], b.k1[4 * i + 1][l]]);
-                let p = acc.path[i][l]
-                    + 0.5 * hf * ((a[0] * a[0] + a[1] * a[1]).sqrt() + (c[0] * c[0] + c[1] * c[1]).sqrt()).to_f64();
-                acc.path[i][l] = if plain[l] & acc.act[i][l] { p } else { acc.path[i][l] };
-            }
-            for j in i + 1..n {
-                let off = dy.start_offset[i][j];
-                for l in 0..L {
-                    let d1 =
-                        [off[0] + b.y1[4 * i][l] - b.y1[4 * j][l], off[1] + b.y1[4 * i + 1][l] - b.y1[4 * j + 1][l]];
-                    let m = acc.min_sep[l].min((d1[0] * d1[0] + d1[1] * d1[1]).sqrt().to_f64());
-                    acc.min_sep[l] = if plain[l] & acc.act[i][l] & acc.act[j][l] { m } else { acc.min_sep[l] };
-                }
-            }
-        }
-        for j in slots(n) {
-            for l in 0..L {
-                b.y[j][l] = if plain[l] { b.y1[j][l] } else { b.y[j][l] };
-                b.k[j][l] = if plain[l] { b.k1[j][l] } else { b.k[j][l] };
-            }
-        }
-        for l in 0..L {
-            acc.since[l] += plain[l] as u64;
-            acc.steps[l] += plain[l] as u64;
-        }
-        // Lanes with something else to do take the scalar kernel's step.
+        // Lanes with something else to do: their flight takes the state before this step.
         for l in 0..L {
             if plain[l] {
                 continue;
             }
-            let lane = std::mem::replace(&mut lanes[l], Lane::Empty);
-            let Lane::Block { index, flight: mut f } = lane else { continue };
-            {
+            if let Lane::Block { flight: f, .. } = &mut lanes[l] {
                 for j in 0..NS {
                     f.y[j] = b.y[j][l];
                 }
@@ -515,6 +485,41 @@ fn integrate_generic<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>
                 f.since = acc.since[l];
                 f.out.steps = acc.steps[l];
             }
+        }
+        // Accept (mirrors `Flight::accept`). Every lane is updated, without selects on
+        // `plain`: the others are reloaded from their flights below.
+        for i in 0..n {
+            for l in 0..L {
+                let (a, c) = ([b.k[4 * i][l], b.k[4 * i + 1][l]], [b.k1[4 * i][l], b.k1[4 * i + 1][l]]);
+                let p = acc.path[i][l]
+                    + 0.5 * hf * ((a[0] * a[0] + a[1] * a[1]).sqrt() + (c[0] * c[0] + c[1] * c[1]).sqrt()).to_f64();
+                acc.path[i][l] = if acc.act[i][l] { p } else { acc.path[i][l] };
+            }
+            for j in i + 1..n {
+                let off = dy.start_offset[i][j];
+                for l in 0..L {
+                    let d1 =
+                        [off[0] + b.y1[4 * i][l] - b.y1[4 * j][l], off[1] + b.y1[4 * i + 1][l] - b.y1[4 * j + 1][l]];
+                    let m = acc.min_sep[l].min((d1[0] * d1[0] + d1[1] * d1[1]).sqrt().to_f64());
+                    acc.min_sep[l] = if acc.act[i][l] & acc.act[j][l] { m } else { acc.min_sep[l] };
+                }
+            }
+        }
+        std::mem::swap(&mut b.y, &mut b.y1);
+        std::mem::swap(&mut b.k, &mut b.k1);
+        for l in 0..L {
+            acc.since[l] += 1;
+            acc.steps[l] += 1;
+        }
+        for l in 0..L {
+            if plain[l] {
+                continue;
+            }
+            let lane = std::mem::replace(&mut lanes[l], Lane::Empty);
+            let Lane::Block { index, flight: mut f } = lane else {
+                park(&mut b, &mut acc, l);
+                continue;
+            };
             f.step(dy, set, &mut ());
             lanes[l] = if f.done {
                 out[index] = Some(f.out);
