@@ -73,7 +73,9 @@ pub struct Dynamics<'a, T> {
     pub start_offset: [[[T; 2]; MAX_VEHICLES]; MAX_VEHICLES],
     pub inv_dx: T,
     pub inv_dy: T,
-    /// Whether the terrain enters the right-hand side at all (LTP, or K ≠ 0 on non-flat ground).
+    /// Whether the terrain enters the right-hand side at all: on non-flat ground, with the
+    /// LTP model or K ≠ 0. (On flat ground the LTP basis is the identity and every slope
+    /// and curvature is exactly zero, so the flat sample is the exact terrain.)
     pub needs_slope: bool,
     /// f64 copies for reports.
     pub starts: [[f64; 2]; MAX_VEHICLES],
@@ -103,7 +105,7 @@ impl<'a, T: Real> Dynamics<'a, T> {
             start_offset: [[z; MAX_VEHICLES]; MAX_VEHICLES],
             inv_dx: T::c(1.0 / terrain.dx),
             inv_dy: T::c(1.0 / terrain.dy),
-            needs_slope: model == Model::Ltp || (s.cost.k != 0.0 && !terrain.is_flat),
+            needs_slope: !terrain.is_flat && (model == Model::Ltp || s.cost.k != 0.0),
             starts: [[0.0; 2]; MAX_VEHICLES],
         };
         for (i, v) in s.vehicles.iter().enumerate() {
@@ -143,8 +145,8 @@ impl<'a, T: Real> Dynamics<'a, T> {
             let umax = T::c((self.terrain.nx - 1) as f64);
             let vmax = T::c((self.terrain.ny - 1) as f64);
             if u >= T::zero() && u <= umax && v >= T::zero() && v <= vmax {
-                // Flat ground (or K = 0 with the simplified model): the height only enters
-                // through K f̂, and on a flat grid it is the one sample value.
+                // Flat ground (either model), or K = 0 with the simplified model: the height
+                // only enters through K f̂, and on a flat grid it is the one sample value.
                 Ok(TerrainSample { h: T::c(self.terrain.heights[0]), ..Default::default() })
             } else {
                 Err(Fault::LeftTerrain)

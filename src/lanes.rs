@@ -154,7 +154,8 @@ fn eval<T: Real>(dy: &Dynamics<T>, act: &Act, y: &[V<T>; NS], d: &mut [V<T>; NS]
     match (dy.model == Model::Ltp, dy.needs_slope) {
         (false, false) => eval_impl::<T, false, false>(dy, act, y, d, fault),
         (false, true) => eval_impl::<T, false, true>(dy, act, y, d, fault),
-        (true, _) => eval_impl::<T, true, true>(dy, act, y, d, fault),
+        (true, false) => eval_impl::<T, true, false>(dy, act, y, d, fault),
+        (true, true) => eval_impl::<T, true, true>(dy, act, y, d, fault),
     }
 }
 

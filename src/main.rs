@@ -61,7 +61,15 @@ fn terrain_info(input: &Path) -> anyhow::Result<ExitCode> {
             "seconds": t0.elapsed().as_secs_f64(),
         })
     } else {
-        noe::dem::read(input)?.info()
+        let d = noe::dem::read(input)?;
+        if d.voids > 0 {
+            eprintln!(
+                "noe: warning: {}: {} void (NoData) samples, filled by repeated averaging of their valid neighbours",
+                input.display(),
+                d.voids
+            );
+        }
+        d.info()
     };
     println!("{}", serde_json::to_string_pretty(&info).unwrap());
     Ok(ExitCode::SUCCESS)

@@ -675,6 +675,15 @@ impl Scenario {
         })
         .map_err(|e| err.take().unwrap_or(e))?;
         let frame = frame.expect("the window was chosen with a frame");
+        if dem.voids > 0 {
+            eprintln!(
+                "noe: warning: {}: {} void (NoData) samples in the {}×{} window read, filled by repeated averaging of their valid neighbours",
+                path.display(),
+                dem.voids,
+                dem.cols,
+                dem.rows
+            );
+        }
         let mut t = Terrain::from_fn(x0, x1, y0, y1, s, path.display().to_string(), |x, y| {
             let (p, q) = frame.to_dem(x, y);
             dem.bilinear(p, q).map_or(f64::NAN, |h| h / unit)

@@ -25,20 +25,30 @@ fn ltp_equals_simplified_on_flat_ground() {
     let simp = load("collision-avoidance", Overrides { model: Some(Model::Simplified), ..Default::default() });
     let ltp = load("collision-avoidance", Overrides { model: Some(Model::Ltp), ..Default::default() });
     let pop = random_population(&simp.geom, 64, 7);
+    // On flat ground the kernels take the exact flat sample; `sampled` forces the LTP model
+    // through the B-spline terrain path (slopes and curvatures from the interpolant).
+    let mut sampled = ltp.dynamics::<f64>();
+    sampled.needs_slope = true;
     for p in &pop {
-        let (a, b) = (run(&simp, p), run(&ltp, p));
-        assert_eq!(a.status, b.status, "{p:?}");
-        for i in 0..2 {
-            // f64 throughout; only rounding may differ: 1e-12 relative.
-            assert!(rel(a.arrival[i], b.arrival[i]) <= 1e-12, "{p:?}: {a:?} vs {b:?}");
-            assert!(rel(a.miss[i], b.miss[i]) <= 1e-12 || (a.miss[i] - b.miss[i]).abs() < 1e-9);
-            for k in 0..2 {
-                assert!(rel(a.final_pos[i][k], b.final_pos[i][k]) <= 1e-12);
-            }
+        let c = integrate(&sampled, ltp.geom.initial_state::<f64>(p, ltp.form), &ltp.settings, &mut ());
+        for (a, b) in [(run(&simp, p), run(&ltp, p)), (run(&simp, p), c)] {
+            check_same(p, &a, &b);
         }
-        assert!(rel(a.c1, b.c1) <= 1e-12 && rel(a.c2, b.c2) <= 1e-12);
-        assert!(rel(a.min_separation, b.min_separation) <= 1e-12);
     }
+}
+
+fn check_same(p: &Params, a: &Outcome, b: &Outcome) {
+    assert_eq!(a.status, b.status, "{p:?}");
+    for i in 0..2 {
+        // f64 throughout; only rounding may differ: 1e-12 relative.
+        assert!(rel(a.arrival[i], b.arrival[i]) <= 1e-12, "{p:?}: {a:?} vs {b:?}");
+        assert!(rel(a.miss[i], b.miss[i]) <= 1e-12 || (a.miss[i] - b.miss[i]).abs() < 1e-9);
+        for k in 0..2 {
+            assert!(rel(a.final_pos[i][k], b.final_pos[i][k]) <= 1e-12);
+        }
+    }
+    assert!(rel(a.c1, b.c1) <= 1e-12 && rel(a.c2, b.c2) <= 1e-12);
+    assert!(rel(a.min_separation, b.min_separation) <= 1e-12);
 }
 
 /// A terrain of hills for the derivative checks.
