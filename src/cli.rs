@@ -80,11 +80,16 @@ pub struct PlanArgs {
     /// Candidates per generation.
     #[arg(long, default_value_t = 16384)]
     pub population: usize,
-    #[arg(long, default_value_t = 20)]
+    /// Generations of the GA (each one batch of --population candidates).
+    #[arg(long, default_value_t = 12)]
     pub generations: usize,
     /// Distinct candidates polished by conjugate gradient.
     #[arg(long, default_value_t = 8)]
     pub polish: usize,
+    /// The GA integrates with N × the scenario's dt (it only ranks candidates; shooting and
+    /// polish run at the scenario's dt). 1: the scenario's dt throughout.
+    #[arg(long, default_value_t = 4, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
+    pub ga_coarsen: u32,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,

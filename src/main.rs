@@ -251,6 +251,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         generations: a.generations,
         select: a.select,
         polish: a.polish,
+        ga_coarsen: a.ga_coarsen,
     };
     let result = optimize::plan(&pb, &mut ev, &opts, |p| match p {
         Progress::Generation(g, _, best) => {
@@ -258,7 +259,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             bar.set_message(format!("best {best:.4}"));
         }
         Progress::Polish(k, n) => {
-            if k == 1 {
+            if k == 0 {
                 bar.set_prefix("polish");
                 bar.set_length(n as u64);
             }

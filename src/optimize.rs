@@ -37,6 +37,12 @@ pub struct Options {
     pub select: Select,
     /// Distinct candidates polished.
     pub polish: usize,
+    /// The GA integrates with a step this many times the scenario's dt (1: the same). The GA
+    /// only ranks candidates: a coarser RK4 step moves arrival times and misses far less
+    /// than the differences it ranks (4 × dt: ~1e-2 s and ~1 ft, from the fourth-order
+    /// error of the dt-halving checks, ≤ 1e-4 s at dt), and the shooting and the polish
+    /// then run at the scenario's dt.
+    pub ga_coarsen: u32,
 }
 
 /// Where the work stands, for a progress bar.
@@ -286,11 +292,13 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
     let mut history = Vec::new();
     let mut scored: Vec<(f64, Vec<f64>)> = Vec::new();
     let elite = (size / 50).max(2);
+    let mut coarse = pb.clone();
+    coarse.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
     for gen in 0..opts.generations.max(1) {
         let params: Vec<Params> = pop.iter().map(|g| from_genes(g)).collect();
-        let outs = ev.evaluate(pb, &params)?;
+        let outs = ev.evaluate(&coarse, &params)?;
         evaluations += params.len() as u64;
-        scored = pop.iter().cloned().zip(&outs).map(|(g, o)| (objective(pb, o, opts.select), g)).collect();
+        scored = pop.iter().cloned().zip(&outs).map(|(g, o)| (objective(&coarse, o, opts.select), g)).collect();
         scored.sort_by(|a, b| a.0.total_cmp(&b.0));
         history.push(scored[0].0);
         progress(Progress::Generation(gen + 1, opts.generations, scored[0].0));
@@ -342,13 +350,26 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
             }
         }
     }
+    // Each seed is shot and polished independently, in parallel; the results are taken in
+    // seed order, so the answer does not depend on the thread count.
+    progress(Progress::Polish(0, seeds.len()));
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let polished: Vec<(Params, Outcome, u64)> = {
+        use rayon::prelude::*;
+        seeds
+            .par_iter()
+            .map(|g| {
+                let (p, e1) = shoot(pb, &from_genes(g), 20);
+                let (p, e2) = polish(pb, &p, opts.select, 60);
+                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                (p, evaluate_f64(pb, &p), e1 + e2)
+            })
+            .collect()
+    };
+    progress(Progress::Polish(done.into_inner(), seeds.len()));
     let mut best: Option<(f64, Params, Outcome)> = None;
-    for (k, g) in seeds.iter().enumerate() {
-        progress(Progress::Polish(k + 1, seeds.len()));
-        let (p, e1) = shoot(pb, &from_genes(g), 20);
-        let (p, e2) = polish(pb, &p, opts.select, 60);
-        evaluations += e1 + e2;
-        let o = evaluate_f64(pb, &p);
+    for (p, o, e) in polished {
+        evaluations += e;
         let score = objective(pb, &o, opts.select) + if feasible(pb, &o) { 0.0 } else { 1e9 };
         if best.as_ref().is_none_or(|b| score < b.0) {
             best = Some((score, p, o));
