@@ -334,7 +334,7 @@ fn read_dted(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Option<
 /// touches are decoded. A header declaring absurd dimensions is refused before any sample
 /// buffer exists.
 fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Option<Window>>) -> Result<Dem> {
-    use tiff::decoder::{ChunkType, Decoder, DecodingResult, Limits};
+    use tiff::decoder::{ChunkType, Decoder, Limits};
     use tiff::tags::Tag;
     let terr = |e: tiff::TiffError| bad(path, format!("GeoTIFF: {e}"));
     let tag = Tag::from_u16_exhaustive;
@@ -470,45 +470,21 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
     for ty in fr0 / th..=(fr1 - 1) / th {
         for tx in w.c0 / tw..=(w.c1 - 1) / tw {
             let index = ty * across + tx;
-            let chunk = dec.read_chunk(index as u32).map_err(terr)?;
+            let chunk = chunk_f64(dec.read_chunk(index as u32).map_err(terr)?).ok_or_else(|| Error::Unsupported {
+                what: format!("{}: GeoTIFF 64-bit integer samples", path.display()),
+                fix: "use int16, uint16, int32, float32 or float64 samples".into(),
+            })?;
             let (cw, ch) = (tw.min(wu - tx * tw), th.min(hu - ty * th));
-            let as_f64: Box<dyn Fn(usize) -> f64> = match &chunk {
-                DecodingResult::U8(v) => Box::new(move |k| v[k] as f64),
-                DecodingResult::U16(v) => Box::new(move |k| v[k] as f64),
-                DecodingResult::U32(v) => Box::new(move |k| v[k] as f64),
-                DecodingResult::I8(v) => Box::new(move |k| v[k] as f64),
-                DecodingResult::I16(v) => Box::new(move |k| v[k] as f64),
-                DecodingResult::I32(v) => Box::new(move |k| v[k] as f64),
-                DecodingResult::F32(v) => Box::new(move |k| v[k] as f64),
-                DecodingResult::F64(v) => Box::new(move |k| v[k]),
-                _ => {
-                    return Err(Error::Unsupported {
-                        what: format!("{}: GeoTIFF 64-bit integer samples", path.display()),
-                        fix: "use int16, uint16, int32, float32 or float64 samples".into(),
-                    })
-                }
-            };
-            let len = match &chunk {
-                DecodingResult::U8(v) => v.len(),
-                DecodingResult::U16(v) => v.len(),
-                DecodingResult::U32(v) => v.len(),
-                DecodingResult::I8(v) => v.len(),
-                DecodingResult::I16(v) => v.len(),
-                DecodingResult::I32(v) => v.len(),
-                DecodingResult::F32(v) => v.len(),
-                DecodingResult::F64(v) => v.len(),
-                _ => 0,
-            };
-            if len < cw * ch * spp {
+            if chunk.len() < cw * ch * spp {
                 return Err(bad(
                     path,
-                    format!("GeoTIFF chunk {index} holds {len} samples, {} expected", cw * ch * spp),
+                    format!("GeoTIFF chunk {index} holds {} samples, {} expected", chunk.len(), cw * ch * spp),
                 ));
             }
             for fr in (ty * th).max(fr0)..(ty * th + ch).min(fr1) {
                 let row = if south_up { hu - 1 - fr } else { fr };
                 for c in (tx * tw).max(w.c0)..(tx * tw + cw).min(w.c1) {
-                    let v = as_f64(((fr - ty * th) * cw + (c - tx * tw)) * spp);
+                    let v = chunk[((fr - ty * th) * cw + (c - tx * tw)) * spp];
                     vals[(row - w.r0) * w.cols() + (c - w.c0)] = if nodata == Some(v) || !v.is_finite() || v < -1e30 {
                         voids += 1;
                         f32::NAN
@@ -520,6 +496,22 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
         }
     }
     Ok(finish(&g, &w, vals, voids))
+}
+
+/// A decoded GeoTIFF chunk as f64 samples; `None` for 64-bit integers (not exact in f64).
+fn chunk_f64(chunk: tiff::decoder::DecodingResult) -> Option<Vec<f64>> {
+    use tiff::decoder::DecodingResult as D;
+    Some(match chunk {
+        D::U8(v) => v.into_iter().map(f64::from).collect(),
+        D::U16(v) => v.into_iter().map(f64::from).collect(),
+        D::U32(v) => v.into_iter().map(f64::from).collect(),
+        D::I8(v) => v.into_iter().map(f64::from).collect(),
+        D::I16(v) => v.into_iter().map(f64::from).collect(),
+        D::I32(v) => v.into_iter().map(f64::from).collect(),
+        D::F32(v) => v.into_iter().map(f64::from).collect(),
+        D::F64(v) => v,
+        _ => return None,
+    })
 }
 
 /// ESRI ASCII grid: a header (ncols, nrows, xll/yll corner or center, cellsize, NODATA_value)

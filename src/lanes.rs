@@ -287,14 +287,13 @@ fn step<T: Real>(dy: &Dynamics<T>, set: &Settings, act: &Act, b: &mut Block<T>, 
         }
     }
     eval(dy, act, &b.ys, &mut b.e, &mut fault);
-    for (stage, w) in [(1, half), (2, h)] {
+    for w in [half, h] {
         for j in slots(n) {
             for l in 0..L {
                 b.acc[j][l] = b.acc[j][l] + two * b.e[j][l];
                 b.ys[j][l] = b.y[j][l] + w * b.e[j][l];
             }
         }
-        let _ = stage;
         eval(dy, act, &b.ys, &mut b.e, &mut fault);
     }
     let sixth = h / T::c(6.0);

@@ -616,7 +616,6 @@ impl Scenario {
     ) -> Result<Terrain> {
         let unit = self.unit_m();
         let mut frame: Option<LocalFrame> = None;
-        let mut err: Option<Error> = None;
         let dem = crate::dem::read_window(path, |g| {
             let crs = crs.cloned().unwrap_or_else(|| g.crs.clone());
             let f = match origin {
@@ -653,27 +652,26 @@ impl Scenario {
                     (a, b, c, d) = (a.min(p), b.max(p), c.min(q), d.max(q));
                 }
             }
-            let w = g.window_for(a, b, c, d, 2);
-            if w.is_none() {
-                err = Some(Error::OutOfRange {
+            let Some(w) = g.window_for(a, b, c, d, 2) else {
+                return Err(Error::OutOfRange {
                     path: self.path.clone(),
                     key: match origin {
                         Origin::Geographic(_) => "terrain.origin".into(),
                         Origin::Projected(_) => "terrain.origin_projected".into(),
                     },
-                    value: format!("{origin:?}"),
+                    value: match origin {
+                        Origin::Geographic([a, b]) | Origin::Projected([a, b]) => format!("[{a}, {b}]"),
+                    },
                     expected: format!(
                         "puts the scenario's region (DEM x {a:.6}…{b:.6}, y {c:.6}…{d:.6}) outside {} (bounds W,S,E,N {:?}); move the origin or shrink terrain.margin",
                         path.display(),
                         g.bounds()
                     ),
                 });
-                return Err(Error::Terrain("region outside the DEM".into()));
-            }
+            };
             frame = Some(f);
-            Ok(w)
-        })
-        .map_err(|e| err.take().unwrap_or(e))?;
+            Ok(Some(w))
+        })?;
         let frame = frame.expect("the window was chosen with a frame");
         if dem.voids > 0 {
             eprintln!(

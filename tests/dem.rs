@@ -159,6 +159,19 @@ fn case3_on_real_terrain_loads_in_the_local_frame() {
         .replace("pysheds_dem.tif", "missing.tif");
     let e = noe::scenario::Scenario::parse(&text, std::path::Path::new("x.toml")).unwrap_err().to_string();
     assert!(e.contains("missing.tif") && e.contains("not found"), "{e}");
+    // An origin that puts the region off the tile (the tile's north edge is 32.82° N).
+    let text = std::fs::read_to_string(root.join("scenarios/coordinated-arrival.toml"))
+        .unwrap()
+        .replace("origin = [32.55, -97.45]", "origin = [32.95, -97.45]");
+    let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("far.toml")).unwrap();
+    let e = noe::problem::Problem::new(s, Default::default()).unwrap_err().to_string();
+    assert!(
+        e.contains("far.toml")
+            && e.contains("terrain.origin")
+            && e.contains("[32.95, -97.45]")
+            && e.contains("outside"),
+        "{e}"
+    );
 }
 
 /// The window a reader decodes is exactly the same samples as the whole file's decode cut
