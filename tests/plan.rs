@@ -125,3 +125,33 @@ fn an_infeasible_scenario_reports_exit_code_3() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("no feasible solution"));
     assert_eq!(result(&out)["feasible"], false);
 }
+
+/// Case 2 at the paper's W (81/s of repulsion at the 100 ft start): no sampling finds a
+/// hitting extremal there, so the plan continues in W from 1000 — and must end feasible.
+#[test]
+fn passing_at_the_papers_w_is_solved_by_continuation_in_w() {
+    let d = tempfile::tempdir().unwrap();
+    let sc = common::scenario_path("passing");
+    let o = plan(&[
+        sc.to_str().unwrap(),
+        "--out",
+        d.path().to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--population",
+        "1024",
+        "--generations",
+        "10",
+        "--quiet",
+        "--seed",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = result(d.path());
+    assert_eq!(r["feasible"], true);
+    for v in r["vehicles"].as_array().unwrap() {
+        assert!(v["miss"].as_f64().unwrap() <= 1.0, "{v}");
+        assert_eq!(v["arrived"], true);
+    }
+    assert!(r["min_separation"].as_f64().unwrap() >= 30.0);
+}
