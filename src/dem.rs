@@ -328,7 +328,7 @@ fn read_dted(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Option<
 }
 
 /// GeoTIFF: one band (or the first of several, interleaved); int8–int32, uint8–uint32,
-/// float32, float64 samples; strips or tiles; uncompressed, LZW or Deflate (the `tiff`
+/// float32, float64 samples; strips or tiles; uncompressed, LZW, Deflate or PackBits (the `tiff`
 /// crate decodes each chunk). Georeference by ModelPixelScale + ModelTiepoint or an
 /// axis-aligned ModelTransformation; CRS from the GeoKeys. Only the chunks the window
 /// touches are decoded. A header declaring absurd dimensions is refused before any sample
@@ -357,10 +357,10 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
     let bits = dec.find_tag_unsigned_vec::<u16>(tag(258)).map_err(terr)?.unwrap_or_else(|| vec![1]);
     let bytes_per = (bits.first().copied().unwrap_or(1) as u64).div_ceil(8).max(1);
     let compression = unsigned(&mut dec, 259)?.unwrap_or(1);
-    if !matches!(compression, 1 | 5 | 8 | 32946) {
+    if !matches!(compression, 1 | 5 | 8 | 32773 | 32946) {
         return Err(Error::Unsupported {
             what: format!("{}: GeoTIFF compression {compression}", path.display()),
-            fix: "re-save it uncompressed, LZW (5) or Deflate (8), e.g. gdal_translate -co COMPRESS=DEFLATE".into(),
+            fix: "re-save it uncompressed, LZW (5), Deflate (8) or PackBits (32773), e.g. gdal_translate -co COMPRESS=DEFLATE".into(),
         });
     }
     if compression == 1 && declared * spp as u64 * bytes_per > b.len() as u64 {

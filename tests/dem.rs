@@ -473,3 +473,75 @@ fn geojson_on_real_terrain_is_lon_lat() {
     assert!(gj["coordinate_system"].as_str().unwrap().contains("EPSG:4326"));
     assert!(gj.get("crs").is_none(), "RFC 7946 lon/lat carries no crs member");
 }
+
+/// Every sample format the issue names (int16, uint16, int32, float32, float64) under every
+/// compression (none, LZW, Deflate, PackBits), in strips of 7 rows, georeferenced by
+/// tiepoint + scale: read back exactly, whole and windowed, with the NoData value counted.
+#[test]
+fn geotiff_sample_formats_and_compressions_round_trip() {
+    use tiff::encoder::colortype::{Gray16, Gray32Float, Gray64Float, GrayI16, GrayI32};
+    use tiff::encoder::compression::{Deflate, Lzw, Packbits, Uncompressed};
+    use tiff::encoder::TiffEncoder;
+    use tiff::tags::Tag;
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (23u32, 19u32);
+    let value = |c: u32, r: u32| (100 + 3 * c + 7 * r) as f64;
+    macro_rules! write_one {
+        ($name:expr, $ct:ty, $ty:ty, $comp:expr) => {{
+            let p = dir.path().join($name);
+            let mut data: Vec<$ty> = (0..h).flat_map(|r| (0..w).map(move |c| value(c, r) as $ty)).collect();
+            data[5] = 9 as $ty; // NoData at (row 0, column 5)
+            let mut enc = TiffEncoder::new(std::fs::File::create(&p).unwrap()).unwrap();
+            let mut img = enc.new_image_with_compression::<$ct, _>(w, h, $comp).unwrap();
+            img.rows_per_strip(7).unwrap();
+            img.encoder().write_tag(Tag::Unknown(33550), &[0.5f64, 0.25, 0.0][..]).unwrap();
+            img.encoder().write_tag(Tag::Unknown(33922), &[0.0f64, 0.0, 0.0, 10.0, 50.0, 0.0][..]).unwrap();
+            img.encoder().write_tag(Tag::Unknown(34735), &[1u16, 1, 0, 1, 1024, 0, 1, 2][..]).unwrap();
+            img.encoder().write_tag(Tag::Unknown(42113), "9").unwrap();
+            img.write_data(&data).unwrap();
+            p
+        }};
+    }
+    let mut files = Vec::new();
+    for (k, comp) in ["none", "lzw", "deflate", "packbits"].iter().enumerate() {
+        macro_rules! all {
+            ($c:expr) => {{
+                files.push(write_one!(format!("i16-{comp}.tif"), GrayI16, i16, $c));
+                files.push(write_one!(format!("u16-{comp}.tif"), Gray16, u16, $c));
+                files.push(write_one!(format!("i32-{comp}.tif"), GrayI32, i32, $c));
+                files.push(write_one!(format!("f32-{comp}.tif"), Gray32Float, f32, $c));
+                files.push(write_one!(format!("f64-{comp}.tif"), Gray64Float, f64, $c));
+            }};
+        }
+        match k {
+            0 => all!(Uncompressed),
+            1 => all!(Lzw),
+            2 => all!(Deflate::default()),
+            _ => all!(Packbits),
+        }
+    }
+    assert_eq!(files.len(), 20);
+    for f in &files {
+        let d = noe::dem::read(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        assert_eq!((d.cols, d.rows, d.voids), (w as usize, h as usize, 1), "{}", f.display());
+        // Pixel-is-area: the first sample centre is half a cell in from the tiepoint corner.
+        assert!((d.x0 - 10.25).abs() < 1e-12 && (d.y0 - 49.875).abs() < 1e-12, "{}", f.display());
+        for r in 0..h {
+            for c in 0..w {
+                if (r, c) != (0, 5) {
+                    assert_eq!(d.data[(r * w + c) as usize] as f64, value(c, r), "{} ({r}, {c})", f.display());
+                }
+            }
+        }
+        // The NoData sample is filled from its neighbours (row 0: left, right, below).
+        let fill = (value(4, 0) + value(6, 0) + value(5, 1)) / 3.0;
+        assert!((d.data[5] as f64 - fill).abs() < 1e-4, "{}: {}", f.display(), d.data[5]);
+        let win = noe::dem::Window { c0: 3, c1: 17, r0: 6, r1: 16 };
+        let part = noe::dem::read_window(f, |_| Ok(Some(win))).unwrap();
+        for r in 0..10 {
+            for c in 0..14 {
+                assert_eq!(part.data[r * 14 + c] as f64, value(c as u32 + 3, r as u32 + 6), "{} window", f.display());
+            }
+        }
+    }
+}
