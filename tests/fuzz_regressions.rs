@@ -41,7 +41,7 @@ fn every_regression_input_and_seed_ends_cleanly() {
     assert!(n >= 8);
 }
 
-/// The seeds are valid files: each decodes (the harness's window byte 0 is even in s0/lux0).
+/// The seeds are valid files: each decodes as a whole.
 #[test]
 fn the_seeds_decode() {
     for (target, name, pad) in TARGETS {
