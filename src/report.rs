@@ -266,7 +266,19 @@ pub fn write_svg(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String]) 
 /// Rasterises the SVG (resvg) to a PNG beside it; text uses the system's fonts.
 fn write_png(path: &Path, svg: &str) -> Result<()> {
     let mut opt = resvg::usvg::Options::default();
-    opt.fontdb_mut().load_system_fonts();
+    let db = opt.fontdb_mut();
+    db.load_system_fonts();
+    // fontdb maps `sans-serif` to Arial, which Linux machines rarely have: take the first
+    // installed of the common free sans faces (else any face), so the PNG carries its text.
+    let families: Vec<String> = db.faces().flat_map(|f| f.families.iter().map(|(n, _)| n.clone())).collect();
+    let pick = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans", "Arial", "Helvetica"]
+        .iter()
+        .map(|s| s.to_string())
+        .find(|want| families.contains(want))
+        .or_else(|| families.first().cloned());
+    if let Some(name) = pick {
+        db.set_sans_serif_family(name);
+    }
     let tree = resvg::usvg::Tree::from_str(svg, &opt).map_err(|e| Error::Terrain(format!("plot: {e}")))?;
     let size = tree.size().to_int_size();
     let mut pix = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
