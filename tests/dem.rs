@@ -545,3 +545,31 @@ fn geotiff_sample_formats_and_compressions_round_trip() {
         }
     }
 }
+
+/// Case 3 over the real DEM, both models, a small GA: vehicle 2 arrives 2.00 ± 0.02 s after
+/// vehicle 1, both within 1 ft of the target (PROBLEM.md §9's case 3).
+#[test]
+fn case3_on_real_terrain_is_solved_by_both_models() {
+    if !have_shared() {
+        return;
+    }
+    use noe::evaluator::{BackendKind, Evaluator, Precision};
+    use noe::optimize::{plan, Options, Select};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    std::env::set_current_dir(&root).unwrap();
+    for model in [noe::scenario::Model::Simplified, noe::scenario::Model::Ltp] {
+        let pb = noe::problem::Problem::load(
+            &root.join("scenarios/coordinated-arrival.toml"),
+            noe::problem::Overrides { model: Some(model), ..Default::default() },
+        )
+        .unwrap();
+        let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+        let opts =
+            Options { seed: 2, population: 1024, generations: 6, select: Select::Paper, polish: 2, ga_coarsen: 4 };
+        let r = plan(&pb, &mut ev, &opts, |_| {}).unwrap();
+        let o = &r.outcome;
+        assert!(r.feasible, "{model:?}: {o:?}");
+        assert!((o.arrival[1] - o.arrival[0] - 2.0).abs() <= 0.02, "{model:?}: {:?}", o.arrival);
+        assert!(o.miss[0] <= 1.0 && o.miss[1] <= 1.0, "{model:?}: {:?}", o.miss);
+    }
+}
