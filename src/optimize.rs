@@ -353,7 +353,6 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
     // Each seed is shot and polished independently, in parallel; the results are taken in
     // seed order, so the answer does not depend on the thread count.
     progress(Progress::Polish(0, seeds.len()));
-    let done = std::sync::atomic::AtomicUsize::new(0);
     let polished: Vec<(Params, Outcome, u64)> = {
         use rayon::prelude::*;
         seeds
@@ -361,12 +360,11 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
             .map(|g| {
                 let (p, e1) = shoot(pb, &from_genes(g), 20);
                 let (p, e2) = polish(pb, &p, opts.select, 60);
-                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 (p, evaluate_f64(pb, &p), e1 + e2)
             })
             .collect()
     };
-    progress(Progress::Polish(done.into_inner(), seeds.len()));
+    progress(Progress::Polish(seeds.len(), seeds.len()));
     let mut best: Option<(f64, Params, Outcome)> = None;
     for (p, o, e) in polished {
         evaluations += e;
