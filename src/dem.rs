@@ -88,23 +88,25 @@ impl Grid {
     }
 }
 
-/// Decoded samples of a window of a DEM file.
+/// Decoded samples of a window of a DEM file; its fields (`cols`, `x0`, `crs`, …) and
+/// `bounds()` are the window's grid, reached through `Deref`.
 #[derive(Clone, Debug)]
 pub struct Dem {
-    pub format: &'static str,
-    pub cols: usize,
-    pub rows: usize,
-    pub x0: f64,
-    pub y0: f64,
-    pub dx: f64,
-    pub dy: f64,
-    pub crs: Crs,
+    /// The window's grid.
+    pub window: Grid,
     /// Heights in metres, row-major, row 0 north.
     pub data: Vec<f32>,
     /// Voids (NoData) found in the window and filled.
     pub voids: usize,
     /// The whole file's grid (this window may be part of it).
     pub file: Grid,
+}
+
+impl std::ops::Deref for Dem {
+    type Target = Grid;
+    fn deref(&self) -> &Grid {
+        &self.window
+    }
 }
 
 fn bad(path: &Path, msg: impl Into<String>) -> Error {
@@ -188,20 +190,7 @@ fn pick(path: &Path, g: &Grid, choose: impl FnOnce(&Grid) -> Result<Option<Windo
 }
 
 fn finish(g: &Grid, w: &Window, data: Vec<f32>, voids: usize) -> Dem {
-    let c = g.cut(w);
-    let mut dem = Dem {
-        format: g.format,
-        cols: c.cols,
-        rows: c.rows,
-        x0: c.x0,
-        y0: c.y0,
-        dx: c.dx,
-        dy: c.dy,
-        crs: c.crs,
-        data,
-        voids,
-        file: g.clone(),
-    };
+    let mut dem = Dem { window: g.cut(w), data, voids, file: g.clone() };
     fill_voids(&mut dem);
     dem
 }
@@ -659,11 +648,6 @@ impl Dem {
             (1.0 - fv) * ((1.0 - fu) * at(r, c) + fu * at(r, c + 1))
                 + fv * ((1.0 - fu) * at(r + 1, c) + fu * at(r + 1, c + 1)),
         )
-    }
-
-    /// West, south, east, north of the sample centres (of this window).
-    pub fn bounds(&self) -> [f64; 4] {
-        [self.x0, self.y0 - (self.rows - 1) as f64 * self.dy, self.x0 + (self.cols - 1) as f64 * self.dx, self.y0]
     }
 
     /// A summary for `noe terrain info`.
