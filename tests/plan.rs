@@ -12,26 +12,26 @@ fn result(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap()
 }
 
-const SMALL: [&str; 8] = ["--backend", "cpu", "--population", "1024", "--generations", "10", "--quiet", "--seed"];
+/// `noe plan SCENARIO --out OUT` on the CPU backend, quiet, with a small population.
+fn plan_cpu(
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+    population: u32,
+    generations: u32,
+    extra: &[&str],
+) -> std::process::Output {
+    let (pop, gens) = (population.to_string(), generations.to_string());
+    let mut args = vec![scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"];
+    args.extend(["--population", &pop, "--generations", &gens]);
+    args.extend(extra);
+    plan(&args)
+}
 
 #[test]
 fn weak_repulsion_case1_is_solved_and_written() {
     let d = tempfile::tempdir().unwrap();
     let sc = common::scenario_path("collision-avoidance-w1000");
-    let o = plan(&[
-        sc.to_str().unwrap(),
-        "--out",
-        d.path().to_str().unwrap(),
-        SMALL[0],
-        SMALL[1],
-        SMALL[2],
-        SMALL[3],
-        SMALL[4],
-        SMALL[5],
-        SMALL[6],
-        SMALL[7],
-        "7",
-    ]);
+    let o = plan_cpu(&sc, d.path(), 1024, 10, &["--seed", "7"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = result(d.path());
     assert_eq!(r["feasible"], true);
@@ -58,22 +58,7 @@ fn the_same_seed_gives_the_same_result() {
     let sc = common::scenario_path("passing-overtake");
     let run = || {
         let d = tempfile::tempdir().unwrap();
-        let o = plan(&[
-            sc.to_str().unwrap(),
-            "--out",
-            d.path().to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--population",
-            "512",
-            "--generations",
-            "5",
-            "--polish",
-            "2",
-            "--quiet",
-            "--seed",
-            "3",
-        ]);
+        let o = plan_cpu(&sc, d.path(), 512, 5, &["--polish", "2", "--seed", "3"]);
         assert!(o.status.code().is_some());
         let mut r = result(d.path());
         r.as_object_mut().unwrap().remove("seconds");
@@ -107,20 +92,7 @@ fn an_infeasible_scenario_reports_exit_code_3() {
     let sc = d.path().join("short.toml");
     std::fs::write(&sc, text).unwrap();
     let out = d.path().join("out");
-    let o = plan(&[
-        sc.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--population",
-        "256",
-        "--generations",
-        "3",
-        "--polish",
-        "1",
-        "--quiet",
-    ]);
+    let o = plan_cpu(&sc, &out, 256, 3, &["--polish", "1"]);
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no feasible solution"));
     assert_eq!(result(&out)["feasible"], false);
@@ -132,20 +104,7 @@ fn an_infeasible_scenario_reports_exit_code_3() {
 fn passing_at_the_papers_w_is_solved_by_continuation_in_w() {
     let d = tempfile::tempdir().unwrap();
     let sc = common::scenario_path("passing");
-    let o = plan(&[
-        sc.to_str().unwrap(),
-        "--out",
-        d.path().to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--population",
-        "1024",
-        "--generations",
-        "10",
-        "--quiet",
-        "--seed",
-        "5",
-    ]);
+    let o = plan_cpu(&sc, d.path(), 1024, 10, &["--seed", "5"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = result(d.path());
     assert_eq!(r["feasible"], true);
