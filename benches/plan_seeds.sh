@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Success over seeds (issue: optimizer): `noe plan` on each case × model × seed with the
 # default population and generations, one line per run (feasible, arrival times, misses,
-# separation, J, seconds). Usage, from the project root after `cargo build --release`:
+# separation, c1, J, the Hamiltonian after the first arrival, seconds); SELECT=cost for
+# --select cost. Usage, from the project root after `cargo build --release`:
 #   benches/plan_seeds.sh [SEEDS=10] [CASES="collision-avoidance ..."] [MODELS="simplified ltp"]
 set -u
 seeds=${1:-10}
@@ -10,7 +11,7 @@ models=${3:-"simplified ltp"}
 select=${SELECT:-paper}
 bin=./target/release/noe
 out=$(mktemp -d)
-printf '%-28s %-10s %-5s %-5s %-8s %-18s %-16s %-8s %-9s %-7s\n' case model seed exit feasible arrival_s miss min_sep J seconds
+printf '%-28s %-10s %-5s %-5s %-8s %-18s %-16s %-8s %-9s %-9s %-9s %-7s\n' case model seed exit feasible arrival_s miss min_sep c1 J H_after seconds
 for c in $cases; do
   for m in $models; do
     ok=0
@@ -28,7 +29,9 @@ except Exception:
 v = r["vehicles"]
 arr = ",".join(f'{x["arrival_s"]:.3f}' for x in v)
 miss = ",".join(f'{x["miss"]:.3f}' for x in v)
-print(f'{c:<28} {m:<10} {s:<5} {code:<5} {str(r["feasible"]):<8} {arr:<18} {miss:<16} {r["min_separation"]:<8.2f} {r["J"]:<9.4f} {r["seconds"]:<7.2f}')
+h = r.get("h_after_first_arrival")
+h = f"{h:.1e}" if isinstance(h, float) else "-"
+print(f'{c:<28} {m:<10} {s:<5} {code:<5} {str(r["feasible"]):<8} {arr:<18} {miss:<16} {r["min_separation"]:<8.2f} {r["c1"]:<9.4f} {r["J"]:<9.4f} {h:<9} {r["seconds"]:<7.2f}')
 PY
     done
   done

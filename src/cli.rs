@@ -83,9 +83,17 @@ pub struct PlanArgs {
     /// Generations of the GA (each one batch of --population candidates).
     #[arg(long, default_value_t = 12)]
     pub generations: usize,
-    /// Distinct candidates polished by conjugate gradient.
+    /// Distinct candidates polished by conjugate gradient (each island's best first).
     #[arg(long, default_value_t = 8)]
     pub polish: usize,
+    /// The GA's population is split into N islands that evolve apart, so that several basins
+    /// survive to the polish (at most one island per 32 candidates).
+    #[arg(long, default_value_t = 8, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub islands: u64,
+    /// Distinct GA candidates shot onto the targets (at the GA's dt) and ranked by the
+    /// selected cost there; the best --polish of them are polished.
+    #[arg(long, default_value_t = 64)]
+    pub screen: usize,
     /// The GA integrates with N × the scenario's dt (it only ranks candidates; shooting and
     /// polish run at the scenario's dt). 1: the scenario's dt throughout.
     #[arg(long, default_value_t = 4, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]

@@ -16,6 +16,7 @@ pub mod gpu;
 pub mod lanes;
 pub mod optimize;
 pub mod params;
+pub mod polish;
 pub mod population;
 pub mod problem;
 pub mod real;

@@ -252,6 +252,8 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         select: a.select,
         polish: a.polish,
         ga_coarsen: a.ga_coarsen,
+        islands: a.islands as usize,
+        screen: a.screen,
     };
     let result = optimize::plan(&pb, &mut ev, &opts, |p| match p {
         Progress::Generation(g, _, best) => {
@@ -275,7 +277,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             s.requirements.arrival_gap = None;
             s.requirements.second_no_later = false;
             let single = Problem::new(s, overrides(&a.model))?;
-            let o = Options { population: 256, generations: 12, polish: 2, ..opts };
+            let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
             let r = optimize::plan(&single, &mut ev, &o, |_| {})?;
             alone.push((single, r));
         }

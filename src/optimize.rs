@@ -6,16 +6,14 @@
 
 use std::f64::consts::PI;
 
-use argmin::core::{CostFunction, Executor, Gradient};
-use argmin::solver::conjugategradient::beta::PolakRibiere;
-use argmin::solver::conjugategradient::NonlinearConjugateGradient;
-use argmin::solver::linesearch::MoreThuenteLineSearch;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::Result;
 use crate::evaluator::Evaluator;
-use crate::extremal::{integrate, Outcome, Status};
+use crate::extremal::{Outcome, Status};
+use crate::polish::{polish, screen, shoot, ROUNDS};
+pub use crate::polish::evaluate_f64;
 use crate::params::Params;
 use crate::problem::Problem;
 
@@ -43,6 +41,10 @@ pub struct Options {
     /// error of the dt-halving checks, ≤ 1e-4 s at dt), and the shooting and the polish
     /// then run at the scenario's dt.
     pub ga_coarsen: u32,
+    /// Groups the population is split into, each evolving apart (at most one per 32).
+    pub islands: usize,
+    /// GA candidates shot onto the hitting manifold to choose the `polish` seeds from.
+    pub screen: usize,
 }
 
 /// Where the work stands, for a progress bar.
@@ -72,7 +74,11 @@ pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
     if o.status != Status::Ok {
         return 1e6 + misses;
     }
-    let mut f: f64 = o.miss[..n].iter().map(|m| m * m).sum();
+    // Misses enter linearly (an exact penalty: 1 per length unit is far above what a unit
+    // of miss is worth in c1 or J, ~1/V), so near the hitting set the GA ranks by the cost
+    // itself rather than by which candidate comes closest; the quadratic part keeps far
+    // misses, which cut the flight short and so carry a small cost, ranked last.
+    let mut f: f64 = o.miss[..n].iter().map(|m| m + 0.01 * m * m).sum();
     if n > 1 {
         let short = (rq.min_separation - o.min_separation).max(0.0);
         f += 100.0 * short * short;
@@ -102,7 +108,7 @@ pub fn feasible(pb: &Problem, o: &Outcome) -> bool {
         && (!rq.second_no_later || o.arrival[1] <= o.arrival[0])
 }
 
-fn genes(p: &Params) -> Vec<f64> {
+pub(crate) fn genes(p: &Params) -> Vec<f64> {
     if p.n == 1 {
         vec![p.psi[0]]
     } else {
@@ -110,7 +116,7 @@ fn genes(p: &Params) -> Vec<f64> {
     }
 }
 
-fn from_genes(g: &[f64]) -> Params {
+pub(crate) fn from_genes(g: &[f64]) -> Params {
     if g.len() == 1 {
         Params::alone(wrap(g[0]))
     } else {
@@ -135,144 +141,6 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
         .sqrt()
 }
 
-/// One candidate in f64 on the CPU.
-pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
-    integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut ())
-}
-
-struct Polish<'a> {
-    pb: &'a Problem,
-    select: Select,
-}
-
-impl CostFunction for Polish<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, x: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
-        if x.len() > 1 && !(x[0] > 0.0 && x[0] < 1.0) {
-            return Ok(1e12);
-        }
-        Ok(objective(self.pb, &evaluate_f64(self.pb, &from_genes(x)), self.select))
-    }
-}
-
-impl Gradient for Polish<'_> {
-    type Param = Vec<f64>;
-    type Gradient = Vec<f64>;
-    fn gradient(&self, x: &Vec<f64>) -> std::result::Result<Vec<f64>, argmin::core::Error> {
-        // Central differences: the objective is smooth in the parameters while the event
-        // sequence stays the same; 1e-6 balances truncation (h²) against f64 noise.
-        let h = 1e-6;
-        let mut g = vec![0.0; x.len()];
-        for k in 0..x.len() {
-            let (mut a, mut b) = (x.clone(), x.clone());
-            a[k] += h;
-            b[k] -= h;
-            g[k] = (self.cost(&a)? - self.cost(&b)?) / (2.0 * h);
-        }
-        Ok(g)
-    }
-}
-
-/// Polishes one candidate; returns it unchanged when CG cannot improve it.
-pub fn polish(pb: &Problem, p: &Params, select: Select, iters: u64) -> (Params, u64) {
-    let problem = Polish { pb, select };
-    let x0 = genes(p);
-    let f0 = problem.cost(&x0).unwrap_or(f64::INFINITY);
-    let solver = NonlinearConjugateGradient::new(MoreThuenteLineSearch::new(), PolakRibiere::new()).restart_iters(10);
-    let run = Executor::new(Polish { pb, select }, solver).configure(|s| s.param(x0.clone()).max_iters(iters)).run();
-    match run {
-        Ok(r) => {
-            let state = r.state();
-            let evals = state.counts.values().sum::<u64>();
-            match &state.best_param {
-                Some(best) if state.best_cost < f0 => (from_genes(best), evals),
-                _ => (*p, evals),
-            }
-        }
-        Err(_) => (*p, 0),
-    }
-}
-
-/// Shooting: Gauss–Newton steps (minimum-norm, with backtracking) on the signed misses of
-/// the vehicles, the residuals that are zero on the hitting extremals. From a GA candidate
-/// in the right basin this lands on the hitting manifold in a few steps, where CG then
-/// moves along it; CG alone on the squared misses crawls in the stiff valleys of strong
-/// repulsion.
-pub fn shoot(pb: &Problem, p: &Params, iters: usize) -> (Params, u64) {
-    let resid = |x: &[f64]| -> Option<Vec<f64>> {
-        if x.len() > 1 && !(x[0] > 0.0 && x[0] < 1.0) {
-            return None;
-        }
-        let o = evaluate_f64(pb, &from_genes(x));
-        if o.status != Status::Ok {
-            return None;
-        }
-        let mut r: Vec<f64> = o.cross_track[..o.n].to_vec();
-        if let (Some(gap), true) = (pb.scenario.requirements.arrival_gap, o.n > 1) {
-            // Coordinated arrival as a third residual, in length units (gap error × speed).
-            r.push((o.arrival[1] - o.arrival[0] - gap) * pb.scenario.vehicles[1].speed);
-        }
-        r.iter().all(|v| v.is_finite()).then_some(r)
-    };
-    let mut x = genes(p);
-    let mut evals = 1u64;
-    let Some(mut r) = resid(&x) else { return (*p, evals) };
-    let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
-    for _ in 0..iters {
-        if norm(&r) < 1e-6 {
-            break;
-        }
-        // Jacobian by central differences.
-        let (m, nx) = (r.len(), x.len());
-        let h = 1e-6;
-        let mut jac = vec![vec![0.0; nx]; m];
-        let mut ok = true;
-        for k in 0..nx {
-            let (mut a, mut b) = (x.clone(), x.clone());
-            a[k] += h;
-            b[k] -= h;
-            evals += 2;
-            match (resid(&a), resid(&b)) {
-                (Some(ra), Some(rb)) => {
-                    for i in 0..m {
-                        jac[i][k] = (ra[i] - rb[i]) / (2.0 * h);
-                    }
-                }
-                _ => ok = false,
-            }
-        }
-        if !ok {
-            break;
-        }
-        // Minimum-norm step: dx = −Jᵀ (J Jᵀ)⁻¹ r.
-        let jjt = nalgebra::DMatrix::from_fn(m, m, |i, j| (0..nx).map(|k| jac[i][k] * jac[j][k]).sum::<f64>());
-        let Some(inv) = jjt.try_inverse() else { break };
-        let rv = nalgebra::DVector::from_vec(r.clone());
-        let w = inv * rv;
-        let dx: Vec<f64> = (0..nx).map(|k| -(0..m).map(|i| jac[i][k] * w[i]).sum::<f64>()).collect();
-        let mut step = 1.0;
-        let mut improved = false;
-        for _ in 0..12 {
-            let cand: Vec<f64> = x.iter().zip(&dx).map(|(a, d)| a + step * d).collect();
-            evals += 1;
-            if let Some(rc) = resid(&cand) {
-                if norm(&rc) < norm(&r) {
-                    x = cand;
-                    r = rc;
-                    improved = true;
-                    break;
-                }
-            }
-            step *= 0.5;
-        }
-        if !improved {
-            break;
-        }
-    }
-    (from_genes(&x), evals)
-}
-
 /// Runs the GA and the polish; deterministic for a seed on a backend.
 pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl FnMut(Progress)) -> Result<Plan> {
     let n = pb.scenario.vehicles.len();
@@ -290,64 +158,118 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
         .collect();
     let mut evaluations = 0u64;
     let mut history = Vec::new();
-    let mut scored: Vec<(f64, Vec<f64>)> = Vec::new();
-    let elite = (size / 50).max(2);
+    // Islands: the population is split into groups that evolve apart (selection and
+    // crossover within a group, no migration), so each group settles in its own basin and a
+    // minority basin holding the optimum is not swept away by a larger one (case 1 has two,
+    // J 48.35 and 52.44; one panmictic population kept only one of them in 4 seeds of 10).
+    let islands = opts.islands.clamp(1, (size / 32).max(1));
+    let island_of = |k: usize| k * islands / size;
+    let bounds: Vec<(usize, usize)> = (0..islands)
+        .map(|i| ((0..size).find(|&k| island_of(k) == i).unwrap(), (0..size).rfind(|&k| island_of(k) == i).unwrap() + 1))
+        .collect();
+    // Each island's members, scored and sorted best first.
+    let mut ranked: Vec<Vec<(f64, Vec<f64>)>> = Vec::new();
     let mut coarse = pb.clone();
     coarse.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
     for gen in 0..opts.generations.max(1) {
         let params: Vec<Params> = pop.iter().map(|g| from_genes(g)).collect();
         let outs = ev.evaluate(&coarse, &params)?;
         evaluations += params.len() as u64;
-        scored = pop.iter().cloned().zip(&outs).map(|(g, o)| (objective(&coarse, o, opts.select), g)).collect();
-        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-        history.push(scored[0].0);
-        progress(Progress::Generation(gen + 1, opts.generations, scored[0].0));
+        ranked = bounds
+            .iter()
+            .map(|&(lo, hi)| {
+                let mut r: Vec<(f64, Vec<f64>)> =
+                    (lo..hi).map(|k| (objective(&coarse, &outs[k], opts.select), pop[k].clone())).collect();
+                r.sort_by(|a, b| a.0.total_cmp(&b.0));
+                r
+            })
+            .collect();
+        let best = ranked.iter().map(|r| r[0].0).fold(f64::INFINITY, f64::min);
+        history.push(best);
+        progress(Progress::Generation(gen + 1, opts.generations, best));
         if gen + 1 == opts.generations {
             break;
         }
-        // Next generation: elites, then tournament selection, blend crossover, mutation
-        // with a step that shrinks as the generations go.
+        // Next generation, island by island: elites, then tournament selection, blend
+        // crossover, mutation with a step that shrinks as the generations go.
         let frac = gen as f64 / opts.generations.max(2) as f64;
         let sig_s = 0.08 * (1.0 - frac) + 0.005;
         let sig_a = 0.4 * (1.0 - frac) + 0.01;
-        let mut next: Vec<Vec<f64>> = scored[..elite].iter().map(|(_, g)| g.clone()).collect();
-        let pick = |rng: &mut ChaCha8Rng| -> usize {
-            let a = rng.gen_range(0..size);
-            let b = rng.gen_range(0..size);
-            let c = rng.gen_range(0..size);
-            a.min(b).min(c)
-        };
-        while next.len() < size {
-            let (pa, pb_) = (&scored[pick(&mut rng)].1, &scored[pick(&mut rng)].1);
-            let mut child = pa.clone();
-            for k in 0..dims {
-                let d = if dims > 1 && k == 0 { pb_[k] - pa[k] } else { wrap(pb_[k] - pa[k]) };
-                let u: f64 = rng.gen_range(-0.3..1.3);
-                child[k] = pa[k] + u * d;
-                if rng.gen_bool(0.25) {
-                    let sig = if dims > 1 && k == 0 { sig_s } else { sig_a };
-                    let z: f64 = rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0);
-                    child[k] += sig * z;
+        let mut next: Vec<Vec<f64>> = Vec::with_capacity(size);
+        for r in &ranked {
+            let len = r.len();
+            let elite = (len / 50).max(1);
+            next.extend(r[..elite].iter().map(|(_, g)| g.clone()));
+            let pick = |rng: &mut ChaCha8Rng| -> usize {
+                let a = rng.gen_range(0..len);
+                let b = rng.gen_range(0..len);
+                let c = rng.gen_range(0..len);
+                a.min(b).min(c)
+            };
+            for _ in elite..len {
+                let (pa, pb_) = (&r[pick(&mut rng)].1, &r[pick(&mut rng)].1);
+                let mut child = pa.clone();
+                for k in 0..dims {
+                    let d = if dims > 1 && k == 0 { pb_[k] - pa[k] } else { wrap(pb_[k] - pa[k]) };
+                    let u: f64 = rng.gen_range(-0.3..1.3);
+                    child[k] = pa[k] + u * d;
+                    if rng.gen_bool(0.25) {
+                        let sig = if dims > 1 && k == 0 { sig_s } else { sig_a };
+                        let z: f64 = rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0);
+                        child[k] += sig * z;
+                    }
                 }
+                if dims > 1 {
+                    child[0] = child[0].clamp(0.001, 0.999);
+                }
+                for k in (if dims > 1 { 1 } else { 0 })..dims {
+                    child[k] = wrap(child[k]);
+                }
+                next.push(child);
             }
-            if dims > 1 {
-                child[0] = child[0].clamp(0.001, 0.999);
-            }
-            for k in (if dims > 1 { 1 } else { 0 })..dims {
-                child[k] = wrap(child[k]);
-            }
-            next.push(child);
         }
         pop = next;
     }
-    // The best distinct candidates (niches), polished in f64.
-    let mut seeds: Vec<Vec<f64>> = Vec::new();
-    for (_, g) in &scored {
-        if seeds.iter().all(|s| distance(s, g) > 0.05) {
-            seeds.push(g.clone());
-            if seeds.len() == opts.polish.max(1) {
+    // Screening: up to `screen` distinct candidates (each island's best, then the next best of
+    // the islands in turn, none within 0.05 of another) are shot onto the hitting manifold at
+    // the GA's dt and ranked by the selected cost there, the measure the answer is chosen by;
+    // near the hitting set the GA's ranking still mixes misses with cost.
+    let mut picked: Vec<Vec<f64>> = Vec::new();
+    let mut cursor = vec![0usize; ranked.len()];
+    let want = opts.screen.max(opts.polish).max(1);
+    while picked.len() < want && cursor.iter().zip(&ranked).any(|(&c, r)| c < r.len()) {
+        for (i, r) in ranked.iter().enumerate() {
+            while cursor[i] < r.len() {
+                let g = &r[cursor[i]].1;
+                cursor[i] += 1;
+                if picked.iter().all(|s| distance(s, g) > 0.05) {
+                    picked.push(g.clone());
+                    break;
+                }
+            }
+            if picked.len() == want {
                 break;
             }
+        }
+    }
+    let screened: Vec<(Option<(f64, Vec<f64>)>, u64)> = {
+        use rayon::prelude::*;
+        picked.par_iter().map(|g| screen(&coarse, g, opts.select)).collect()
+    };
+    let mut on_manifold: Vec<(f64, Vec<f64>)> = Vec::new();
+    for (r, e) in screened {
+        evaluations += e;
+        on_manifold.extend(r);
+    }
+    on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // The polished: the best distinct shot points, then (when shots failed) the GA's picks.
+    let mut seeds: Vec<Vec<f64>> = Vec::new();
+    for g in on_manifold.iter().map(|(_, g)| g).chain(picked.iter()) {
+        if seeds.len() == opts.polish.max(1) {
+            break;
+        }
+        if seeds.iter().all(|s| distance(s, g) > 0.05) {
+            seeds.push(g.clone());
         }
     }
     // Each seed is shot and polished independently, in parallel; the results are taken in
@@ -358,9 +280,8 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
         seeds
             .par_iter()
             .map(|g| {
-                let (p, e1) = shoot(pb, &from_genes(g), 20);
-                let (p, e2) = polish(pb, &p, opts.select, 60);
-                (p, evaluate_f64(pb, &p), e1 + e2)
+                let r = polish(pb, &from_genes(g), opts.select, ROUNDS);
+                (r.params, r.outcome, r.evaluations)
             })
             .collect()
     };
@@ -427,7 +348,6 @@ fn continue_in_w(pb: &Problem, ev: &mut Evaluator, opts: &Options) -> Result<Opt
             step *= 0.5;
         }
     }
-    let (p, e) = polish(pb, &p, opts.select, 60);
-    let o = evaluate_f64(pb, &p);
-    Ok(feasible(pb, &o).then_some((p, o, evaluations + e)))
+    let r = polish(pb, &p, opts.select, ROUNDS);
+    Ok(feasible(pb, &r.outcome).then_some((r.params, r.outcome, evaluations + r.evaluations)))
 }

@@ -1,0 +1,415 @@
+//! The polish (PROBLEM.md §8): from a GA candidate, shoot onto the hitting extremals and
+//! minimise the selected cost along them, in f64 on the CPU.
+//!
+//! The unknowns are (s, ψ1, ψ2) and the misses are two equations, so the hitting extremals
+//! form curves in the box; coordinated arrival adds a third equation and leaves points. On a
+//! curve the selected cost (c1 for `--select paper`, J for `--select cost`) is minimised by
+//! nonlinear conjugate gradient (argmin: Polak–Ribière, More–Thuente line search under the
+//! strong Wolfe conditions) over the coordinates of the curve's tangent space; every cost
+//! evaluation first shoots (Gauss–Newton) back onto the targets, so every point CG looks at
+//! hits both targets to 1e-8 ft and the cost it sees is the exact c1 or J, not a penalty
+//! mixture. The tangent space is re-taken where CG stops until it no longer moves.
+//!
+//! Inequalities (minimum separation, "vehicle 2 no later") are handled by an active set: a
+//! violated one becomes one more equation (held a hair inside: 1e-3 ft, 1e-4 s) and the
+//! polish goes on over the smaller manifold.
+//!
+//! At a minimum of J along the hitting curve the Hamiltonian of the vehicle still flying
+//! after the first arrival is zero (the transversality condition of the free first arrival
+//! time): `Outcome::h_after_first_arrival` is the check.
+
+use argmin::core::{CostFunction, Executor, Gradient};
+use std::cell::{Cell, RefCell};
+
+use argmin::solver::conjugategradient::beta::PolakRibierePlus;
+use argmin::solver::conjugategradient::NonlinearConjugateGradient;
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use nalgebra::{DMatrix, DVector};
+
+use crate::extremal::{integrate, Outcome, Status};
+use crate::optimize::{from_genes, genes, Select};
+use crate::params::Params;
+use crate::problem::Problem;
+
+/// Shooting stops when the residual norm (ft) is below this: far below the 1 ft a miss may
+/// have, and small enough that the cost's central differences along the curve (h = 1e-6)
+/// see no noise from it.
+const SHOOT_TOL: f64 = 1e-8;
+/// An active separation constraint is held this far inside (scenario length units).
+const SEPARATION_MARGIN: f64 = 1e-3;
+/// An active ordering constraint is held this far inside (seconds).
+const ORDER_MARGIN: f64 = 1e-4;
+/// The first step of each line search moves about this far along the manifold (radians):
+/// small enough that the chord correction converges from it in a few evaluations.
+const TRUST: f64 = 0.01;
+/// The polish stops where the slope of the cost along the manifold (per radian) is below
+/// this times the cost: ~5e-4 /rad on case 1's J ≈ 48, moving the answer by ~1e-6 rad and
+/// its cost by ~1e-10 (the curvature is ~1e3 /rad²); the slope's own noise is ~1e-4.
+const GTOL: f64 = 1e-5;
+/// Rounds of (chart, one CG cycle) the plan allows each polish.
+pub const ROUNDS: usize = 40;
+
+/// One candidate in f64 on the CPU.
+pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
+    integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut ())
+}
+
+/// The cost `--select` minimises, as §8 defines it (no penalties).
+pub fn selected_cost(o: &Outcome, select: Select) -> f64 {
+    match select {
+        Select::Paper => o.c1,
+        Select::Cost => o.c1 + o.c2,
+    }
+}
+
+/// The selected cost with inactive inequalities charged quadratically (1e4 per ft² or s²).
+fn charged_cost(pb: &Problem, o: &Outcome, select: Select) -> f64 {
+    let rq = &pb.scenario.requirements;
+    let mut f = selected_cost(o, select);
+    if o.n > 1 {
+        let short = (rq.min_separation - o.min_separation).max(0.0);
+        let late = if rq.second_no_later { (o.arrival[1] - o.arrival[0]).max(0.0) } else { 0.0 };
+        f += 1e4 * (short * short + late * late);
+    }
+    f
+}
+
+/// Screening of a GA candidate: shot onto the hitting manifold (at whatever dt `pb` has),
+/// its genes there and the selected cost with the inequalities charged. `None` when the shot
+/// fails.
+pub fn screen(pb: &Problem, x: &[f64], select: Select) -> (Option<(f64, Vec<f64>)>, u64) {
+    let mut evals = 0;
+    let hit = shoot_to(pb, x, Active::default(), 20, &mut evals);
+    (hit.map(|h| (charged_cost(pb, &h.outcome, select), h.x)), evals)
+}
+
+/// The inequalities held as equations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Active {
+    pub separation: bool,
+    pub order: bool,
+}
+
+/// The equations of the hitting extremals: signed misses (ft), the coordinated-arrival gap
+/// and the active inequalities, all in length units (times × the speed of vehicle 2).
+fn residuals(pb: &Problem, o: &Outcome, active: Active) -> Option<Vec<f64>> {
+    if o.status != Status::Ok {
+        return None;
+    }
+    let rq = &pb.scenario.requirements;
+    let mut r: Vec<f64> = o.cross_track[..o.n].to_vec();
+    if o.n > 1 {
+        let v2 = pb.scenario.vehicles[1].speed;
+        if let Some(gap) = rq.arrival_gap {
+            r.push((o.arrival[1] - o.arrival[0] - gap) * v2);
+        }
+        if active.separation {
+            r.push(o.min_separation - (rq.min_separation + SEPARATION_MARGIN));
+        }
+        if active.order {
+            r.push((o.arrival[1] - o.arrival[0] + ORDER_MARGIN) * v2);
+        }
+    }
+    r.iter().all(|v| v.is_finite()).then_some(r)
+}
+
+/// An inequality the outcome breaks that is not yet active.
+fn violated(pb: &Problem, o: &Outcome, active: Active) -> Option<Active> {
+    let rq = &pb.scenario.requirements;
+    if o.n < 2 {
+        return None;
+    }
+    if !active.separation && o.min_separation < rq.min_separation {
+        return Some(Active { separation: true, ..active });
+    }
+    if !active.order && rq.second_no_later && o.arrival[1] > o.arrival[0] {
+        return Some(Active { order: true, ..active });
+    }
+    None
+}
+
+fn in_box(x: &[f64]) -> bool {
+    x.len() == 1 || (x[0] > 0.0 && x[0] < 1.0)
+}
+
+/// A point on the hitting manifold.
+#[derive(Clone)]
+struct Hit {
+    x: Vec<f64>,
+    outcome: Outcome,
+}
+
+/// Gauss–Newton on the residuals: minimum-norm steps (dx = −Jᵀ(JJᵀ)⁻¹r, Jacobian by central
+/// differences) with backtracking. From a GA candidate in the right basin this lands on the
+/// hitting manifold in a few steps. `None` when it does not get below `SHOOT_TOL`.
+fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &mut u64) -> Option<Hit> {
+    let eval = |x: &[f64], evals: &mut u64| -> Option<(Vec<f64>, Outcome)> {
+        if !in_box(x) {
+            return None;
+        }
+        *evals += 1;
+        let o = evaluate_f64(pb, &from_genes(x));
+        residuals(pb, &o, active).map(|r| (r, o))
+    };
+    let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let mut x = x0.to_vec();
+    let (mut r, mut o) = eval(&x, evals)?;
+    for _ in 0..iters {
+        if norm(&r) < SHOOT_TOL {
+            break;
+        }
+        let jac = jacobian(&x, |y| eval(y, evals).map(|e| e.0))?;
+        let (m, nx) = (r.len(), x.len());
+        let jjt = &jac * jac.transpose();
+        let w = jjt.try_inverse()? * DVector::from_vec(r.clone());
+        let dx = -(jac.transpose() * w);
+        let mut step = 1.0;
+        let mut improved = false;
+        for _ in 0..12 {
+            let cand: Vec<f64> = (0..nx).map(|k| x[k] + step * dx[k]).collect();
+            if let Some((rc, oc)) = eval(&cand, evals) {
+                if norm(&rc) < norm(&r) {
+                    (x, r, o) = (cand, rc, oc);
+                    improved = true;
+                    break;
+                }
+            }
+            step *= 0.5;
+        }
+        debug_assert_eq!(r.len(), m);
+        if !improved {
+            break;
+        }
+    }
+    (norm(&r) < SHOOT_TOL).then_some(Hit { x, outcome: o })
+}
+
+/// Jacobian (rows: residuals) by central differences; 1e-6 balances truncation (h²) against
+/// f64 noise of the integration.
+fn jacobian(x: &[f64], mut f: impl FnMut(&[f64]) -> Option<Vec<f64>>) -> Option<DMatrix<f64>> {
+    let h = 1e-6;
+    let mut cols = Vec::with_capacity(x.len());
+    for k in 0..x.len() {
+        let (mut a, mut b) = (x.to_vec(), x.to_vec());
+        a[k] += h;
+        b[k] -= h;
+        let (ra, rb) = (f(&a)?, f(&b)?);
+        cols.push(DVector::from_iterator(ra.len(), ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h))));
+    }
+    Some(DMatrix::from_columns(&cols))
+}
+
+/// Shoots a candidate onto the targets (and the coordinated-arrival gap); returns it
+/// unchanged when shooting does not converge.
+pub fn shoot(pb: &Problem, p: &Params, iters: usize) -> (Params, u64) {
+    let mut evals = 0;
+    match shoot_to(pb, &genes(p), Active::default(), iters, &mut evals) {
+        Some(hit) => (from_genes(&hit.x), evals),
+        None => (*p, evals),
+    }
+}
+
+/// The chart of the hitting manifold at a point: x(z) = base + basis·z, corrected back onto
+/// the manifold by chord steps with the Jacobian taken at base (each one evaluation; the
+/// correction lies in the row space of that Jacobian, so z stays the coordinate of x along
+/// the tangent space), falling back to full Gauss–Newton when the chord steps stall.
+#[derive(Clone)]
+struct Chart {
+    base: Vec<f64>,
+    basis: DMatrix<f64>,
+    /// Jᵀ(JJᵀ)⁻¹ at base: the minimum-norm correction of a residual.
+    pinv: DMatrix<f64>,
+}
+
+impl Chart {
+    /// The chart at a point on the manifold, `None` where the manifold is a point there.
+    /// `scale` multiplies the basis (a unit of z is then that many radians along it).
+    fn at(pb: &Problem, x: &[f64], active: Active, evals: &mut u64) -> Option<Chart> {
+        let jac = jacobian(x, |y| {
+            *evals += 1;
+            in_box(y).then(|| residuals(pb, &evaluate_f64(pb, &from_genes(y)), active)).flatten()
+        })?;
+        let (m, n) = jac.shape();
+        if m >= n {
+            return None;
+        }
+        let pinv = jac.transpose() * (&jac * jac.transpose()).try_inverse()?;
+        // The null space of J: the eigenvectors of JᵀJ with the n − m smallest eigenvalues.
+        let eig = (jac.transpose() * &jac).symmetric_eigen();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let cols: Vec<DVector<f64>> =
+            order[..n - m].iter().map(|&k| eig.eigenvectors.column(k).into_owned()).collect();
+        Some(Chart { base: x.to_vec(), basis: DMatrix::from_columns(&cols), pinv })
+    }
+
+    fn dims(&self) -> usize {
+        self.basis.ncols()
+    }
+
+    fn hit(&self, pb: &Problem, z: &[f64], active: Active, evals: &mut u64) -> Option<Hit> {
+        let dz = &self.basis * DVector::from_column_slice(z);
+        let mut x: Vec<f64> = self.base.iter().zip(dz.iter()).map(|(b, d)| b + d).collect();
+        let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut last = f64::INFINITY;
+        for _ in 0..12 {
+            if !in_box(&x) {
+                return None;
+            }
+            *evals += 1;
+            let o = evaluate_f64(pb, &from_genes(&x));
+            let Some(r) = residuals(pb, &o, active) else { break };
+            let n = norm(&r);
+            if n < SHOOT_TOL {
+                return Some(Hit { x, outcome: o });
+            }
+            if n > 0.5 * last {
+                break;
+            }
+            last = n;
+            let dx = &self.pinv * DVector::from_vec(r);
+            x.iter_mut().zip(dx.iter()).for_each(|(a, d)| *a -= d);
+        }
+        shoot_to(pb, &x, active, 8, evals)
+    }
+}
+
+/// The selected cost over the coordinates z of a chart of the hitting manifold. Inactive
+/// inequalities a trial point breaks are charged quadratically, so the line search backs off
+/// them; the outer loop then makes them active. The best point seen is kept, so a line
+/// search that ends in an error (no descent left: the gradient is noise) loses nothing.
+struct OnManifold<'a> {
+    pb: &'a Problem,
+    select: Select,
+    active: Active,
+    chart: Chart,
+    evals: &'a Cell<u64>,
+    best: &'a RefCell<Option<(f64, Hit)>>,
+}
+
+/// Cost of a trial that left the manifold or the box: the line search treats it as a wall.
+const WALL: f64 = 1e12;
+
+impl CostFunction for OnManifold<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, z: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
+        let mut evals = 0;
+        let hit = self.chart.hit(self.pb, z, self.active, &mut evals);
+        self.evals.set(self.evals.get() + evals);
+        let Some(hit) = hit else { return Ok(WALL) };
+        let f = charged_cost(self.pb, &hit.outcome, self.select);
+        let mut best = self.best.borrow_mut();
+        if best.as_ref().is_none_or(|(b, _)| f < *b) {
+            *best = Some((f, hit));
+        }
+        Ok(f)
+    }
+}
+
+impl Gradient for OnManifold<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, z: &Vec<f64>) -> std::result::Result<Vec<f64>, argmin::core::Error> {
+        // Central differences, h = 1e-6 of a chart unit (~1e-8 rad): the corrected points
+        // hit the targets to 1e-8 ft, so the cost carries ~1e-10 of noise, 1e-4 in the slope.
+        let h = 1e-6;
+        let mut g = vec![0.0; z.len()];
+        for k in 0..z.len() {
+            let (mut a, mut b) = (z.clone(), z.clone());
+            a[k] += h;
+            b[k] -= h;
+            let (fa, fb) = (self.cost(&a)?, self.cost(&b)?);
+            // Where the manifold ends within h (a shot fails), one-sided; both: no slope,
+            // which stops CG there.
+            g[k] = match (fa < WALL, fb < WALL) {
+                (true, true) => (fa - fb) / (2.0 * h),
+                (true, false) => (fa - self.cost(z)?) / h,
+                (false, true) => (self.cost(z)? - fb) / h,
+                (false, false) => 0.0,
+            };
+        }
+        Ok(g)
+    }
+}
+
+/// What the polish found.
+#[derive(Clone, Debug)]
+pub struct Polished {
+    pub params: Params,
+    pub outcome: Outcome,
+    pub evaluations: u64,
+    /// Whether the candidate reached the hitting manifold at all.
+    pub hit: bool,
+    pub active: Active,
+}
+
+/// Shoots a candidate onto the hitting manifold and minimises the selected cost along it
+/// (see the module comment), taking at most `rounds` rounds (each: a chart, one CG cycle).
+pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polished {
+    let mut evals = 0u64;
+    let mut active = Active::default();
+    let unpolished = |evals| Polished {
+        params: *p,
+        outcome: evaluate_f64(pb, p),
+        evaluations: evals + 1,
+        hit: false,
+        active: Active::default(),
+    };
+    let Some(mut at) = shoot_to(pb, &genes(p), active, 30, &mut evals) else { return unpolished(evals) };
+    for _round in 0..rounds {
+        // A broken inequality becomes an equation; shoot onto the smaller manifold.
+        if let Some(more) = violated(pb, &at.outcome, active) {
+            match shoot_to(pb, &at.x, more, 30, &mut evals) {
+                Some(h) => (at, active) = (h, more),
+                None => break,
+            }
+            continue;
+        }
+        let Some(mut chart) = Chart::at(pb, &at.x, active, &mut evals) else { break };
+        let counted = Cell::new(0);
+        let best = RefCell::new(None);
+        let f0 = selected_cost(&at.outcome, select);
+        // Scale the chart so that a unit step of steepest descent moves ~TRUST radians: the
+        // line search starts from a step of 1, and a first trial far off the manifold costs
+        // a failed shot.
+        let slope = {
+            let problem = OnManifold { pb, select, active, chart: chart.clone(), evals: &counted, best: &best };
+            problem.gradient(&vec![0.0; chart.dims()]).map(|g| g.iter().map(|v| v * v).sum::<f64>().sqrt())
+        };
+        let slope = slope.unwrap_or(0.0);
+        // Stationary along the manifold (to the noise of the central differences): done.
+        if !(slope > GTOL * f0.abs().max(1.0)) {
+            evals += counted.get();
+            break;
+        }
+        chart.basis *= (TRUST / slope).sqrt();
+        let dims = chart.dims();
+        let problem = OnManifold { pb, select, active, chart, evals: &counted, best: &best };
+        // One cycle of Polak–Ribière (`dims` iterations, then the chart is re-taken, which
+        // restarts it: on a curve this is steepest descent with a Wolfe line search, which
+        // with a fresh tangent each step is all 1-D needs).
+        let solver = NonlinearConjugateGradient::new(MoreThuenteLineSearch::new(), PolakRibierePlus::new())
+            .restart_iters(dims as u64);
+        // An error here is the line search finding no descent: the slope is noise, done.
+        let _ = Executor::new(problem, solver).configure(|s| s.param(vec![0.0; dims]).max_iters(dims as u64)).run();
+        evals += counted.get();
+        let Some((f, next)) = best.into_inner() else { break };
+        if !(f < f0) {
+            break;
+        }
+        let moved = next.x.iter().zip(&at.x).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+        at = next;
+        if moved < 1e-9 || f0 - f < 1e-12 * f0.abs().max(1.0) {
+            break;
+        }
+    }
+    // A last check: an inequality broken by the final step.
+    if let Some(more) = violated(pb, &at.outcome, active) {
+        if let Some(h) = shoot_to(pb, &at.x, more, 30, &mut evals) {
+            (at, active) = (h, more);
+        }
+    }
+    Polished { params: from_genes(&at.x), outcome: at.outcome, evaluations: evals, hit: true, active }
+}
+
