@@ -96,7 +96,7 @@ pub struct PlanArgs {
     pub screen: usize,
     /// The GA integrates with N × the scenario's dt (it only ranks candidates; shooting and
     /// polish run at the scenario's dt). 1: the scenario's dt throughout.
-    #[arg(long, default_value_t = 4, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
+    #[arg(long, default_value_t = 8, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
     pub ga_coarsen: u32,
     /// No progress bar.
     #[arg(long)]

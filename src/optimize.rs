@@ -35,11 +35,12 @@ pub struct Options {
     pub select: Select,
     /// Distinct candidates polished.
     pub polish: usize,
-    /// The GA integrates with a step this many times the scenario's dt (1: the same). The GA
-    /// only ranks candidates: a coarser RK4 step moves arrival times and misses far less
-    /// than the differences it ranks (4 × dt: ~1e-2 s and ~1 ft, from the fourth-order
-    /// error of the dt-halving checks, ≤ 1e-4 s at dt), and the shooting and the polish
-    /// then run at the scenario's dt.
+    /// The GA and the screen integrate with a step this many times the scenario's dt (1: the
+    /// same). They only rank candidates and find basins: RK4's error grows as the fourth
+    /// power of the step (≤ 1e-4 s at dt in the dt-halving checks, so ≲ 0.4 s at 8 × dt),
+    /// far less than the differences between basins, and the polish then runs at the
+    /// scenario's dt. 8 gives the same answers as 4 on every scenario and seed tried, in
+    /// half the GA time.
     pub ga_coarsen: u32,
     /// Groups the population is split into, each evolving apart (at most one per 32).
     pub islands: usize,

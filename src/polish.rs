@@ -48,6 +48,11 @@ const TRUST: f64 = 0.01;
 const GTOL: f64 = 1e-5;
 /// Rounds of (chart, one CG cycle) the plan allows each polish.
 pub const ROUNDS: usize = 40;
+/// Evaluations after which a polish takes no further round. Where the cost has no interior
+/// minimum along the curve (case 1 at W = 1000: c1 → 20.000 s only as vehicle 1's path
+/// straightens, each round gaining ~25 % of the rest) the rounds would otherwise run to
+/// `ROUNDS`; 1500 is ~5× what a converging polish takes (case 1 J: ~850).
+const EVAL_BUDGET: u64 = 1500;
 
 /// One candidate in f64 on the CPU.
 pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
@@ -358,6 +363,9 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polish
     };
     let Some(mut at) = shoot_to(pb, &genes(p), active, 30, &mut evals) else { return unpolished(evals) };
     for _round in 0..rounds {
+        if evals > EVAL_BUDGET {
+            break;
+        }
         // A broken inequality becomes an equation; shoot onto the smaller manifold.
         if let Some(more) = violated(pb, &at.outcome, active) {
             match shoot_to(pb, &at.x, more, 30, &mut evals) {

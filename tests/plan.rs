@@ -98,10 +98,11 @@ fn an_infeasible_scenario_reports_exit_code_3() {
     assert_eq!(result(&out)["feasible"], false);
 }
 
-/// Case 2 at the paper's W (81/s of repulsion at the 100 ft start): no sampling finds a
-/// hitting extremal there, so the plan continues in W from 1000 — and must end feasible.
+/// Case 2 at the paper's W (81/s of repulsion at the 100 ft start): the hitting set is thin
+/// there, but shooting the screened GA candidates onto the targets reaches it (continuation
+/// in W from 1000, which session 2 needed here, remains the fallback) — and must end feasible.
 #[test]
-fn passing_at_the_papers_w_is_solved_by_continuation_in_w() {
+fn passing_at_the_papers_w_is_solved() {
     let d = tempfile::tempdir().unwrap();
     let sc = common::scenario_path("passing");
     let o = plan_cpu(&sc, d.path(), 1024, 10, &["--seed", "5"]);
@@ -113,4 +114,32 @@ fn passing_at_the_papers_w_is_solved_by_continuation_in_w() {
         assert_eq!(v["arrived"], true);
     }
     assert!(r["min_separation"].as_f64().unwrap() >= 30.0);
+}
+
+/// `--select cost` drives the hitting extremal to a stationary point of J along the hitting
+/// curve, where the Hamiltonian of the vehicle still flying after the first arrival vanishes
+/// (the transversality condition of the free first arrival time); `--select paper` stops
+/// where c1 is least instead, with H ≠ 0 there. Each selection wins on its own measure.
+#[test]
+fn select_cost_meets_transversality_and_each_selection_wins_its_measure() {
+    let sc = common::scenario_path("collision-avoidance");
+    let run = |select: &str| {
+        let d = tempfile::tempdir().unwrap();
+        let o = plan_cpu(&sc, d.path(), 2048, 8, &["--seed", "1", "--select", select]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r = result(d.path());
+        assert_eq!(r["feasible"], true, "{r}");
+        r
+    };
+    let (cost, paper) = (run("cost"), run("paper"));
+    let f = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
+    // The polish stops where J's slope along the curve is ≤ 1e-5·J per radian (≈ 5e-4 at
+    // J ≈ 48); H after the first arrival is then ~1e-6 (measured 6e-8 .. 4e-6 over ten
+    // seeds at full size). 1e-3 leaves room and still fails the paper selection's −0.93.
+    let h = f(&cost, "h_after_first_arrival");
+    assert!(h.abs() <= 1e-3, "H after first arrival with --select cost: {h}");
+    assert!(f(&paper, "h_after_first_arrival").abs() > 0.1, "the paper's choice is not J-stationary");
+    // Each minimises its own measure over the same feasible set (1e-9: f64 round-off).
+    assert!(f(&cost, "J") <= f(&paper, "J") + 1e-9, "J: cost {} vs paper {}", f(&cost, "J"), f(&paper, "J"));
+    assert!(f(&paper, "c1") <= f(&cost, "c1") + 1e-9, "c1: paper {} vs cost {}", f(&paper, "c1"), f(&cost, "c1"));
 }
