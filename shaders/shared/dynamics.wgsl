@@ -9,6 +9,11 @@
 
 override NV: u32 = 2u;
 override LTP: bool = false;
+// Whether the terrain enters the right-hand side (`Dynamics::needs_slope`). An override, not
+// the uniform's flag: llvmpipe executes both sides of a branch on a uniform value, so with
+// the flag case 1's flat ground still paid a texture fetch per vehicle and stage (a third of
+// its time, from a profile of the JIT code).
+override TERRAIN: bool = true;
 
 struct St {
     v: array<vec4<f32>, 4>,
@@ -42,7 +47,7 @@ fn axpy(y: St, h: f32, k: St) -> St {
 fn terrain_rhs(i: u32, rx: f32, ry: f32) -> TerrainSample {
     let u = P.veh[i].z + rx * P.inv_dx;
     let v = P.veh[i].w + ry * P.inv_dy;
-    if (P.needs_slope != 0u) {
+    if (TERRAIN) {
         return terrain_sample(u, v, LTP);
     }
     var s: TerrainSample;

@@ -1,6 +1,8 @@
 // Terrain: interpolating uniform cubic B-spline over the padded coefficient texture.
 // Mirrors `Terrain::sample_grid` (src/terrain.rs): the same weights, taps and order.
-// Texel (iy + 1, ix + 1) holds coefficient (ix, iy); the texture is (ny + 2) × (nx + 2).
+// The padded coefficient grid is (nx + 2) rows of (ny + 2); texel (col, row) of the RGBA
+// texture holds coefficients col .. col + 3 of row `row` (src/gpu/mod.rs `upload_terrain`),
+// so one fetch reads one row of the 4 × 4 stencil.
 
 struct TerrainSample {
     h: f32,
@@ -48,13 +50,8 @@ fn terrain_sample(u: f32, v: f32, hess: bool) -> TerrainSample {
     let bu = i32(iu);
     let bv = i32(iv);
     for (var a = 0; a < 4; a = a + 1) {
-        // One row of four coefficients along y.
-        let row = vec4<f32>(
-            textureLoad(terrain_tex, vec2<i32>(bv, bu + a), 0).r,
-            textureLoad(terrain_tex, vec2<i32>(bv + 1, bu + a), 0).r,
-            textureLoad(terrain_tex, vec2<i32>(bv + 2, bu + a), 0).r,
-            textureLoad(terrain_tex, vec2<i32>(bv + 3, bu + a), 0).r,
-        );
+        // One row of four coefficients along y, in one fetch.
+        let row = textureLoad(terrain_tex, vec2<i32>(bv, bu + a), 0);
         let r0 = dot(wv, row);
         let r1 = dot(dwv, row);
         s.h = s.h + wu[a] * r0;

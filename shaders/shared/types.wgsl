@@ -23,7 +23,7 @@ const MODEL_LTP: u32 = 1u;
 struct Problem {
     n: u32,
     model: u32,
-    needs_slope: u32,
+    needs_slope: u32, // the kernel reads the TERRAIN override; kept for the layout and dumps
     count: u32,
     k: f32,
     w: f32,

@@ -81,8 +81,9 @@ pub struct GpuContext {
     /// Seconds spent creating the shader module and pipeline.
     pub pipeline_seconds: f64,
     pipeline_layout: wgpu::PipelineLayout,
-    /// One pipeline per (vehicle count, LTP): both are override constants of the kernel.
-    pipelines: std::collections::HashMap<(usize, bool), wgpu::ComputePipeline>,
+    /// One pipeline per (vehicle count, LTP, terrain sampled): override constants of the
+    /// kernel.
+    pipelines: std::collections::HashMap<(usize, bool, bool), wgpu::ComputePipeline>,
     layout0: wgpu::BindGroupLayout,
     layout1: wgpu::BindGroupLayout,
     uniform: wgpu::Buffer,
@@ -229,14 +230,15 @@ impl GpuContext {
             split: Split::default(),
         };
         // The two-vehicle simplified pipeline up front, so its creation is timed apart.
-        ctx.pipeline(2, false);
+        ctx.pipeline(2, false, false);
         ctx.pipeline_seconds += t0.elapsed().as_secs_f64();
         Ok(ctx)
     }
 
-    /// The pipeline specialised for `n` vehicles and the model (created once, then cached).
-    fn pipeline(&mut self, n: usize, ltp: bool) -> wgpu::ComputePipeline {
-        if let Some(p) = self.pipelines.get(&(n, ltp)) {
+    /// The pipeline specialised for `n` vehicles, the model and whether the terrain is
+    /// sampled (created once, then cached).
+    fn pipeline(&mut self, n: usize, ltp: bool, terrain: bool) -> wgpu::ComputePipeline {
+        if let Some(p) = self.pipelines.get(&(n, ltp, terrain)) {
             return p.clone();
         }
         let t0 = Instant::now();
@@ -244,7 +246,8 @@ impl GpuContext {
             label: Some("integrate.wgsl"),
             source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(integrate_wgsl(n))),
         });
-        let constants = [("LTP", ltp as u32 as f64), ("WG", self.workgroup() as f64)];
+        let constants =
+            [("LTP", ltp as u32 as f64), ("TERRAIN", terrain as u32 as f64), ("WG", self.workgroup() as f64)];
         let p = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("integrate"),
             layout: Some(&self.pipeline_layout),
@@ -261,7 +264,7 @@ impl GpuContext {
         if !self.pipelines.is_empty() {
             self.pipeline_seconds += t0.elapsed().as_secs_f64();
         }
-        self.pipelines.insert((n, ltp), p.clone());
+        self.pipelines.insert((n, ltp, terrain), p.clone());
         p
     }
 
@@ -282,9 +285,16 @@ impl GpuContext {
         (bind.min(buf) / per) as usize
     }
 
+    /// Uploads the B-spline coefficients as an RGBA32F texture whose texel (col, row) holds
+    /// coefficients col..col+4 of padded row `row`: one fetch per row of a 4 × 4 stencil
+    /// instead of four (on llvmpipe each fetch is a call into the texture function, and four
+    /// times fewer of them made LTP over hills ~2.5× faster). 16 bytes per grid sample.
     fn upload_terrain(&mut self, pb: &Problem) -> Result<()> {
         let t = &pb.terrain;
-        let (w, h) = ((t.ny + 2) as u32, (t.nx + 2) as u32);
+        // Padded grid: (nx + 2) rows of (ny + 2) coefficients; a stencil starts at columns
+        // 0 ..= ny − 2 (the cell index is clamped to ny − 2).
+        let (pw, ph) = (t.ny + 2, t.nx + 2);
+        let (w, h) = ((t.ny - 1) as u32, ph as u32);
         let key = terrain_key(&t.coeffs_f32, w, h);
         if self.terrain.as_ref().is_some_and(|x| x.key == key) {
             return Ok(());
@@ -296,20 +306,27 @@ impl GpuContext {
                 self.info.name
             )));
         }
+        let c = &t.coeffs_f32;
+        let mut packed = Vec::with_capacity(w as usize * ph * 4);
+        for r in 0..ph {
+            for col in 0..w as usize {
+                packed.extend_from_slice(&c[r * pw + col..r * pw + col + 4]);
+            }
+        }
         let texture = self.device.create_texture_with_data(
             &self.queue,
             &wgpu::TextureDescriptor {
-                label: Some("terrain coefficients"),
+                label: Some("terrain coefficients, four per texel"),
                 size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::R32Float,
+                format: wgpu::TextureFormat::Rgba32Float,
                 usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
                 view_formats: &[],
             },
             wgpu::util::TextureDataOrder::LayerMajor,
-            bytemuck::cast_slice(&t.coeffs_f32),
+            bytemuck::cast_slice(&packed),
         );
         let view = texture.create_view(&Default::default());
         self.terrain = Some(TerrainTexture { key, _texture: texture, view });
@@ -417,7 +434,7 @@ impl GpuContext {
         // step loop: passes of 600 steps cut some candidates mid-step).
         let budget = self.split.budget.clamp(1, MAX_BUDGET);
         let mut prob = problem_uniform(pb, &dy, budget, init_stride);
-        let pipeline = self.pipeline(n, pb.model == Model::Ltp);
+        let pipeline = self.pipeline(n, pb.model == Model::Ltp, dy.needs_slope);
         prob.count = pop.len() as u32;
 
         // Initial costates in f32, packed two vehicles per vec4.
