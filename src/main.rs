@@ -276,7 +276,11 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             s.vehicles = vec![v.clone()];
             s.requirements.arrival_gap = None;
             s.requirements.second_no_later = false;
-            let single = Problem::new(s, overrides(&a.model))?;
+            // The paper's 7-ODE form is a two-vehicle form: a vehicle alone flies the
+            // costate form (the same extremals; PROBLEM.md §5).
+            let mut o = overrides(&a.model);
+            o.form = Some(noe::scenario::Form::Costate);
+            let single = Problem::new(s, o)?;
             let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
             let r = optimize::plan(&single, &mut ev, &o, |_| {})?;
             alone.push((single, r));

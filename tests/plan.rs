@@ -143,3 +143,19 @@ fn select_cost_meets_transversality_and_each_selection_wins_its_measure() {
     assert!(f(&cost, "J") <= f(&paper, "J") + 1e-9, "J: cost {} vs paper {}", f(&cost, "J"), f(&paper, "J"));
     assert!(f(&paper, "c1") <= f(&cost, "c1") + 1e-9, "c1: paper {} vs cost {}", f(&paper, "c1"), f(&cost, "c1"));
 }
+
+/// `--form paper` plans with the paper's 7-ODE form for the pair (alone paths fly the costate
+/// form: the 7-ODE form is a two-vehicle form). On case 1 every hitting extremal turns
+/// vehicle 1 through ψ1 = −90°, the form's singularity (PROBLEM.md §5), so the honest
+/// outcome is "no feasible solution" (exit code 3), not an error.
+#[test]
+fn the_paper_form_plans_and_reports_its_singularity() {
+    let d = tempfile::tempdir().unwrap();
+    let sc = common::scenario_path("collision-avoidance");
+    let o = plan_cpu(&sc, d.path(), 256, 3, &["--polish", "1", "--form", "paper"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{err}");
+    let r = result(d.path());
+    assert_eq!(r["form"], "paper");
+    assert_eq!(r["vehicles"].as_array().unwrap().len(), 2);
+}
