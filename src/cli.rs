@@ -83,7 +83,8 @@ pub struct PlanArgs {
     /// Generations of the GA (each one batch of --population candidates).
     #[arg(long, default_value_t = 12)]
     pub generations: usize,
-    /// Distinct candidates polished by conjugate gradient (each island's best first).
+    /// Distinct screened candidates polished in f64: c1 or J minimised along the hitting curve
+    /// by conjugate gradient, every trial shot back onto the targets.
     #[arg(long, default_value_t = 8)]
     pub polish: usize,
     /// The GA's population is split into N islands that evolve apart, so that several basins
@@ -94,8 +95,8 @@ pub struct PlanArgs {
     /// selected cost there; the best --polish of them are polished.
     #[arg(long, default_value_t = 64)]
     pub screen: usize,
-    /// The GA integrates with N × the scenario's dt (it only ranks candidates; shooting and
-    /// polish run at the scenario's dt). 1: the scenario's dt throughout.
+    /// The GA and the screen integrate with N × the scenario's dt (they only rank candidates
+    /// and find basins; the polish runs at the scenario's dt). 1: the scenario's dt throughout.
     #[arg(long, default_value_t = 8, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
     pub ga_coarsen: u32,
     /// No progress bar.

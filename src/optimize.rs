@@ -1,8 +1,9 @@
-//! The optimizer (PROBLEM.md §6, §8): a genetic algorithm over the compact box (s, ψ1, ψ2),
-//! each generation one batch on the chosen evaluator, then the best distinct candidates
-//! polished in f64 on the CPU by nonlinear conjugate gradient (argmin: Polak–Ribière with a
-//! More–Thuente line search satisfying the strong Wolfe conditions), gradients by central
-//! differences. The answer is chosen among the polished candidates as `--select` says.
+//! The optimizer (PROBLEM.md §6, §8): a genetic algorithm over the compact box (s, ψ1, ψ2) in
+//! islands that evolve apart, each generation one batch on the chosen evaluator; a screen that
+//! shoots distinct GA candidates onto the targets and ranks them by the selected cost there;
+//! then the best of them polished in f64 on the CPU along the hitting curve (`polish`: argmin's
+//! nonlinear CG with a More–Thuente line search). The answer is chosen among the polished
+//! candidates as `--select` says; a continuation in W is the fallback when none is feasible.
 
 use std::f64::consts::PI;
 
@@ -33,7 +34,7 @@ pub struct Options {
     pub population: usize,
     pub generations: usize,
     pub select: Select,
-    /// Distinct candidates polished.
+    /// Distinct screened candidates polished.
     pub polish: usize,
     /// The GA and the screen integrate with a step this many times the scenario's dt (1: the
     /// same). They only rank candidates and find basins: RK4's error grows as the fourth
