@@ -8,7 +8,7 @@
 #import shared/types
 
 @group(0) @binding(0) var<uniform> P: Problem;
-@group(0) @binding(1) var terrain_tex: texture_2d<f32>;
+@group(0) @binding(1) var terrain_tex: texture_storage_2d<rgba32float, read>;
 @group(0) @binding(2) var<storage, read> init: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> states: array<CandState>;
 @group(0) @binding(4) var<storage, read_write> results: array<CandResult>;

@@ -2,7 +2,7 @@
 // Mirrors `Terrain::sample_grid` (src/terrain.rs): the same weights, taps and order.
 // The padded coefficient grid is (nx + 2) rows of (ny + 2); texel (col, row) of the RGBA
 // texture holds coefficients col .. col + 3 of row `row` (src/gpu/mod.rs `upload_terrain`),
-// so one fetch reads one row of the 4 × 4 stencil.
+// so one fetch reads one row of the 4 × 4 stencil. A read-only storage texture (see there).
 
 struct TerrainSample {
     h: f32,
@@ -51,7 +51,7 @@ fn terrain_sample(u: f32, v: f32, hess: bool) -> TerrainSample {
     let bv = i32(iv);
     for (var a = 0; a < 4; a = a + 1) {
         // One row of four coefficients along y, in one fetch.
-        let row = textureLoad(terrain_tex, vec2<i32>(bv, bu + a), 0);
+        let row = textureLoad(terrain_tex, vec2<i32>(bv, bu + a));
         let r0 = dot(wv, row);
         let r1 = dot(dwv, row);
         s.h = s.h + wu[a] * r0;

@@ -176,10 +176,10 @@ impl GpuContext {
                 wgpu::BindGroupLayoutEntry {
                     binding: 1,
                     visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    ty: wgpu::BindingType::StorageTexture {
+                        access: wgpu::StorageTextureAccess::ReadOnly,
+                        format: wgpu::TextureFormat::Rgba32Float,
                         view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
                     },
                     count: None,
                 },
@@ -288,7 +288,10 @@ impl GpuContext {
     /// Uploads the B-spline coefficients as an RGBA32F texture whose texel (col, row) holds
     /// coefficients col..col+4 of padded row `row`: one fetch per row of a 4 × 4 stencil
     /// instead of four (on llvmpipe each fetch is a call into the texture function, and four
-    /// times fewer of them made LTP over hills ~2.5× faster). 16 bytes per grid sample.
+    /// times fewer of them made LTP over hills ~2× faster). 16 bytes per grid sample. Bound
+    /// as a read-only storage texture: `textureLoad` on it takes llvmpipe's image path, 1.7×
+    /// faster again than the sampled-texture fetch (LTP over hills 8–10 → 14–16.5 M/s under
+    /// the same load); it is still a texture, with the same texels.
     fn upload_terrain(&mut self, pb: &Problem) -> Result<()> {
         let t = &pb.terrain;
         // Padded grid: (nx + 2) rows of (ny + 2) coefficients; a stencil starts at columns
@@ -322,7 +325,7 @@ impl GpuContext {
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
                 format: wgpu::TextureFormat::Rgba32Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::COPY_DST,
                 view_formats: &[],
             },
             wgpu::util::TextureDataOrder::LayerMajor,
