@@ -12,19 +12,24 @@ use crate::real::Real;
 /// [`LANES`](crate::extremal::LANES) candidates at a time ([`integrate_lanes`]); both give
 /// the scalar reference kernel's results bit for bit.
 pub fn evaluate<T: Real>(dy: &Dynamics<T>, geom: &StartGeometry, pop: &[Params], set: &Settings) -> Vec<Outcome> {
-    pop.par_chunks(64)
-        .flat_map_iter(|chunk| {
-            let y0s: Vec<_> = chunk.iter().map(|p| geom.initial_state::<T>(p, dy.form)).collect();
-            if crate::lanes::applies(dy) {
-                crate::lanes::integrate(dy, &y0s, set)
-            } else {
-                integrate_lanes(dy, &y0s, set)
-            }
-        })
-        .collect()
+    // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
+    // at the end (rayon concatenates per-chunk vectors), 288 bytes per candidate more.
+    let mut out = vec![Outcome::new(dy.n); pop.len()];
+    out.par_chunks_mut(CHUNK).zip(pop.par_chunks(CHUNK)).for_each(|(dst, chunk)| {
+        let y0s: Vec<_> = chunk.iter().map(|p| geom.initial_state::<T>(p, dy.form)).collect();
+        let r = if crate::lanes::applies(dy) {
+            crate::lanes::integrate(dy, &y0s, set)
+        } else {
+            integrate_lanes(dy, &y0s, set)
+        };
+        dst.copy_from_slice(&r);
+    });
+    out
 }
 
-/// Evaluates a population with the scalar reference kernel (one candidate at a time).
+/// Candidates per rayon task: four 16-lane blocks.
+const CHUNK: usize = 64;
+
 pub fn evaluate_scalar<T: Real>(
     dy: &Dynamics<T>,
     geom: &StartGeometry,

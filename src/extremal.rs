@@ -101,7 +101,8 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    fn new(n: usize) -> Self {
+    /// An empty outcome for `n` vehicles (status Ok, nothing flown yet).
+    pub(crate) fn new(n: usize) -> Self {
         Outcome {
             status: Status::Ok,
             n,

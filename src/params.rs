@@ -8,33 +8,41 @@ use crate::scenario::{Form, Model, Scenario, MAX_VEHICLES};
 use crate::terrain::Terrain;
 
 /// Compact parameters: costate shares on the simplex and initial headings (radians).
-/// Vehicle i starts with |λi|e = shares[i] · L0 / Vi.
+/// Vehicle i starts with |λi|e = share(i) · L0 / Vi. Only the first n − 1 shares are stored
+/// (the last is 1 − their sum), so a candidate is 64 bytes.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Params {
     pub n: usize,
-    pub shares: [f64; MAX_VEHICLES],
+    /// The first n − 1 shares.
+    pub shares: [f64; MAX_VEHICLES - 1],
     pub psi: [f64; MAX_VEHICLES],
 }
 
 impl Params {
     /// One vehicle: s = 1 and a heading.
     pub fn alone(psi: f64) -> Self {
-        let mut p = Params { n: 1, shares: [0.0; MAX_VEHICLES], psi: [0.0; MAX_VEHICLES] };
-        p.shares[0] = 1.0;
+        let mut p = Params { n: 1, shares: [0.0; MAX_VEHICLES - 1], psi: [0.0; MAX_VEHICLES] };
         p.psi[0] = psi;
         p
     }
     /// Two vehicles: shares (s, 1 − s).
     pub fn pair(s: f64, psi1: f64, psi2: f64) -> Self {
-        let mut p = Params { n: 2, shares: [0.0; MAX_VEHICLES], psi: [0.0; MAX_VEHICLES] };
+        let mut p = Params { n: 2, shares: [0.0; MAX_VEHICLES - 1], psi: [0.0; MAX_VEHICLES] };
         p.shares[0] = s;
-        p.shares[1] = 1.0 - s;
         p.psi[0] = psi1;
         p.psi[1] = psi2;
         p
     }
     pub fn s(&self) -> f64 {
-        self.shares[0]
+        self.share(0)
+    }
+    /// Vehicle i's costate share; the last vehicle's is 1 − the others' (one vehicle: 1).
+    pub fn share(&self, i: usize) -> f64 {
+        if i + 1 < self.n {
+            self.shares[i]
+        } else {
+            1.0 - self.shares[..self.n.saturating_sub(1)].iter().sum::<f64>()
+        }
     }
 
     /// Checks shares and headings; a message names the bad one.
@@ -102,7 +110,7 @@ impl StartGeometry {
 
     /// Initial costate λi (horizontal components) of vehicle i.
     pub fn costate(&self, p: &Params, i: usize) -> [f64; 2] {
-        let m = p.shares[i] * self.l0 / self.speed[i];
+        let m = p.share(i) * self.l0 / self.speed[i];
         let (a, b) = (-m * p.psi[i].cos(), -m * p.psi[i].sin());
         // Solve (λ·e1, λ·e2) = (a, b); e1 = (e1x, 0).
         let (e1, e2) = (self.e1[i], self.e2[i]);
@@ -176,5 +184,19 @@ impl StartGeometry {
         }
         debug_assert_eq!(y[C1], T::zero());
         y
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The host memory a candidate costs beyond its result (issue: ≤ 64 bytes) is its Params.
+    #[test]
+    fn a_candidate_is_64_bytes_and_the_last_share_closes_the_simplex() {
+        assert_eq!(std::mem::size_of::<Params>(), 64);
+        let p = Params::pair(0.3, 0.1, 0.2);
+        assert_eq!((p.share(0), p.share(1)), (0.3, 1.0 - 0.3));
+        assert_eq!(Params::alone(0.5).share(0), 1.0);
     }
 }
