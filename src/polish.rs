@@ -4,9 +4,10 @@
 //! The unknowns are (s, ψ1, ψ2) and the misses are two equations, so the hitting extremals
 //! form curves in the box; coordinated arrival adds a third equation and leaves points. On a
 //! curve the selected cost (c1 for `--select paper`, J for `--select cost`) is minimised by
-//! nonlinear conjugate gradient (argmin: Polak–Ribière, More–Thuente line search under the
+//! nonlinear conjugate gradient (argmin: Polak–Ribière (PR+), More–Thuente line search under the
 //! strong Wolfe conditions) over the coordinates of the curve's tangent space; every cost
-//! evaluation first shoots (Gauss–Newton) back onto the targets, so every point CG looks at
+//! evaluation first corrects its point back onto the targets (chord steps, Gauss–Newton as the
+//! fallback), so every point CG looks at
 //! hits both targets to 1e-8 ft and the cost it sees is the exact c1 or J, not a penalty
 //! mixture. The tangent space is re-taken where CG stops until it no longer moves.
 //!
@@ -394,7 +395,7 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polish
         chart.basis *= (TRUST / slope).sqrt();
         let dims = chart.dims();
         let problem = OnManifold { pb, select, active, chart, evals: &counted, best: &best };
-        // One cycle of Polak–Ribière (`dims` iterations, then the chart is re-taken, which
+        // One cycle of Polak–Ribière+ (`dims` iterations, then the chart is re-taken, which
         // restarts it: on a curve this is steepest descent with a Wolfe line search, which
         // with a fresh tangent each step is all 1-D needs).
         let solver = NonlinearConjugateGradient::new(MoreThuenteLineSearch::new(), PolakRibierePlus::new())
