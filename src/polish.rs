@@ -7,9 +7,8 @@
 //! nonlinear conjugate gradient (argmin: Polak–Ribière (PR+), More–Thuente line search under the
 //! strong Wolfe conditions) over the coordinates of the curve's tangent space; every cost
 //! evaluation first corrects its point back onto the targets (chord steps, Gauss–Newton as the
-//! fallback), so every point CG looks at
-//! hits both targets to 1e-8 ft and the cost it sees is the exact c1 or J, not a penalty
-//! mixture. The tangent space is re-taken where CG stops until it no longer moves.
+//! fallback), so every point CG looks at hits both targets to 1e-8 ft and the cost it sees is
+//! the exact c1 or J, not a penalty mixture. The tangent space is re-taken where CG stops until it no longer moves.
 //!
 //! Inequalities (minimum separation, "vehicle 2 no later") are handled by an active set: a
 //! violated one becomes one more equation (held a hair inside: 1e-3 ft, 1e-4 s) and the
