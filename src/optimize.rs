@@ -13,9 +13,9 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::Result;
 use crate::evaluator::Evaluator;
 use crate::extremal::{Outcome, Status};
-use crate::polish::{polish, screen, shoot, ROUNDS};
-pub use crate::polish::evaluate_f64;
 use crate::params::Params;
+pub use crate::polish::evaluate_f64;
+use crate::polish::{polish, screen, shoot, ROUNDS};
 use crate::problem::Problem;
 
 /// How the answer is chosen among feasible hitting extremals.
@@ -165,10 +165,9 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
     // minority basin holding the optimum is not swept away by a larger one (case 1 has two,
     // J 48.35 and 52.44; one panmictic population kept only one of them in 4 seeds of 10).
     let islands = opts.islands.clamp(1, (size / 32).max(1));
-    let island_of = |k: usize| k * islands / size;
-    let bounds: Vec<(usize, usize)> = (0..islands)
-        .map(|i| ((0..size).find(|&k| island_of(k) == i).unwrap(), (0..size).rfind(|&k| island_of(k) == i).unwrap() + 1))
-        .collect();
+    // Island i holds candidates ⌈i·size/islands⌉ .. ⌈(i+1)·size/islands⌉.
+    let start = |i: usize| (i * size).div_ceil(islands);
+    let bounds: Vec<(usize, usize)> = (0..islands).map(|i| (start(i), start(i + 1))).collect();
     // Each island's members, scored and sorted best first.
     let mut ranked: Vec<Vec<(f64, Vec<f64>)>> = Vec::new();
     let mut coarse = pb.clone();

@@ -243,8 +243,7 @@ impl Chart {
         let eig = (jac.transpose() * &jac).symmetric_eigen();
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-        let cols: Vec<DVector<f64>> =
-            order[..n - m].iter().map(|&k| eig.eigenvectors.column(k).into_owned()).collect();
+        let cols: Vec<DVector<f64>> = order[..n - m].iter().map(|&k| eig.eigenvectors.column(k).into_owned()).collect();
         Some(Chart { base: x.to_vec(), basis: DMatrix::from_columns(&cols), pinv })
     }
 
@@ -420,4 +419,3 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polish
     }
     Polished { params: from_genes(&at.x), outcome: at.outcome, evaluations: evals, hit: true, active }
 }
-

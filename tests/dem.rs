@@ -564,8 +564,16 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
         )
         .unwrap();
         let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
-        let opts =
-            Options { seed: 2, population: 1024, generations: 6, select: Select::Paper, polish: 2, ga_coarsen: 8, islands: 8, screen: 16 };
+        let opts = Options {
+            seed: 2,
+            population: 1024,
+            generations: 6,
+            select: Select::Paper,
+            polish: 2,
+            ga_coarsen: 8,
+            islands: 8,
+            screen: 16,
+        };
         let r = plan(&pb, &mut ev, &opts, |_| {}).unwrap();
         let o = &r.outcome;
         assert!(r.feasible, "{model:?}: {o:?}");
