@@ -90,9 +90,9 @@ pub fn screen(pb: &Problem, x: &[f64], select: Select) -> (Option<(f64, Vec<f64>
 
 /// The inequalities held as equations.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Active {
-    pub separation: bool,
-    pub order: bool,
+struct Active {
+    separation: bool,
+    order: bool,
 }
 
 /// The equations of the hitting extremals: signed misses (ft), the coordinated-arrival gap
@@ -343,9 +343,6 @@ pub struct Polished {
     pub params: Params,
     pub outcome: Outcome,
     pub evaluations: u64,
-    /// Whether the candidate reached the hitting manifold at all.
-    pub hit: bool,
-    pub active: Active,
 }
 
 /// Shoots a candidate onto the hitting manifold and minimises the selected cost along it
@@ -353,13 +350,7 @@ pub struct Polished {
 pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polished {
     let mut evals = 0u64;
     let mut active = Active::default();
-    let unpolished = |evals| Polished {
-        params: *p,
-        outcome: evaluate_f64(pb, p),
-        evaluations: evals + 1,
-        hit: false,
-        active: Active::default(),
-    };
+    let unpolished = |evals| Polished { params: *p, outcome: evaluate_f64(pb, p), evaluations: evals + 1 };
     let Some(mut at) = shoot_to(pb, &genes(p), active, 30, &mut evals) else { return unpolished(evals) };
     for _round in 0..rounds {
         if evals > EVAL_BUDGET {
@@ -414,8 +405,8 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polish
     // A last check: an inequality broken by the final step.
     if let Some(more) = violated(pb, &at.outcome, active) {
         if let Some(h) = shoot_to(pb, &at.x, more, 30, &mut evals) {
-            (at, active) = (h, more);
+            at = h;
         }
     }
-    Polished { params: from_genes(&at.x), outcome: at.outcome, evaluations: evals, hit: true, active }
+    Polished { params: from_genes(&at.x), outcome: at.outcome, evaluations: evals }
 }
