@@ -263,6 +263,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         Progress::Polish(k, n) => {
             if k == 0 {
                 bar.set_prefix("polish");
+                bar.set_message("along the hitting curve");
                 bar.set_length(n as u64);
             }
             bar.set_position(k as u64);

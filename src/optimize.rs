@@ -144,7 +144,12 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Runs the GA and the polish; deterministic for a seed on a backend.
-pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl FnMut(Progress)) -> Result<Plan> {
+pub fn plan(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    mut progress: impl FnMut(Progress) + Send,
+) -> Result<Plan> {
     let n = pb.scenario.vehicles.len();
     let dims = if n == 1 { 1 } else { 3 };
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
@@ -275,18 +280,23 @@ pub fn plan(pb: &Problem, ev: &mut Evaluator, opts: &Options, mut progress: impl
     }
     // Each seed is shot and polished independently, in parallel; the results are taken in
     // seed order, so the answer does not depend on the thread count.
+    // Progress is reported as each polish finishes (from whichever thread ran it).
     progress(Progress::Polish(0, seeds.len()));
     let polished: Vec<(Params, Outcome, u64)> = {
         use rayon::prelude::*;
+        let done = std::sync::Mutex::new((0usize, &mut progress));
         seeds
             .par_iter()
             .map(|g| {
                 let r = polish(pb, &from_genes(g), opts.select, ROUNDS);
+                let mut d = done.lock().unwrap_or_else(|e| e.into_inner());
+                d.0 += 1;
+                let k = d.0;
+                (d.1)(Progress::Polish(k, seeds.len()));
                 (r.params, r.outcome, r.evaluations)
             })
             .collect()
     };
-    progress(Progress::Polish(seeds.len(), seeds.len()));
     let mut best: Option<(f64, Params, Outcome)> = None;
     for (p, o, e) in polished {
         evaluations += e;
