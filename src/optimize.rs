@@ -15,7 +15,7 @@ use crate::evaluator::Evaluator;
 use crate::extremal::{Outcome, Status};
 use crate::params::Params;
 pub use crate::polish::evaluate_f64;
-use crate::polish::{polish, screen, shoot, ROUNDS};
+use crate::polish::{polish, screen, selected_cost, shoot, ROUNDS};
 use crate::problem::Problem;
 
 /// How the answer is chosen among feasible hitting extremals.
@@ -66,9 +66,23 @@ pub struct Plan {
     pub history: Vec<f64>,
 }
 
-/// The smooth objective the GA ranks by and CG polishes: squared misses (ft²), the shortfall
-/// of separation, coordinated-arrival and ordering terms, plus the selected cost. Outcomes
-/// that did not arrive get a large constant plus their misses, so the GA still sees a slope.
+/// How far an outcome falls short of the inequalities (PROBLEM.md §8 and the scenario's
+/// order): (separation below the required minimum, length units; vehicle 2's arrival after
+/// vehicle 1's, seconds). Both 0 when met, and for one vehicle.
+pub(crate) fn shortfalls(pb: &Problem, o: &Outcome) -> (f64, f64) {
+    let rq = &pb.scenario.requirements;
+    if o.n < 2 {
+        return (0.0, 0.0);
+    }
+    let short = (rq.min_separation - o.min_separation).max(0.0);
+    let late = if rq.second_no_later { (o.arrival[1] - o.arrival[0]).max(0.0) } else { 0.0 };
+    (short, late)
+}
+
+/// The objective the GA ranks by: misses (linear plus a small quadratic part), the
+/// separation shortfall, coordinated-arrival and ordering terms, plus the selected cost.
+/// Outcomes that did not arrive get a large constant plus their misses, so the GA still sees
+/// a slope.
 pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
     let rq = &pb.scenario.requirements;
     let n = o.n;
@@ -82,21 +96,15 @@ pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
     // misses, which cut the flight short and so carry a small cost, ranked last.
     let mut f: f64 = o.miss[..n].iter().map(|m| m + 0.01 * m * m).sum();
     if n > 1 {
-        let short = (rq.min_separation - o.min_separation).max(0.0);
+        let (short, late) = shortfalls(pb, o);
         f += 100.0 * short * short;
         if let Some(gap) = rq.arrival_gap {
             let g = o.arrival[1] - o.arrival[0] - gap;
             f += 1e4 * g * g;
         }
-        if rq.second_no_later {
-            let late = (o.arrival[1] - o.arrival[0]).max(0.0);
-            f += 1e4 * late * late;
-        }
+        f += 1e4 * late * late;
     }
-    f + match select {
-        Select::Paper => o.c1,
-        Select::Cost => o.c1 + o.c2,
-    }
+    f + selected_cost(o, select)
 }
 
 /// Whether an outcome meets the scenario's requirements (§8).

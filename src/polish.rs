@@ -27,7 +27,7 @@ use argmin::solver::linesearch::MoreThuenteLineSearch;
 use nalgebra::{DMatrix, DVector};
 
 use crate::extremal::{integrate, Outcome, Status};
-use crate::optimize::{from_genes, genes, Select};
+use crate::optimize::{from_genes, genes, shortfalls, Select};
 use crate::params::Params;
 use crate::problem::Problem;
 
@@ -69,14 +69,8 @@ pub fn selected_cost(o: &Outcome, select: Select) -> f64 {
 
 /// The selected cost with inactive inequalities charged quadratically (1e4 per ft² or s²).
 fn charged_cost(pb: &Problem, o: &Outcome, select: Select) -> f64 {
-    let rq = &pb.scenario.requirements;
-    let mut f = selected_cost(o, select);
-    if o.n > 1 {
-        let short = (rq.min_separation - o.min_separation).max(0.0);
-        let late = if rq.second_no_later { (o.arrival[1] - o.arrival[0]).max(0.0) } else { 0.0 };
-        f += 1e4 * (short * short + late * late);
-    }
-    f
+    let (short, late) = shortfalls(pb, o);
+    selected_cost(o, select) + 1e4 * (short * short + late * late)
 }
 
 /// Screening of a GA candidate: shot onto the hitting manifold (at whatever dt `pb` has),
@@ -120,14 +114,11 @@ fn residuals(pb: &Problem, o: &Outcome, active: Active) -> Option<Vec<f64>> {
 
 /// An inequality the outcome breaks that is not yet active.
 fn violated(pb: &Problem, o: &Outcome, active: Active) -> Option<Active> {
-    let rq = &pb.scenario.requirements;
-    if o.n < 2 {
-        return None;
-    }
-    if !active.separation && o.min_separation < rq.min_separation {
+    let (short, late) = shortfalls(pb, o);
+    if !active.separation && short > 0.0 {
         return Some(Active { separation: true, ..active });
     }
-    if !active.order && rq.second_no_later && o.arrival[1] > o.arrival[0] {
+    if !active.order && late > 0.0 {
         return Some(Active { order: true, ..active });
     }
     None
