@@ -155,24 +155,30 @@ fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples
 /// fault; that lane's values are then meaningless (a lane off the grid is sampled at the
 /// nearest grid point and discarded).
 #[inline(always)]
-fn eval<T: Real>(dy: &Dynamics<T>, act: &Act, y: &[V<T>; NS], d: &mut [V<T>; NS], fault: &mut [bool; L]) {
-    match (dy.model == Model::Ltp, dy.needs_slope) {
-        (false, false) => eval_impl::<T, false, false>(dy, act, y, d, fault),
-        (false, true) => eval_impl::<T, false, true>(dy, act, y, d, fault),
-        (true, false) => eval_impl::<T, true, false>(dy, act, y, d, fault),
-        (true, true) => eval_impl::<T, true, true>(dy, act, y, d, fault),
-    }
-}
-
-#[inline(always)]
-fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool>(
+fn eval<T: Real, const N: usize>(
     dy: &Dynamics<T>,
     act: &Act,
     y: &[V<T>; NS],
     d: &mut [V<T>; NS],
     fault: &mut [bool; L],
 ) {
-    let n = dy.n;
+    match (dy.model == Model::Ltp, dy.needs_slope) {
+        (false, false) => eval_impl::<T, false, false, N>(dy, act, y, d, fault),
+        (false, true) => eval_impl::<T, false, true, N>(dy, act, y, d, fault),
+        (true, false) => eval_impl::<T, true, false, N>(dy, act, y, d, fault),
+        (true, true) => eval_impl::<T, true, true, N>(dy, act, y, d, fault),
+    }
+}
+
+#[inline(always)]
+fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool, const N: usize>(
+    dy: &Dynamics<T>,
+    act: &Act,
+    y: &[V<T>; NS],
+    d: &mut [V<T>; NS],
+    fault: &mut [bool; L],
+) {
+    let n = N;
     let zero = T::zero();
     let one = T::one();
     let h0 = T::c(dy.terrain.heights[0]);
@@ -279,8 +285,8 @@ fn slots(n: usize) -> impl Iterator<Item = usize> {
 /// One plain step of every lane (mirrors `rk4_into` and the right-hand side at its end,
 /// then `Flight::has_event`); `plain[l]` comes back true where the lane's step is plain.
 #[inline(always)]
-fn step<T: Real>(dy: &Dynamics<T>, set: &Settings, act: &Act, b: &mut Block<T>, plain: &mut [bool; L]) {
-    let n = dy.n;
+fn step<T: Real, const N: usize>(dy: &Dynamics<T>, set: &Settings, act: &Act, b: &mut Block<T>, plain: &mut [bool; L]) {
+    let n = N;
     let h = T::c(set.dt);
     let half = h * T::c(0.5);
     let two = T::c(2.0);
@@ -291,7 +297,7 @@ fn step<T: Real>(dy: &Dynamics<T>, set: &Settings, act: &Act, b: &mut Block<T>, 
             b.ys[j][l] = b.y[j][l] + half * b.k[j][l];
         }
     }
-    eval(dy, act, &b.ys, &mut b.e, &mut fault);
+    eval::<T, N>(dy, act, &b.ys, &mut b.e, &mut fault);
     for w in [half, h] {
         for j in slots(n) {
             for l in 0..L {
@@ -299,7 +305,7 @@ fn step<T: Real>(dy: &Dynamics<T>, set: &Settings, act: &Act, b: &mut Block<T>, 
                 b.ys[j][l] = b.y[j][l] + w * b.e[j][l];
             }
         }
-        eval(dy, act, &b.ys, &mut b.e, &mut fault);
+        eval::<T, N>(dy, act, &b.ys, &mut b.e, &mut fault);
     }
     let sixth = h / T::c(6.0);
     for j in slots(n) {
@@ -307,7 +313,7 @@ fn step<T: Real>(dy: &Dynamics<T>, set: &Settings, act: &Act, b: &mut Block<T>, 
             b.y1[j][l] = b.y[j][l] + sixth * (b.acc[j][l] + b.e[j][l]);
         }
     }
-    eval(dy, act, &b.y1, &mut b.k1, &mut fault);
+    eval::<T, N>(dy, act, &b.y1, &mut b.k1, &mut fault);
     // Events, as `Flight::has_event`.
     let rc2 = T::c(set.capture_radius * set.capture_radius);
     let rcol = T::c(set.collision_radius);
@@ -373,7 +379,20 @@ pub fn integrate<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>], s
             return unsafe { integrate_avx2(dy, y0s, set) };
         }
     }
-    integrate_generic(dy, y0s, set)
+    by_vehicles(dy, y0s, set)
+}
+
+/// The kernel monomorphised on the number of vehicles, so every loop over vehicles and
+/// slots has constant bounds (unrolled, the state kept in registers where it fits).
+#[inline(always)]
+fn by_vehicles<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>], set: &Settings) -> Vec<Outcome> {
+    match dy.n {
+        1 => integrate_generic::<T, 1>(dy, y0s, set),
+        2 => integrate_generic::<T, 2>(dy, y0s, set),
+        3 => integrate_generic::<T, 3>(dy, y0s, set),
+        4 => integrate_generic::<T, 4>(dy, y0s, set),
+        n => unreachable!("{n} vehicles: the scenario loader caps them at {MAX_VEHICLES}"),
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -383,19 +402,23 @@ unsafe fn integrate_avx512<T: Real>(
     y0s: &[crate::dynamics::State<T>],
     set: &Settings,
 ) -> Vec<Outcome> {
-    integrate_generic(dy, y0s, set)
+    by_vehicles(dy, y0s, set)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx")]
 unsafe fn integrate_avx2<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>], set: &Settings) -> Vec<Outcome> {
-    integrate_generic(dy, y0s, set)
+    by_vehicles(dy, y0s, set)
 }
 
 #[inline(always)]
-fn integrate_generic<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>], set: &Settings) -> Vec<Outcome> {
-    debug_assert!(applies(dy));
-    let n = dy.n;
+fn integrate_generic<T: Real, const N: usize>(
+    dy: &Dynamics<T>,
+    y0s: &[crate::dynamics::State<T>],
+    set: &Settings,
+) -> Vec<Outcome> {
+    debug_assert!(applies(dy) && dy.n == N);
+    let n = N;
     let mut out: Vec<Option<Outcome>> = vec![None; y0s.len()];
     let mut next = 0usize;
     let mut b = Block::<T>::new();
@@ -467,7 +490,7 @@ fn integrate_generic<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>
                 && set.t_max - (acc.t_base[l] + acc.since[l] as f64 * set.dt) >= set.dt;
         }
         if plain.iter().any(|&p| p) {
-            step(dy, set, &acc.act, &mut b, &mut plain);
+            step::<T, N>(dy, set, &acc.act, &mut b, &mut plain);
         }
         // Lanes with something else to do: their flight takes the state before this step.
         for l in 0..L {
@@ -510,8 +533,11 @@ fn integrate_generic<T: Real>(dy: &Dynamics<T>, y0s: &[crate::dynamics::State<T>
                 }
             }
         }
-        std::mem::swap(&mut b.y, &mut b.y1);
-        std::mem::swap(&mut b.k, &mut b.k1);
+        // The step's end becomes the next start (only the slots in use).
+        for j in slots(n) {
+            b.y[j] = b.y1[j];
+            b.k[j] = b.k1[j];
+        }
         for l in 0..L {
             acc.since[l] += 1;
             acc.steps[l] += 1;

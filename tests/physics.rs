@@ -464,13 +464,19 @@ fn leaving_the_grid_is_reported() {
 
 /// The lane-interleaved CPU kernel (the batch path) gives the scalar kernel's results bit for
 /// bit, in both precisions, on case 1 (arrivals, close passes, collisions), LTP over hills
-/// (terrain, leaving the grid) and the paper form (singular candidates).
+/// (terrain, leaving the grid), the paper form (singular candidates), and one, three and four
+/// vehicles (the kernel is compiled once per vehicle count).
 #[test]
 fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
+    let three = format!("{HILLS_LTP}[[vehicles]]\nstart = [1100.0, 1700.0]\ntarget = [600.0, 300.0]\nspeed = 85.0\n");
+    let four = format!("{three}[[vehicles]]\nstart = [300.0, 1600.0]\ntarget = [1200.0, 500.0]\nspeed = 95.0\n");
     let cases = [
         common::load("collision-avoidance", Default::default()),
         hills(),
         common::load("collision-avoidance", Overrides { form: Some(noe::scenario::Form::Paper), ..Default::default() }),
+        from_text(ONE_FLAT, Overrides::default()),
+        from_text(&three, Overrides::default()),
+        from_text(&four, Overrides::default()),
     ];
     for pb in &cases {
         // 203 candidates: not a multiple of the lane count, so lanes run empty at the end.
