@@ -15,7 +15,8 @@ pub fn evaluate<T: Real>(dy: &Dynamics<T>, geom: &StartGeometry, pop: &[Params],
     // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
     // at the end (rayon concatenates per-chunk vectors), 288 bytes per candidate more.
     let mut out = vec![Outcome::new(dy.n); pop.len()];
-    out.par_chunks_mut(CHUNK).zip(pop.par_chunks(CHUNK)).for_each(|(dst, chunk)| {
+    let chunk = chunk_len(pop.len(), rayon::current_num_threads());
+    out.par_chunks_mut(chunk).zip(pop.par_chunks(chunk)).for_each(|(dst, chunk)| {
         let y0s: Vec<_> = chunk.iter().map(|p| geom.initial_state::<T>(p, dy.form)).collect();
         let r = if crate::lanes::applies(dy) {
             crate::lanes::integrate(dy, &y0s, set)
@@ -27,8 +28,18 @@ pub fn evaluate<T: Real>(dy: &Dynamics<T>, geom: &StartGeometry, pop: &[Params],
     out
 }
 
-/// Candidates per rayon task: four 16-lane blocks.
-const CHUNK: usize = 64;
+/// Candidates per rayon task. A block of lanes idles at the end of its chunk until the
+/// chunk's longest flight lands, so long chunks keep the lanes full (each lane flies ~chunk/16
+/// candidates in a row); eight tasks per thread keep the threads balanced. The results do not
+/// depend on it (every lane gives the scalar kernel's bits).
+fn chunk_len(candidates: usize, threads: usize) -> usize {
+    let per_task = candidates / (8 * threads.max(1));
+    per_task.clamp(MIN_CHUNK, MAX_CHUNK).next_multiple_of(crate::lanes::L)
+}
+
+/// Four 16-lane blocks at least; at most 128 candidates per lane.
+const MIN_CHUNK: usize = 64;
+const MAX_CHUNK: usize = 2048;
 
 pub fn evaluate_scalar<T: Real>(
     dy: &Dynamics<T>,

@@ -88,26 +88,34 @@ fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples
     let vmax = T::c((t.ny - 1) as f64);
     let py = t.ny + 2;
     let c = T::coeffs(t);
-    let (mut tu, mut tv, mut base) = ([zero; L], [zero; L], [0usize; L]);
+    // 32-bit indices keep the index arithmetic in vector registers (`Terrain::from_grid`
+    // caps the padded grid below 2³¹ coefficients and 2²³ a side; asserted below per lane).
+    let py32 = py as u32;
+    let (mut tu, mut tv, mut base) = ([zero; L], [zero; L], [0u32; L]);
     for l in 0..L {
         let iu = u[l].floor().min(umax - one);
         let iv = v[l].floor().min(vmax - one);
         tu[l] = u[l] - iu;
         tv[l] = v[l] - iv;
-        base[l] = iu.to_f64() as usize * py + iv.to_f64() as usize;
+        // iu, iv are whole numbers in [0, nx − 2] × [0, ny − 2] (u, v were clamped to the grid).
+        base[l] = iu.whole_to_u32().wrapping_mul(py32).wrapping_add(iv.whole_to_u32());
     }
-    // Padded index of coefficient (iu − 1 + a, iv − 1 + b) is (iu + a)·py + (iv + b).
-    let mut cf = [[zero; L]; 16];
-    // One bounds check per lane for the whole 4 × 4 block (its last element has the largest
-    // index), then unchecked loads: this gather is the kernel's hottest loop over terrain
-    // (5 % faster than a checked row slice per a).
+    // Padded index of coefficient (iu − 1 + a, iv − 1 + b) is (iu + a)·py + (iv + b). One
+    // bounds check for the whole block (each lane's 4 × 4 block ends at base + 3·py + 3),
+    // then unchecked loads, coefficient by coefficient across the lanes (a gather).
+    let last = c.len() as u64;
+    let mut ok = true;
     for l in 0..L {
-        let b0 = base[l];
-        assert!(b0 + 3 * py + 3 < c.len());
-        for a in 0..4 {
-            for b in 0..4 {
-                // SAFETY: b0 + a·py + b ≤ b0 + 3·py + 3 < c.len(), asserted above.
-                cf[4 * a + b][l] = unsafe { *c.get_unchecked(b0 + a * py + b) };
+        ok &= (base[l] as u64 + 3 * py as u64 + 3) < last;
+    }
+    assert!(ok, "terrain sample outside the coefficient grid");
+    let mut cf = [[zero; L]; 16];
+    for a in 0..4 {
+        for b in 0..4 {
+            let off = a * py + b;
+            for l in 0..L {
+                // SAFETY: base[l] + off ≤ base[l] + 3·py + 3 < c.len(), asserted above.
+                cf[4 * a + b][l] = unsafe { *c.get_unchecked(base[l] as usize + off) };
             }
         }
     }
@@ -178,36 +186,52 @@ fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool, const N: usize>(
     d: &mut [V<T>; NS],
     fault: &mut [bool; L],
 ) {
-    let n = N;
     let zero = T::zero();
     let one = T::one();
-    let h0 = T::c(dy.terrain.heights[0]);
     let umax = T::c((dy.terrain.nx - 1) as f64);
     let vmax = T::c((dy.terrain.ny - 1) as f64);
-    let mut mask = [zero; L];
-    let mut dl = [[[zero; L]; 2]; MAX_VEHICLES];
-    for i in 0..n {
-        let v = dy.speed[i];
-        // Grid coordinates (as `Dynamics::terrain_at`), then the terrain of every lane.
-        let (mut uc, mut wc, mut inside) = ([zero; L], [zero; L], [false; L]);
-        for l in 0..L {
-            let u = dy.start_grid[i][0] + y[4 * i][l] * dy.inv_dx;
-            let w = dy.start_grid[i][1] + y[4 * i + 1][l] * dy.inv_dy;
-            inside[l] = (u >= zero) & (u <= umax) & (w >= zero) & (w <= vmax);
-            uc[l] = if inside[l] { u } else { u.max(zero).min(umax) };
-            wc[l] = if inside[l] { w } else { w.max(zero).min(vmax) };
+    // The flat sample of `Dynamics::terrain_rhs`.
+    let flat = TerrainSample { h: T::c(dy.terrain.heights[0]), ..Default::default() };
+    // Grid coordinates (as `Dynamics::terrain_at`).
+    let grid = |i: usize, l: usize| {
+        let u = dy.start_grid[i][0] + y[4 * i][l] * dy.inv_dx;
+        let w = dy.start_grid[i][1] + y[4 * i + 1][l] * dy.inv_dy;
+        let inside = (u >= zero) & (u <= umax) & (w >= zero) & (w <= vmax);
+        (u, w, inside)
+    };
+    // The terrain under every lane (a lane off the grid at its nearest grid point): a
+    // gather, lane by lane, before the vector loop.
+    let mut tl: [Samples<T>; N] = std::array::from_fn(|_| Samples::flat(flat.h));
+    if TERRAIN {
+        for i in 0..N {
+            let (mut uc, mut wc) = ([zero; L], [zero; L]);
+            for l in 0..L {
+                let (u, w, inside) = grid(i, l);
+                uc[l] = if inside { u } else { u.max(zero).min(umax) };
+                wc[l] = if inside { w } else { w.max(zero).min(vmax) };
+            }
+            tl[i] = sample::<T, LTP>(dy.terrain, &uc, &wc);
         }
-        let tl = if TERRAIN { sample::<T, LTP>(dy.terrain, &uc, &wc) } else { Samples::flat(h0) };
-        for l in 0..L {
+    }
+    let two_w = T::c(2.0) * dy.w;
+    // One loop over the lanes with every vehicle and pair unrolled inside, so the whole
+    // right-hand side stays in vector registers (separate loops per quantity went through
+    // memory between them: 15 % slower).
+    for l in 0..L {
+        let mut mask = zero;
+        let mut dl = [[zero; 2]; N];
+        let mut flt = fault[l];
+        for i in 0..N {
+            let v = dy.speed[i];
+            let (_, _, inside) = grid(i, l);
             let (lx, ly) = (y[4 * i + 2][l], y[4 * i + 3][l]);
-            let inside = inside[l];
-            let ts = tl.at(l);
+            let ts = if TERRAIN { tl[i].at(l) } else { flat };
             let on = act[i][l];
             // An arrived vehicle is skipped by the scalar kernel: no mask term, no fault, a
             // zero right-hand side. Here it is computed and discarded (a select), so the
             // flying lanes' arithmetic is the scalar kernel's.
-            let m = mask[l] + (ts.h - dy.h_ref) * dy.inv_h_scale;
-            mask[l] = if on { m } else { mask[l] };
+            let m = mask + (ts.h - dy.h_ref) * dy.inv_h_scale;
+            mask = if on { m } else { mask };
             let (p, q) = (ts.hx, ts.hy);
             let (e1, e2) = if LTP {
                 let a1 = (one + p * p).sqrt();
@@ -219,7 +243,7 @@ fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool, const N: usize>(
             let a = lx * e1[0] + ly * e1[1];
             let b = lx * e2[0] + ly * e2[1];
             let m2 = a * a + b * b;
-            fault[l] |= on & (!inside | !(m2 > zero) | !m2.is_finite());
+            flt |= on & (!inside | !(m2 > zero) | !m2.is_finite());
             let inv_m = one / m2.sqrt();
             let (c, s) = (-a * inv_m, -b * inv_m);
             let mut g = [-dy.k * p * dy.inv_h_scale, -dy.k * q * dy.inv_h_scale];
@@ -229,50 +253,35 @@ fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool, const N: usize>(
             }
             d[4 * i][l] = if on { v * (c * e1[0] + s * e2[0]) } else { zero };
             d[4 * i + 1][l] = if on { v * (c * e1[1] + s * e2[1]) } else { zero };
-            dl[i][0][l] = if on { g[0] } else { zero };
-            dl[i][1][l] = if on { g[1] } else { zero };
+            dl[i] = if on { g } else { [zero; 2] };
         }
-    }
-    // `Dynamics::collision_terms`, every pair flying.
-    let two_w = T::c(2.0) * dy.w;
-    let mut sum = [zero; L];
-    for i in 0..n {
-        for j in i + 1..n {
-            let off = dy.start_offset[i][j];
-            for l in 0..L {
+        // `Dynamics::collision_terms`, every pair flying; selects, not branches, so the loop
+        // stays vector code.
+        let mut sum = zero;
+        for i in 0..N {
+            for j in i + 1..N {
+                let off = dy.start_offset[i][j];
                 let on = act[i][l] & act[j][l];
                 let dx = off[0] + (y[4 * i][l] - y[4 * j][l]);
                 let dyy = off[1] + (y[4 * i + 1][l] - y[4 * j + 1][l]);
                 let dd = dx * dx + dyy * dyy;
                 let inv = one / dd;
                 let f = two_w * inv * inv;
-                let (s0, a0, a1, b0, b1) = (
-                    sum[l] + inv,
-                    dl[i][0][l] + f * dx,
-                    dl[i][1][l] + f * dyy,
-                    dl[j][0][l] - f * dx,
-                    dl[j][1][l] - f * dyy,
-                );
-                // Selects, not branches, so the loop stays vector code.
-                sum[l] = if on { s0 } else { sum[l] };
-                dl[i][0][l] = if on { a0 } else { dl[i][0][l] };
-                dl[i][1][l] = if on { a1 } else { dl[i][1][l] };
-                dl[j][0][l] = if on { b0 } else { dl[j][0][l] };
-                dl[j][1][l] = if on { b1 } else { dl[j][1][l] };
+                let (s0, a0, a1, b0, b1) =
+                    (sum + inv, dl[i][0] + f * dx, dl[i][1] + f * dyy, dl[j][0] - f * dx, dl[j][1] - f * dyy);
+                sum = if on { s0 } else { sum };
+                dl[i] = if on { [a0, a1] } else { dl[i] };
+                dl[j] = if on { [b0, b1] } else { dl[j] };
             }
         }
-    }
-    for i in 0..n {
-        for l in 0..L {
+        for i in 0..N {
             let on = act[i][l];
-            d[4 * i + 2][l] = if on { dl[i][0][l] } else { zero };
-            d[4 * i + 3][l] = if on { dl[i][1][l] } else { zero };
+            d[4 * i + 2][l] = if on { dl[i][0] } else { zero };
+            d[4 * i + 3][l] = if on { dl[i][1] } else { zero };
         }
-    }
-    for l in 0..L {
-        let time_and_mask = (one - dy.k) + dy.k * mask[l];
-        d[C1][l] = time_and_mask;
-        d[C2][l] = dy.w * sum[l];
+        d[C1][l] = (one - dy.k) + dy.k * mask;
+        d[C2][l] = dy.w * sum;
+        fault[l] = flt;
     }
 }
 
@@ -363,7 +372,28 @@ struct Acc {
     min_sep: [f64; L],
     since: [u64; L],
     steps: [u64; L],
-    t_base: [f64; L],
+    /// The last `since` at which a full dt still fits before t_max ([`plain_until`]).
+    until: [u64; L],
+}
+
+/// The largest `since` for which `Flight::step` takes a plain step, i.e. for which
+/// `t_max − (t_base + since·dt) ≥ dt` holds in f64 (the same expression, evaluated here
+/// once per hand-over instead of every step; it is monotone in `since`, so the search
+/// from the real-number estimate is exact). `None` when not even `since` qualifies.
+fn plain_until(t_base: f64, since: u64, set: &Settings) -> Option<u64> {
+    let fits = |k: u64| set.t_max - (t_base + k as f64 * set.dt) >= set.dt;
+    if !fits(since) {
+        return None;
+    }
+    let guess = ((set.t_max - t_base) / set.dt - 1.0).floor();
+    let mut k = if guess.is_finite() && guess > since as f64 { guess as u64 } else { since };
+    while k > since && !fits(k) {
+        k -= 1;
+    }
+    while fits(k + 1) {
+        k += 1;
+    }
+    Some(k)
 }
 
 /// Integrates candidates through the SoA kernel; results in input order.
@@ -428,8 +458,10 @@ fn integrate_generic<T: Real, const N: usize>(
         min_sep: [f64::INFINITY; L],
         since: [0; L],
         steps: [0; L],
-        t_base: [0.0; L],
+        until: [0; L],
     };
+    // Lanes that hold a candidate and may take plain steps (`until` valid).
+    let mut live = [false; L];
     let mut lanes: Vec<Lane<T>> = (0..L).map(|_| Lane::Empty).collect();
     // A benign state for lanes not in the block (heading defined, vehicles apart), so their
     // arithmetic stays ordinary numbers.
@@ -452,7 +484,8 @@ fn integrate_generic<T: Real, const N: usize>(
         acc.min_sep[l] = f.out.min_separation;
         acc.since[l] = f.since;
         acc.steps[l] = f.out.steps;
-        acc.t_base[l] = f.t_base;
+        acc.until[l] = plain_until(f.t_base, f.since, set).unwrap_or(0);
+        plain_until(f.t_base, f.since, set).is_some()
     };
     let park = |b: &mut Block<T>, acc: &mut Acc, l: usize| {
         for i in 0..MAX_VEHICLES {
@@ -463,8 +496,9 @@ fn integrate_generic<T: Real, const N: usize>(
             b.k[j][l] = T::zero();
         }
     };
-    // Puts the next candidate that does not finish at once into lane l.
-    let mut fill = |l: usize, b: &mut Block<T>, acc: &mut Acc, out: &mut Vec<Option<Outcome>>| -> Lane<T> {
+    // Puts the next candidate that does not finish at once into lane l (an emptied lane is
+    // parked once: with no vehicle active its state stays ordinary numbers).
+    let mut fill = |l: usize, b: &mut Block<T>, acc: &mut Acc, out: &mut Vec<Option<Outcome>>| -> (Lane<T>, bool) {
         while next < y0s.len() {
             let index = next;
             next += 1;
@@ -473,28 +507,29 @@ fn integrate_generic<T: Real, const N: usize>(
                 out[index] = Some(f.out);
                 continue;
             }
-            load(b, acc, l, &f);
-            return Lane::Block { index, flight: f };
+            let live = load(b, acc, l, &f);
+            return (Lane::Block { index, flight: f }, live);
         }
         park(b, acc, l);
-        Lane::Empty
+        (Lane::Empty, false)
     };
+    let mut occupied = [false; L];
     for l in 0..L {
-        lanes[l] = fill(l, &mut b, &mut acc, &mut out);
+        (lanes[l], live[l]) = fill(l, &mut b, &mut acc, &mut out);
+        occupied[l] = matches!(lanes[l], Lane::Block { .. });
     }
     let hf = set.dt;
-    while lanes.iter().any(|x| !matches!(x, Lane::Empty)) {
+    while occupied.iter().any(|&o| o) {
         let mut plain = [false; L];
         for l in 0..L {
-            plain[l] = matches!(lanes[l], Lane::Block { .. })
-                && set.t_max - (acc.t_base[l] + acc.since[l] as f64 * set.dt) >= set.dt;
+            plain[l] = live[l] & (acc.since[l] <= acc.until[l]);
         }
         if plain.iter().any(|&p| p) {
             step::<T, N>(dy, set, &acc.act, &mut b, &mut plain);
         }
         // Lanes with something else to do: their flight takes the state before this step.
         for l in 0..L {
-            if plain[l] {
+            if plain[l] | !occupied[l] {
                 continue;
             }
             if let Lane::Block { flight: f, .. } = &mut lanes[l] {
@@ -543,22 +578,20 @@ fn integrate_generic<T: Real, const N: usize>(
             acc.steps[l] += 1;
         }
         for l in 0..L {
-            if plain[l] {
+            if plain[l] | !occupied[l] {
                 continue;
             }
             let lane = std::mem::replace(&mut lanes[l], Lane::Empty);
-            let Lane::Block { index, flight: mut f } = lane else {
-                park(&mut b, &mut acc, l);
-                continue;
-            };
+            let Lane::Block { index, flight: mut f } = lane else { unreachable!("lane {l} is occupied") };
             f.step(dy, set, &mut ());
-            lanes[l] = if f.done {
+            (lanes[l], live[l]) = if f.done {
                 out[index] = Some(f.out);
                 fill(l, &mut b, &mut acc, &mut out)
             } else {
-                load(&mut b, &mut acc, l, &f);
-                Lane::Block { index, flight: f }
+                let live = load(&mut b, &mut acc, l, &f);
+                (Lane::Block { index, flight: f }, live)
             };
+            occupied[l] = matches!(lanes[l], Lane::Block { .. });
         }
     }
     out.into_iter().map(|o| o.expect("every candidate finishes")).collect()

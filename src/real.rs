@@ -7,6 +7,10 @@ pub trait Real: num_traits::Float + num_traits::FloatConst + Debug + Default + S
     /// Converts a constant; exact for f64, rounded to nearest for f32.
     fn c(x: f64) -> Self;
     fn to_f64(self) -> f64;
+    /// A whole number in [0, 2²³) as u32, by the float's bits (x + 2²³ puts x in the low
+    /// mantissa bits; 2⁵² for f64): unlike `as`, which saturates lane by lane in scalar
+    /// code, this stays vector code. Other inputs give some u32 (callers bound-check it).
+    fn whole_to_u32(self) -> u32;
     /// The terrain's B-spline coefficients stored in this precision.
     fn coeffs(t: &crate::terrain::Terrain) -> &[Self];
     const NAME: &'static str;
@@ -20,6 +24,10 @@ impl Real for f64 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn whole_to_u32(self) -> u32 {
+        (self + 4_503_599_627_370_496.0).to_bits() as u32
     }
     #[inline(always)]
     fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {
@@ -36,6 +44,10 @@ impl Real for f32 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    #[inline(always)]
+    fn whole_to_u32(self) -> u32 {
+        (self + 8_388_608.0).to_bits().wrapping_sub(0x4B00_0000)
     }
     #[inline(always)]
     fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {

@@ -121,6 +121,12 @@ impl Terrain {
                 "grid is {nx}×{ny} samples; at least 4×4 are needed for the cubic interpolant (make the region larger or the spacing smaller)"
             )));
         }
+        // The batch kernels index the padded coefficient grid with 32-bit integers.
+        if nx.max(ny) >= 1 << 23 || (nx + 2).saturating_mul(ny + 2) >= 1 << 31 {
+            return Err(Error::Terrain(format!(
+                "grid is {nx}×{ny} samples; at most 2³¹ padded samples and 2²³ a side are supported (use a coarser spacing or a smaller region)"
+            )));
+        }
         if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
             return Err(Error::Terrain(format!("grid spacing ({dx}, {dy}) must be positive and finite")));
         }
