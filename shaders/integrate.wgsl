@@ -7,7 +7,11 @@
 
 #import shared/types
 
-@group(0) @binding(0) var<uniform> P: Problem;
+@group(0) @binding(0) var<uniform> problem: Problem;
+// The problem, copied from the uniform buffer once at the top of `main`. llvmpipe reads a
+// uniform with one scalar load only outside all control flow; inside a loop or branch
+// every read becomes a bounds-checked 8-lane gather (the step loop had ~140 of them).
+var<private> P: Problem;
 @group(0) @binding(1) var terrain_tex: texture_storage_2d<rgba32float, read>;
 @group(0) @binding(2) var<storage, read> init: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> states: array<CandState>;
@@ -58,6 +62,34 @@ fn pos(y: St, i: u32) -> vec2<f32> {
 
 fn vel(k: St, i: u32) -> vec2<f32> {
     return k.v[i].xy;
+}
+
+// Vehicle `who`'s (x, y) slot of a state, `who` known only at run time. Selected among
+// constant indices: one dynamic index into a variable makes llvmpipe keep the whole
+// variable in scratch memory, read and written lane by lane (gathers) in every step.
+fn xy_of(y: St, who: u32) -> vec2<f32> {
+    var r = y.v[0].xy;
+    #for i in 1..NV
+    {
+        if (who == i) {
+            r = y.v[i].xy;
+        }
+    }
+    #endfor
+    return r;
+}
+
+// Vehicle `who`'s target relative to its start (as `xy_of`).
+fn target_of(who: u32) -> vec2<f32> {
+    var r = P.veh[0].xy;
+    #for i in 1..NV
+    {
+        if (who == i) {
+            r = P.veh[i].xy;
+        }
+    }
+    #endfor
+    return r;
 }
 
 fn finish(y: St, t: f32, alive: u32, status: u32) {
@@ -128,6 +160,7 @@ override WG: u32 = 64u;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    P = problem;
     if (gid.x >= chunk.count) {
         return;
     }
@@ -355,11 +388,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (who != 99u) {
             // Split the step at the arrival; Newton steps on the event function of the
             // RK4 sub-step state refine the Hermite estimate (as on the CPU).
-            let tg = P.veh[who].xy;
-            let r0 = pos(y, who) - tg;
-            let r1 = pos(y1, who) - tg;
-            let v0 = vel(e0, who);
-            let v1 = vel(e1, who);
+            let tg = target_of(who);
+            let r0 = xy_of(y, who) - tg;
+            let r1 = xy_of(y1, who) - tg;
+            let v0 = xy_of(e0, who);
+            let v1 = xy_of(e1, who);
             let capture = P.rc2 > 0.0 && dot(r1, r1) <= P.rc2;
             let kind = select(0u, 1u, capture);
             var ok = false;
@@ -382,8 +415,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 if (fault != NO_FAULT) {
                     break;
                 }
-                let re = pos(ye, who) - tg;
-                let ve = vel(D, who);
+                let re = xy_of(ye, who) - tg;
+                let ve = xy_of(D, who);
                 // The event functions of event_fn: rising through zero at the event.
                 var g = dot(re, ve);
                 if (capture) {
@@ -504,11 +537,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 }
             }
             #endfor
-            let r = pos(ye, who) - P.veh[who].xy;
-            R.arrival[who] = te;
+            #for i in 0..NV
+            {
+                if (who == i) {
+                    let r = pos(ye, i) - P.veh[i].xy;
+                    R.arrival[i] = te;
+                    R.miss[i] = sqrt(dot(r, r));
+                    set_final(i, pos(ye, i));
+                }
+            }
+            #endfor
             R.arrived = R.arrived | (1u << who);
-            R.miss[who] = sqrt(dot(r, r));
-            set_final(who, pos(ye, who));
             alive = alive & ~(1u << who);
             steps = steps + 1u;
             y = ye;
