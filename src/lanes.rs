@@ -366,10 +366,17 @@ enum Lane<T: Real> {
 }
 
 /// Per-lane accumulators of the plain steps (written back to the flight on hand-over).
-struct Acc {
+struct Acc<T> {
     act: Act,
     path: [[f64; L]; MAX_VEHICLES],
+    /// Each vehicle's speed |k| at the block's y: the next step's start speed is this
+    /// step's end speed, so one square root per vehicle and step, not two.
+    speed: [[T; L]; MAX_VEHICLES],
     min_sep: [f64; L],
+    /// The least squared separation of the plain steps since the lane was loaded; its root
+    /// joins `min_sep` at hand-over (the root is monotone, so this is the minimum of the
+    /// roots bit for bit, with one root per hand-over instead of one per pair and step).
+    min_d2: [T; L],
     since: [u64; L],
     steps: [u64; L],
     /// The last `since` at which a full dt still fits before t_max ([`plain_until`]).
@@ -455,7 +462,9 @@ fn integrate_generic<T: Real, const N: usize>(
     let mut acc = Acc {
         act: [[false; L]; MAX_VEHICLES],
         path: [[0.0; L]; MAX_VEHICLES],
+        speed: [[T::zero(); L]; MAX_VEHICLES],
         min_sep: [f64::INFINITY; L],
+        min_d2: [T::infinity(); L],
         since: [0; L],
         steps: [0; L],
         until: [0; L],
@@ -472,7 +481,7 @@ fn integrate_generic<T: Real, const N: usize>(
         }
         s
     };
-    let load = |b: &mut Block<T>, acc: &mut Acc, l: usize, f: &Flight<T>| {
+    let load = |b: &mut Block<T>, acc: &mut Acc<T>, l: usize, f: &Flight<T>| {
         for j in 0..NS {
             b.y[j][l] = f.y[j];
             b.k[j][l] = f.e.d[j];
@@ -480,14 +489,17 @@ fn integrate_generic<T: Real, const N: usize>(
         for i in 0..MAX_VEHICLES {
             acc.path[i][l] = f.out.path_length[i];
             acc.act[i][l] = f.active[i];
+            let k = [f.e.d[4 * i], f.e.d[4 * i + 1]];
+            acc.speed[i][l] = (k[0] * k[0] + k[1] * k[1]).sqrt();
         }
         acc.min_sep[l] = f.out.min_separation;
+        acc.min_d2[l] = T::infinity();
         acc.since[l] = f.since;
         acc.steps[l] = f.out.steps;
         acc.until[l] = plain_until(f.t_base, f.since, set).unwrap_or(0);
         plain_until(f.t_base, f.since, set).is_some()
     };
-    let park = |b: &mut Block<T>, acc: &mut Acc, l: usize| {
+    let park = |b: &mut Block<T>, acc: &mut Acc<T>, l: usize| {
         for i in 0..MAX_VEHICLES {
             acc.act[i][l] = false;
         }
@@ -498,7 +510,7 @@ fn integrate_generic<T: Real, const N: usize>(
     };
     // Puts the next candidate that does not finish at once into lane l (an emptied lane is
     // parked once: with no vehicle active its state stays ordinary numbers).
-    let mut fill = |l: usize, b: &mut Block<T>, acc: &mut Acc, out: &mut Vec<Option<Outcome>>| -> (Lane<T>, bool) {
+    let mut fill = |l: usize, b: &mut Block<T>, acc: &mut Acc<T>, out: &mut Vec<Option<Outcome>>| -> (Lane<T>, bool) {
         while next < y0s.len() {
             let index = next;
             next += 1;
@@ -544,7 +556,7 @@ fn integrate_generic<T: Real, const N: usize>(
                 for i in 0..MAX_VEHICLES {
                     f.out.path_length[i] = acc.path[i][l];
                 }
-                f.out.min_separation = acc.min_sep[l];
+                f.out.min_separation = acc.min_sep[l].min(acc.min_d2[l].sqrt().to_f64());
                 f.since = acc.since[l];
                 f.out.steps = acc.steps[l];
             }
@@ -553,18 +565,19 @@ fn integrate_generic<T: Real, const N: usize>(
         // `plain`: the others are reloaded from their flights below.
         for i in 0..n {
             for l in 0..L {
-                let (a, c) = ([b.k[4 * i][l], b.k[4 * i + 1][l]], [b.k1[4 * i][l], b.k1[4 * i + 1][l]]);
-                let p = acc.path[i][l]
-                    + 0.5 * hf * ((a[0] * a[0] + a[1] * a[1]).sqrt() + (c[0] * c[0] + c[1] * c[1]).sqrt()).to_f64();
+                let c = [b.k1[4 * i][l], b.k1[4 * i + 1][l]];
+                let s1 = (c[0] * c[0] + c[1] * c[1]).sqrt();
+                let p = acc.path[i][l] + 0.5 * hf * (acc.speed[i][l] + s1).to_f64();
                 acc.path[i][l] = if acc.act[i][l] { p } else { acc.path[i][l] };
+                acc.speed[i][l] = s1;
             }
             for j in i + 1..n {
                 let off = dy.start_offset[i][j];
                 for l in 0..L {
                     let d1 =
                         [off[0] + b.y1[4 * i][l] - b.y1[4 * j][l], off[1] + b.y1[4 * i + 1][l] - b.y1[4 * j + 1][l]];
-                    let m = acc.min_sep[l].min((d1[0] * d1[0] + d1[1] * d1[1]).sqrt().to_f64());
-                    acc.min_sep[l] = if acc.act[i][l] & acc.act[j][l] { m } else { acc.min_sep[l] };
+                    let m = acc.min_d2[l].min(d1[0] * d1[0] + d1[1] * d1[1]);
+                    acc.min_d2[l] = if acc.act[i][l] & acc.act[j][l] { m } else { acc.min_d2[l] };
                 }
             }
         }
