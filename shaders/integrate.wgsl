@@ -30,29 +30,27 @@ struct Rk {
     fault: u32,
 }
 
-// One classical RK4 step from (y, k1 = f(y)).
+// The first of two faults (NO_FAULT when neither).
+fn first_fault(a: u32, b: u32) -> u32 {
+    return select(a, b, a == NO_FAULT);
+}
+
+// One classical RK4 step from (y, k1 = f(y)). A fault in a stage is the step's fault (the
+// first one wins); the stages after it run on and their values are meaningless. No early
+// return: on SIMD drivers a return inside the step loop masks everything after it.
 fn rk4(y: St, k1: St, h: f32, alive: u32) -> Rk {
     var r: Rk;
     let half = 0.5 * h;
     var ev = eval(axpy(y, half, k1), alive);
-    if (ev.fault != NO_FAULT) {
-        r.fault = ev.fault;
-        return r;
-    }
+    var fault = ev.fault;
     var acc = axpy(k1, 2.0, ev.d);
     ev = eval(axpy(y, half, ev.d), alive);
-    if (ev.fault != NO_FAULT) {
-        r.fault = ev.fault;
-        return r;
-    }
+    fault = first_fault(fault, ev.fault);
     acc = axpy(acc, 2.0, ev.d);
     ev = eval(axpy(y, h, ev.d), alive);
-    if (ev.fault != NO_FAULT) {
-        r.fault = ev.fault;
-        return r;
-    }
+    fault = first_fault(fault, ev.fault);
     r.y = axpy(y, h / 6.0, axpy(acc, 1.0, ev.d));
-    r.fault = NO_FAULT;
+    r.fault = fault;
     return r;
 }
 
@@ -247,35 +245,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // the step loop costs its whole body whenever one lane takes it, and the event code
     // (Newton, bisection, roots: a dozen RK4 sub-steps) dwarfs a step. A lane whose step
     // holds an event leaves the loop; the general step below handles it once per pass.
+    // The step is taken first and tested once: one exit per iteration, so the body runs
+    // under one mask (each early exit masked all the code after it, lane by lane). The
+    // updates are selects, not branches, for the same reason. The least squared separation
+    // takes its root once after the loop (the root is monotone, so the minimum is the same):
+    // one square root fewer per pair and step. (Carrying the end speed into the next step,
+    // as the CPU lanes do, cost more in the LTP loop's register spills than the root saved.)
+    var min_d2 = 3.4028235e38;
     loop {
-        if (status != STATUS_RUNNING || iters >= P.budget) {
-            break;
-        }
         let t = t_base + f32(since) * P.dt;
-        if (P.t_max - t < P.dt) {
-            break;
-        }
         let rk = rk4(y, e0, P.dt, alive);
-        if (rk.fault != NO_FAULT) {
-            break;
-        }
         let ev = eval(rk.y, alive);
-        if (ev.fault != NO_FAULT || has_event(y, e0, rk.y, ev.d, alive)) {
+        let fits = status == STATUS_RUNNING && iters < P.budget && !(P.t_max - t < P.dt);
+        if (!fits || rk.fault != NO_FAULT || ev.fault != NO_FAULT || has_event(y, e0, rk.y, ev.d, alive)) {
             break;
         }
         #for i in 0..NV
         {
-            if (is_active(alive, i)) {
-                R.path[i] = R.path[i] + 0.5 * P.dt * (speed_of(e0, i) + speed_of(ev.d, i));
-                #for j in i+1..NV
-                {
-                    if (is_active(alive, j)) {
-                        let d1 = P.offs[4u * i + j].xy + pos(rk.y, i) - pos(rk.y, j);
-                        R.min_sep = min(R.min_sep, sqrt(dot(d1, d1)));
-                    }
-                }
-                #endfor
+            R.path[i] = select(R.path[i], R.path[i] + 0.5 * P.dt * (speed_of(e0, i) + speed_of(ev.d, i)), is_active(alive, i));
+            #for j in i+1..NV
+            {
+                let d1 = P.offs[4u * i + j].xy + pos(rk.y, i) - pos(rk.y, j);
+                min_d2 = select(min_d2, min(min_d2, dot(d1, d1)), is_active(alive, i) && is_active(alive, j));
             }
+            #endfor
         }
         #endfor
         y = rk.y;
@@ -284,6 +277,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         steps = steps + 1u;
         iters = iters + 1u;
     }
+    R.min_sep = min(R.min_sep, sqrt(min_d2));
     // The general step: events located and split, faults, t_max (once per pass).
     loop {
         if (status != STATUS_RUNNING || iters >= P.budget) {

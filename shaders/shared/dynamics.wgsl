@@ -142,16 +142,14 @@ fn eval(y: St, alive: u32) -> Ev {
         #endfor
     }
     #endfor
-    if (fault != NO_FAULT) {
-        r.fault = fault;
-        return r;
-    }
+    // On a fault the values are meaningless and the callers ignore them (no early return:
+    // it would mask the rest of the function on SIMD drivers).
     let coll = P.w * sum;
     let time_and_mask = (1.0 - P.k) + P.k * mask;
     d.c = vec2<f32>(time_and_mask, coll);
     r.d = d;
     r.lag = time_and_mask + coll;
-    r.fault = NO_FAULT;
+    r.fault = fault;
     return r;
 }
 
