@@ -160,9 +160,8 @@ impl<'a, T: Real> Dynamics<'a, T> {
         match self.model {
             Model::Simplified => ([T::one(), T::zero()], [T::zero(), T::one()]),
             Model::Ltp => {
-                let a1 = (T::one() + p * p).sqrt();
-                let a2 = (T::one() + p * p + q * q).sqrt();
-                ([T::one() / a1, T::zero()], [-p * q / (a1 * a2), a1 / a2])
+                let (a1s, r1, r2) = ltp_roots(p, q);
+                ([r1, T::zero()], [-p * q * (r1 * r2), a1s * (r1 * r2)])
             }
         }
     }
@@ -376,18 +375,29 @@ impl<'a, T: Real> Dynamics<'a, T> {
 #[inline(always)]
 pub fn ltp_basis_gradients<T: Real>(lx: T, ly: T, ts: &TerrainSample<T>) -> ([T; 2], [T; 2]) {
     let (p, q) = (ts.hx, ts.hy);
-    let a1s = T::one() + p * p;
+    let (a1s, r1, r2) = ltp_roots(p, q);
     let a2s = a1s + q * q;
-    let a1 = a1s.sqrt();
-    let a2 = a2s.sqrt();
-    let a13 = a1s * a1;
-    let a23 = a2s * a2;
-    let ap = -lx * p / a13;
-    let bp = -lx * (q / (a1 * a2) - p * p * q * (a1s + a2s) / (a13 * a23)) + ly * p * sq(q) / (a1 * a23);
-    let bq = -a1 * (lx * p + ly * q) / a23;
+    // 1/a1³, 1/a2³ and their mixed products: multiplications, not the five divisions of the
+    // textbook form (PROBLEM.md §4), which were a tenth of the LTP step's time.
+    let r12 = r1 * r2;
+    let r13 = r1 * r1 * r1;
+    let r23 = r2 * r2 * r2;
+    let ap = -lx * p * r13;
+    let bp = -lx * (q * r12 - p * p * q * (a1s + a2s) * (r13 * r23)) + ly * p * sq(q) * (r1 * r23);
+    let bq = -(a1s * r1) * (lx * p + ly * q) * r23;
     let ga = [ap * ts.hxx, ap * ts.hxy];
     let gb = [bp * ts.hxx + bq * ts.hxy, bp * ts.hxy + bq * ts.hyy];
     (ga, gb)
+}
+
+/// (a1², 1/a1, 1/a2) of the tangent-plane basis, a1 = √(1 + p²), a2 = √(1 + p² + q²): the
+/// two roots and two divisions that the basis and its gradients share (written once so the
+/// compiler merges the copies in `basis` and `ltp_basis_gradients`; the shader does the same).
+#[inline(always)]
+pub fn ltp_roots<T: Real>(p: T, q: T) -> (T, T, T) {
+    let a1s = T::one() + p * p;
+    let a2s = a1s + q * q;
+    (a1s, T::one() / a1s.sqrt(), T::one() / a2s.sqrt())
 }
 
 /// a and b as functions of (λ, p, q), for derivative checks.

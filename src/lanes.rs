@@ -11,7 +11,7 @@
 //! It takes the costate form, both models, flat or sampled terrain; the paper's 7-ODE form
 //! takes the lane-interleaved scalar kernel ([`crate::extremal::integrate_lanes`]).
 
-use crate::dynamics::{ltp_basis_gradients, Dynamics, C1, C2, NS};
+use crate::dynamics::{ltp_basis_gradients, ltp_roots, Dynamics, C1, C2, NS};
 use crate::extremal::{Flight, Outcome, Settings};
 use crate::real::Real;
 use crate::scenario::{Form, Model, MAX_VEHICLES};
@@ -234,9 +234,8 @@ fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool, const N: usize>(
             mask = if on { m } else { mask };
             let (p, q) = (ts.hx, ts.hy);
             let (e1, e2) = if LTP {
-                let a1 = (one + p * p).sqrt();
-                let a2 = (one + p * p + q * q).sqrt();
-                ([one / a1, zero], [-p * q / (a1 * a2), a1 / a2])
+                let (a1s, r1, r2) = ltp_roots(p, q);
+                ([r1, zero], [-p * q * (r1 * r2), a1s * (r1 * r2)])
             } else {
                 ([one, zero], [zero, one])
             };

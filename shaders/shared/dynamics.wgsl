@@ -57,18 +57,26 @@ fn terrain_rhs(i: u32, rx: f32, ry: f32) -> TerrainSample {
 }
 
 // ∇a and ∇b (PROBLEM.md §4), as (∇a, ∇b) in .xy and .zw.
-fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample) -> vec4<f32> {
-    let p = ts.hx;
-    let q = ts.hy;
+// (a1², 1/a1, 1/a2), shared by the basis and its gradients (mirrors `ltp_roots`).
+fn ltp_roots(p: f32, q: f32) -> vec3<f32> {
     let a1s = 1.0 + p * p;
     let a2s = a1s + q * q;
-    let a1 = sqrt(a1s);
-    let a2 = sqrt(a2s);
-    let a13 = a1s * a1;
-    let a23 = a2s * a2;
-    let ap = -lx * p / a13;
-    let bp = -lx * (q / (a1 * a2) - p * p * q * (a1s + a2s) / (a13 * a23)) + ly * p * q * q / (a1 * a23);
-    let bq = -a1 * (lx * p + ly * q) / a23;
+    return vec3<f32>(a1s, 1.0 / sqrt(a1s), 1.0 / sqrt(a2s));
+}
+
+fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample, roots: vec3<f32>) -> vec4<f32> {
+    let p = ts.hx;
+    let q = ts.hy;
+    let a1s = roots.x;
+    let r1 = roots.y;
+    let r2 = roots.z;
+    let a2s = a1s + q * q;
+    let r12 = r1 * r2;
+    let r13 = r1 * r1 * r1;
+    let r23 = r2 * r2 * r2;
+    let ap = -lx * p * r13;
+    let bp = -lx * (q * r12 - p * p * q * (a1s + a2s) * (r13 * r23)) + ly * p * (q * q) * (r1 * r23);
+    let bq = -(a1s * r1) * (lx * p + ly * q) * r23;
     return vec4<f32>(ap * ts.hxx, ap * ts.hxy, bp * ts.hxx + bq * ts.hxy, bp * ts.hxy + bq * ts.hyy);
 }
 
@@ -95,11 +103,11 @@ fn eval(y: St, alive: u32) -> Ev {
             let q = ts.hy;
             var e1 = vec2<f32>(1.0, 0.0);
             var e2 = vec2<f32>(0.0, 1.0);
+            var roots = vec3<f32>(1.0);
             if (LTP) {
-                let a1 = sqrt(1.0 + p * p);
-                let a2 = sqrt(1.0 + p * p + q * q);
-                e1 = vec2<f32>(1.0 / a1, 0.0);
-                e2 = vec2<f32>(-p * q / (a1 * a2), a1 / a2);
+                roots = ltp_roots(p, q);
+                e1 = vec2<f32>(roots.y, 0.0);
+                e2 = vec2<f32>(-p * q * (roots.y * roots.z), roots.x * (roots.y * roots.z));
             }
             let a = lx * e1.x + ly * e1.y;
             let b = lx * e2.x + ly * e2.y;
@@ -114,7 +122,7 @@ fn eval(y: St, alive: u32) -> Ev {
             let v = P.speed[i];
             var dl = vec2<f32>(-P.k * p * P.inv_h_scale, -P.k * q * P.inv_h_scale);
             if (LTP) {
-                let g = ltp_basis_gradients(lx, ly, ts);
+                let g = ltp_basis_gradients(lx, ly, ts, roots);
                 dl = dl - v * vec2<f32>(c * g.x + s * g.z, c * g.y + s * g.w);
             }
             d.v[i] = vec4<f32>(v * (c * e1.x + s * e2.x), v * (c * e1.y + s * e2.y), dl.x, dl.y);
