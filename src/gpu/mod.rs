@@ -354,7 +354,11 @@ impl GpuContext {
         let states = mk("states", (cap * std::mem::size_of::<GpuState>()) as u64, U::STORAGE);
         let rsize = (cap * std::mem::size_of::<GpuResult>()) as u64;
         let results = mk("results", rsize, U::STORAGE | U::COPY_SRC);
-        let staging = mk("staging", rsize, U::MAP_READ | U::COPY_DST);
+        // The read-back goes through a staging buffer of at most READBACK results, piece by
+        // piece, straight into the outcomes: host memory stays at the outcomes themselves,
+        // not two more copies of every result (staging + a Vec<GpuResult>: 224 B/candidate).
+        let staging =
+            mk("staging", (cap.min(READBACK) * std::mem::size_of::<GpuResult>()) as u64, U::MAP_READ | U::COPY_DST);
         let chunk_buf = mk("chunks", chunk_capacity as u64 * CHUNK_STRIDE, U::UNIFORM | U::COPY_DST);
         let running = mk("running", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let running_read = mk("running read-back", 4, U::MAP_READ | U::COPY_DST);
@@ -417,12 +421,14 @@ impl GpuContext {
         let batch = self.max_batch().max(1);
         let mut out = Vec::with_capacity(pop.len());
         for part in pop.chunks(batch) {
-            out.extend(self.evaluate_batch(pb, part)?);
+            self.evaluate_batch(pb, part, &mut out)?;
         }
         Ok(out)
     }
 
-    fn evaluate_batch(&mut self, pb: &Problem, pop: &[Params]) -> Result<Vec<Outcome>> {
+    /// Appends the outcomes of one batch to `out` (one vector for all batches: 280 B per
+    /// candidate once, not twice).
+    fn evaluate_batch(&mut self, pb: &Problem, pop: &[Params], out: &mut Vec<Outcome>) -> Result<()> {
         let dy = pb.dynamics::<f32>();
         let n = dy.n;
         let init_stride = n.div_ceil(2) as u32;
@@ -440,17 +446,25 @@ impl GpuContext {
         let pipeline = self.pipeline(n, pb.model == Model::Ltp, dy.needs_slope);
         prob.count = pop.len() as u32;
 
-        // Initial costates in f32, packed two vehicles per vec4.
-        let mut init = vec![0f32; pop.len() * init_stride as usize * 4];
-        for (k, p) in pop.iter().enumerate() {
-            let y = pb.geom.initial_state::<f32>(p, Form::Costate);
-            for i in 0..n {
-                init[k * init_stride as usize * 4 + 2 * i] = y[4 * i + 2];
-                init[k * init_stride as usize * 4 + 2 * i + 1] = y[4 * i + 3];
-            }
-        }
+        // Initial costates in f32, packed two vehicles per vec4, uploaded READBACK candidates
+        // at a time and flushed piece by piece, so neither this vector nor wgpu's staging
+        // copy of it grows with the population.
         let b = self.buffers.as_ref().unwrap();
-        self.queue.write_buffer(&b.init, 0, bytemuck::cast_slice(&init));
+        let stride = init_stride as usize * 4;
+        let mut init = vec![0f32; pop.len().min(READBACK) * stride];
+        for (piece, part) in pop.chunks(READBACK).enumerate() {
+            let init = &mut init[..part.len() * stride];
+            for (k, p) in part.iter().enumerate() {
+                let y = pb.geom.initial_state::<f32>(p, Form::Costate);
+                for i in 0..n {
+                    init[k * stride + 2 * i] = y[4 * i + 2];
+                    init[k * stride + 2 * i + 1] = y[4 * i + 3];
+                }
+            }
+            let offset = (piece * READBACK * stride * std::mem::size_of::<f32>()) as u64;
+            self.queue.write_buffer(&b.init, offset, bytemuck::cast_slice(init));
+            self.queue.submit([]);
+        }
         drop(init);
         let mut table = vec![0u8; nchunks * CHUNK_STRIDE as usize];
         for c in 0..nchunks {
@@ -508,19 +522,25 @@ impl GpuContext {
                 )));
             }
         }
-        let bytes = (pop.len() * std::mem::size_of::<GpuResult>()) as u64;
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&b.results, 0, &b.staging, 0, bytes);
-        self.queue.submit([enc.finish()]);
-        let slice = b.staging.slice(..bytes);
-        slice.map_async(wgpu::MapMode::Read, |_| {});
-        self.wait()?;
-        let results: Vec<GpuResult> = {
-            let view = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading results back: {e}")))?;
-            bytemuck::cast_slice(&view).to_vec()
-        };
-        b.staging.unmap();
-        results.iter().map(|r| outcome(&dy, r)).collect()
+        let size = std::mem::size_of::<GpuResult>() as u64;
+        for start in (0..pop.len()).step_by(READBACK) {
+            let bytes = (pop.len() - start).min(READBACK) as u64 * size;
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(&b.results, start as u64 * size, &b.staging, 0, bytes);
+            self.queue.submit([enc.finish()]);
+            let slice = b.staging.slice(..bytes);
+            slice.map_async(wgpu::MapMode::Read, |_| {});
+            self.wait()?;
+            let converted = {
+                let view = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading results back: {e}")))?;
+                bytemuck::cast_slice::<u8, GpuResult>(&view)
+                    .iter()
+                    .try_for_each(|r| outcome(&dy, r).map(|o| out.push(o)))
+            };
+            b.staging.unmap();
+            converted?;
+        }
+        Ok(())
     }
 
     fn wait(&self) -> Result<()> {
@@ -540,6 +560,9 @@ impl GpuContext {
 /// loops are unrolled), so llvmpipe's limit of 65535 nested iterations only meets the
 /// general step's root-finding loops (≤ ~200 per pass); the bound keeps passes short.
 pub const MAX_BUDGET: u32 = 4096;
+
+/// Candidates per upload and read-back piece (1.75 MiB of result staging).
+const READBACK: usize = 1 << 14;
 
 fn terrain_key(c: &[f32], w: u32, h: u32) -> u64 {
     // FNV-1a over the coefficients: a changed terrain is re-uploaded.
