@@ -378,7 +378,7 @@ pub fn ltp_basis_gradients<T: Real>(lx: T, ly: T, ts: &TerrainSample<T>) -> ([T;
     let (a1s, r1, r2) = ltp_roots(p, q);
     let a2s = a1s + q * q;
     // 1/a1³, 1/a2³ and their mixed products: multiplications, not the five divisions of the
-    // textbook form (PROBLEM.md §4), which were a tenth of the LTP step's time.
+    // textbook form (PROBLEM.md §4; divisions are the slowest vector instructions here).
     let r12 = r1 * r2;
     let r13 = r1 * r1 * r1;
     let r23 = r2 * r2 * r2;

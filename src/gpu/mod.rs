@@ -354,11 +354,11 @@ impl GpuContext {
         let states = mk("states", (cap * std::mem::size_of::<GpuState>()) as u64, U::STORAGE);
         let rsize = (cap * std::mem::size_of::<GpuResult>()) as u64;
         let results = mk("results", rsize, U::STORAGE | U::COPY_SRC);
-        // The read-back goes through a staging buffer of at most READBACK results, piece by
+        // The read-back goes through a staging buffer of at most PIECE results, piece by
         // piece, straight into the outcomes: host memory stays at the outcomes themselves,
         // not two more copies of every result (staging + a Vec<GpuResult>: 224 B/candidate).
         let staging =
-            mk("staging", (cap.min(READBACK) * std::mem::size_of::<GpuResult>()) as u64, U::MAP_READ | U::COPY_DST);
+            mk("staging", (cap.min(PIECE) * std::mem::size_of::<GpuResult>()) as u64, U::MAP_READ | U::COPY_DST);
         let chunk_buf = mk("chunks", chunk_capacity as u64 * CHUNK_STRIDE, U::UNIFORM | U::COPY_DST);
         let running = mk("running", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let running_read = mk("running read-back", 4, U::MAP_READ | U::COPY_DST);
@@ -446,13 +446,13 @@ impl GpuContext {
         let pipeline = self.pipeline(n, pb.model == Model::Ltp, dy.needs_slope);
         prob.count = pop.len() as u32;
 
-        // Initial costates in f32, packed two vehicles per vec4, uploaded READBACK candidates
-        // at a time and flushed piece by piece, so neither this vector nor wgpu's staging
-        // copy of it grows with the population.
+        // Initial costates in f32, packed two vehicles per vec4, built and uploaded PIECE
+        // candidates at a time, so this vector does not grow with the population; each
+        // submit hands that piece's wgpu staging copy to the queue.
         let b = self.buffers.as_ref().unwrap();
         let stride = init_stride as usize * 4;
-        let mut init = vec![0f32; pop.len().min(READBACK) * stride];
-        for (piece, part) in pop.chunks(READBACK).enumerate() {
+        let mut init = vec![0f32; pop.len().min(PIECE) * stride];
+        for (piece, part) in pop.chunks(PIECE).enumerate() {
             let init = &mut init[..part.len() * stride];
             for (k, p) in part.iter().enumerate() {
                 let y = pb.geom.initial_state::<f32>(p, Form::Costate);
@@ -461,7 +461,7 @@ impl GpuContext {
                     init[k * stride + 2 * i + 1] = y[4 * i + 3];
                 }
             }
-            let offset = (piece * READBACK * stride * std::mem::size_of::<f32>()) as u64;
+            let offset = (piece * PIECE * stride * std::mem::size_of::<f32>()) as u64;
             self.queue.write_buffer(&b.init, offset, bytemuck::cast_slice(init));
             self.queue.submit([]);
         }
@@ -523,19 +523,20 @@ impl GpuContext {
             }
         }
         let size = std::mem::size_of::<GpuResult>() as u64;
-        for start in (0..pop.len()).step_by(READBACK) {
-            let bytes = (pop.len() - start).min(READBACK) as u64 * size;
+        for start in (0..pop.len()).step_by(PIECE) {
+            let bytes = (pop.len() - start).min(PIECE) as u64 * size;
             let mut enc = self.device.create_command_encoder(&Default::default());
             enc.copy_buffer_to_buffer(&b.results, start as u64 * size, &b.staging, 0, bytes);
             self.queue.submit([enc.finish()]);
             let slice = b.staging.slice(..bytes);
             slice.map_async(wgpu::MapMode::Read, |_| {});
             self.wait()?;
-            let converted = {
-                let view = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("reading results back: {e}")))?;
-                bytemuck::cast_slice::<u8, GpuResult>(&view)
+            // Unmapped on every path: a staging buffer left mapped would fail the next batch.
+            let converted = match slice.get_mapped_range() {
+                Ok(view) => bytemuck::cast_slice::<u8, GpuResult>(&view)
                     .iter()
-                    .try_for_each(|r| outcome(&dy, r).map(|o| out.push(o)))
+                    .try_for_each(|r| outcome(&dy, r).map(|o| out.push(o))),
+                Err(e) => Err(Error::Gpu(format!("reading results back: {e}"))),
             };
             b.staging.unmap();
             converted?;
@@ -562,7 +563,7 @@ impl GpuContext {
 pub const MAX_BUDGET: u32 = 4096;
 
 /// Candidates per upload and read-back piece (1.75 MiB of result staging).
-const READBACK: usize = 1 << 14;
+const PIECE: usize = 1 << 14;
 
 fn terrain_key(c: &[f32], w: u32, h: u32) -> u64 {
     // FNV-1a over the coefficients: a changed terrain is re-uploaded.
