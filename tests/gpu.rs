@@ -176,6 +176,8 @@ fn a_tiny_dispatch_budget_gives_identical_results() {
     let a = g.evaluate(&pb, &pop).unwrap();
     g.split.budget = 7;
     g.split.chunk = 64;
+    // Five batches through the same buffers (the last one short).
+    g.split.batch = 112;
     let b = g.evaluate(&pb, &pop).unwrap();
     for (k, (x, y)) in a.iter().zip(&b).enumerate() {
         assert!(x.same_bits(y), "candidate {k}: {x:?} vs {y:?}");

@@ -4,8 +4,9 @@
 //! the population buffers, and refills them with `queue.write_buffer` between GA generations.
 //! The work is split in time (each pass runs at most `budget` RK4 iterations per candidate,
 //! the flight resumes from `states` in the next pass) and in candidates (dispatch chunks of
-//! at most `chunk` candidates, batches that fit the device's storage-binding limit), so no
-//! single dispatch runs long, whatever the population or the flight time.
+//! at most `chunk` candidates; batches of at most `batch` candidates that also fit the
+//! device's storage-binding limit), so no single dispatch runs long and device memory is
+//! bounded, whatever the population or the flight time.
 
 pub mod preprocess;
 pub mod types;
@@ -42,11 +43,17 @@ pub struct Split {
     pub budget: u32,
     /// Most candidates in one dispatch.
     pub chunk: u32,
+    /// Most candidates on the device at once. A larger population runs batch after batch
+    /// through the same buffers, so device memory (host RAM on lavapipe) stops growing at
+    /// this size: 262144 × 224 B = 56 MiB of initial costates, states and results.
+    pub batch: u32,
 }
 
 impl Default for Split {
     fn default() -> Self {
-        Split { budget: 1024, chunk: 65536 }
+        // A batch of 262144 still fills a large discrete GPU (an H100 holds ~270 k resident
+        // invocations) and is 64 k-candidate dispatch chunks four times over.
+        Split { budget: 1024, chunk: 65536, batch: 1 << 18 }
     }
 }
 
@@ -418,7 +425,7 @@ impl GpuContext {
             )));
         }
         self.upload_terrain(pb)?;
-        let batch = self.max_batch().max(1);
+        let batch = self.max_batch().min(self.split.batch as usize).max(1);
         let mut out = Vec::with_capacity(pop.len());
         for part in pop.chunks(batch) {
             self.evaluate_batch(pb, part, &mut out)?;
