@@ -15,7 +15,7 @@ use crate::dynamics::{ltp_basis_gradients, ltp_roots, Dynamics, C1, C2, NS};
 use crate::extremal::{Flight, Outcome, Settings};
 use crate::real::Real;
 use crate::scenario::{Form, Model, MAX_VEHICLES};
-use crate::terrain::{bspline_weights, Terrain, TerrainSample};
+use crate::terrain::{bspline_weights, row_cubic_at, Terrain, TerrainSample};
 
 /// Lanes per block: 16 f32 fill an AVX-512 register, 16 f64 two (two independent chains
 /// hide the latency of the square roots and divisions; 8 lanes measured 10% slower).
@@ -86,10 +86,13 @@ fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples
     let one = T::one();
     let umax = T::c((t.nx - 1) as f64);
     let vmax = T::c((t.ny - 1) as f64);
-    let py = t.ny + 2;
     let c = T::coeffs(t);
+    // Row stride of `coeffs` and the stride of one of its entries: padded coefficients, or
+    // row cubics of 4 (`Real::ROW_CUBICS`), one cell fewer than coefficients, per row.
+    let (py, unit) = if T::ROW_CUBICS { (t.ny - 1, 4) } else { (t.ny + 2, 1) };
     // 32-bit indices keep the index arithmetic in vector registers (`Terrain::from_grid`
-    // caps the padded grid below 2³¹ coefficients and 2²³ a side; asserted below per lane).
+    // caps the padded grid below 2³⁰ samples, 2³² row-cubic values, and 2²³ a side; asserted
+    // below per lane).
     let py32 = py as u32;
     let (mut tu, mut tv, mut base) = ([zero; L], [zero; L], [0u32; L]);
     for l in 0..L {
@@ -98,21 +101,22 @@ fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples
         tu[l] = u[l] - iu;
         tv[l] = v[l] - iv;
         // iu, iv are whole numbers in [0, nx − 2] × [0, ny − 2] (u, v were clamped to the grid).
-        base[l] = iu.whole_to_u32().wrapping_mul(py32).wrapping_add(iv.whole_to_u32());
+        base[l] = iu.whole_to_u32().wrapping_mul(py32).wrapping_add(iv.whole_to_u32()).wrapping_mul(unit as u32);
     }
-    // Padded index of coefficient (iu − 1 + a, iv − 1 + b) is (iu + a)·py + (iv + b). One
-    // bounds check for the whole block (each lane's 4 × 4 block ends at base + 3·py + 3),
-    // then unchecked loads, coefficient by coefficient across the lanes (a gather).
+    // Padded index of coefficient (iu − 1 + a, iv − 1 + b) is (iu + a)·py + (iv + b); of
+    // row cubic (iu − 1 + a, cell iv), component b, 4·((iu + a)·py + iv) + b. One bounds
+    // check for the whole block (each lane's block ends at base + unit·3·py + 3), then
+    // unchecked loads, value by value across the lanes (a gather).
     let last = c.len() as u64;
     let mut ok = true;
     for l in 0..L {
-        ok &= (base[l] as u64 + 3 * py as u64 + 3) < last;
+        ok &= (base[l] as u64 + (unit * 3 * py) as u64 + 3) < last;
     }
     assert!(ok, "terrain sample outside the coefficient grid");
     let mut cf = [[zero; L]; 16];
     for a in 0..4 {
         for b in 0..4 {
-            let off = a * py + b;
+            let off = unit * a * py + b;
             for l in 0..L {
                 // SAFETY: base[l] + off ≤ base[l] + 3·py + 3 < c.len(), asserted above.
                 cf[4 * a + b][l] = unsafe { *c.get_unchecked(base[l] as usize + off) };
@@ -125,15 +129,20 @@ fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples
         let (wv, dwv, d2wv) = bspline_weights(tv[l]);
         let (mut h, mut hx, mut hy, mut hxx, mut hxy, mut hyy) = (zero, zero, zero, zero, zero, zero);
         for a in 0..4 {
-            let (mut r0, mut r1, mut r2) = (zero, zero, zero);
-            for b in 0..4 {
-                let x = cf[4 * a + b][l];
-                r0 = r0 + wv[b] * x;
-                r1 = r1 + dwv[b] * x;
-                if HESS {
-                    r2 = r2 + d2wv[b] * x;
+            let (r0, r1, r2) = if T::ROW_CUBICS {
+                row_cubic_at::<T, HESS>([cf[4 * a][l], cf[4 * a + 1][l], cf[4 * a + 2][l], cf[4 * a + 3][l]], tv[l])
+            } else {
+                let (mut r0, mut r1, mut r2) = (zero, zero, zero);
+                for b in 0..4 {
+                    let x = cf[4 * a + b][l];
+                    r0 = r0 + wv[b] * x;
+                    r1 = r1 + dwv[b] * x;
+                    if HESS {
+                        r2 = r2 + d2wv[b] * x;
+                    }
                 }
-            }
+                (r0, r1, r2)
+            };
             h = h + wu[a] * r0;
             hx = hx + dwu[a] * r0;
             hy = hy + wu[a] * r1;

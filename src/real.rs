@@ -11,8 +11,12 @@ pub trait Real: num_traits::Float + num_traits::FloatConst + Debug + Default + S
     /// mantissa bits; 2⁵² for f64): unlike `as`, which saturates lane by lane in scalar
     /// code, this stays vector code. Other inputs give some u32 (callers bound-check it).
     fn whole_to_u32(self) -> u32;
-    /// The terrain's B-spline coefficients stored in this precision.
+    /// The terrain in the form this precision samples: the padded B-spline coefficients
+    /// (`ROW_CUBICS` false) or the row cubics (`Terrain::row_cubics_f32`, true).
     fn coeffs(t: &crate::terrain::Terrain) -> &[Self];
+    /// Whether `coeffs` holds row cubics: f32, the GPU's form and the fast one; f64 keeps
+    /// the B-spline weights, the reference the f32 kernels are checked against.
+    const ROW_CUBICS: bool;
     const NAME: &'static str;
 }
 
@@ -33,6 +37,7 @@ impl Real for f64 {
     fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {
         &t.coeffs_f64
     }
+    const ROW_CUBICS: bool = false;
     const NAME: &'static str = "f64";
 }
 
@@ -51,7 +56,8 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {
-        &t.coeffs_f32
+        &t.row_cubics_f32
     }
+    const ROW_CUBICS: bool = true;
     const NAME: &'static str = "f32";
 }

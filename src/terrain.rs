@@ -40,8 +40,14 @@ pub struct Terrain {
     /// Heights, `heights[ix * ny + iy]`.
     pub heights: Vec<f64>,
     /// Padded coefficients, `(nx + 2) × (ny + 2)`, index `(ix + 1) * (ny + 2) + (iy + 1)`.
+    /// The f64 kernels sample these with the B-spline weights (the reference form).
     pub coeffs_f64: Vec<f64>,
-    pub coeffs_f32: Vec<f32>,
+    /// The f32 form: for each padded row and each cell along y, the row's cubic on that cell
+    /// in the power basis (`row_cubic_of`), rounded once from f64; `(nx + 2) × (ny − 1)`
+    /// cubics of 4, cubic `(ix + 1) * (ny − 1) + iy` for cell iy. The same layout is the GPU
+    /// texture. A sample then needs no y weights and one Horner pass per row: the f32 kernels
+    /// (CPU lanes, GPU) do ~30 % fewer operations per sample; 16 bytes per grid point.
+    pub row_cubics_f32: Vec<f32>,
     /// True when every sample is the same height: gradients are then exactly zero.
     pub is_flat: bool,
     /// Where the grid came from, for reports.
@@ -80,6 +86,29 @@ fn prefilter_line(f: &[f64], out: &mut [f64], scratch: &mut Vec<f64>) {
     }
     out[0] = 2.0 * out[1] - out[2];
     out[n + 1] = 2.0 * out[n] - out[n - 1];
+}
+
+/// The cubic m0 + m1 t + m2 t² + m3 t³ that four consecutive B-spline coefficients make on
+/// their middle cell (t ∈ [0, 1]): Σ_b w_b(t) c_b with the weights of `bspline_weights`.
+pub fn row_cubic_of(c: &[f64]) -> [f64; 4] {
+    [
+        (c[0] + 4.0 * c[1] + c[2]) / 6.0,
+        (c[2] - c[0]) / 2.0,
+        (c[0] - 2.0 * c[1] + c[2]) / 2.0,
+        (c[3] - c[0] + 3.0 * (c[1] - c[2])) / 6.0,
+    ]
+}
+
+/// A row cubic's value and first and second derivatives at t, by Horner's rule (the same
+/// operations as `terrain_sample` in shaders/shared/terrain.wgsl).
+#[inline(always)]
+pub fn row_cubic_at<T: Real, const HESS: bool>(m: [T; 4], t: T) -> (T, T, T) {
+    let m2x2 = m[2] + m[2];
+    let m3x3 = T::c(3.0) * m[3];
+    let r0 = ((m[3] * t + m[2]) * t + m[1]) * t + m[0];
+    let r1 = (m3x3 * t + m2x2) * t + m[1];
+    let r2 = if HESS { (m3x3 + m3x3) * t + m2x2 } else { T::zero() };
+    (r0, r1, r2)
 }
 
 /// Cubic B-spline weights and their first and second derivatives at fraction `t` ∈ [0, 1].
@@ -121,10 +150,11 @@ impl Terrain {
                 "grid is {nx}×{ny} samples; at least 4×4 are needed for the cubic interpolant (make the region larger or the spacing smaller)"
             )));
         }
-        // The batch kernels index the padded coefficient grid with 32-bit integers.
-        if nx.max(ny) >= 1 << 23 || (nx + 2).saturating_mul(ny + 2) >= 1 << 31 {
+        // The batch kernels index the f32 row cubics (4 values per padded sample) with 32-bit
+        // integers.
+        if nx.max(ny) >= 1 << 23 || (nx + 2).saturating_mul(ny + 2) >= 1 << 30 {
             return Err(Error::Terrain(format!(
-                "grid is {nx}×{ny} samples; at most 2³¹ padded samples and 2²³ a side are supported (use a coarser spacing or a smaller region)"
+                "grid is {nx}×{ny} samples; at most 2³⁰ padded samples and 2²³ a side are supported (use a coarser spacing or a smaller region)"
             )));
         }
         if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
@@ -164,7 +194,13 @@ impl Terrain {
             coeffs[kx * py..(kx + 1) * py].copy_from_slice(&outy);
         }
         let is_flat = heights.iter().all(|&h| h == heights[0]);
-        let coeffs_f32 = coeffs.iter().map(|&c| c as f32).collect();
+        let mut row_cubics_f32 = Vec::with_capacity(px * (ny - 1) * 4);
+        for kx in 0..px {
+            for iy in 0..ny - 1 {
+                let m = row_cubic_of(&coeffs[kx * py + iy..kx * py + iy + 4]);
+                row_cubics_f32.extend(m.map(|m| m as f32));
+            }
+        }
         Ok(Terrain {
             x0,
             y0,
@@ -174,7 +210,7 @@ impl Terrain {
             ny,
             heights,
             coeffs_f64: coeffs,
-            coeffs_f32,
+            row_cubics_f32,
             is_flat,
             source: source.into(),
             frame: None,
@@ -296,18 +332,26 @@ impl Terrain {
         let (wv, dwv, d2wv) = bspline_weights(tv);
         let c = T::coeffs(self);
         let py = self.ny + 2;
-        // Padded index of coefficient (iu - 1 + a, iv - 1 + b) is (iu + a) * py + (iv + b).
+        let pw = self.ny - 1;
         let mut s = TerrainSample::<T>::default();
         for a in 0..4 {
-            let row = &c[(iu + a) * py + iv..(iu + a) * py + iv + 4];
-            let (mut r0, mut r1, mut r2) = (T::zero(), T::zero(), T::zero());
-            for b in 0..4 {
-                r0 = r0 + wv[b] * row[b];
-                r1 = r1 + dwv[b] * row[b];
-                if HESS {
-                    r2 = r2 + d2wv[b] * row[b];
+            let (r0, r1, r2) = if T::ROW_CUBICS {
+                // Row cubic of padded row iu + a on cell iv.
+                let o = ((iu + a) * pw + iv) * 4;
+                row_cubic_at::<T, HESS>([c[o], c[o + 1], c[o + 2], c[o + 3]], tv)
+            } else {
+                // Padded index of coefficient (iu - 1 + a, iv - 1 + b) is (iu + a) * py + (iv + b).
+                let row = &c[(iu + a) * py + iv..(iu + a) * py + iv + 4];
+                let (mut r0, mut r1, mut r2) = (T::zero(), T::zero(), T::zero());
+                for b in 0..4 {
+                    r0 = r0 + wv[b] * row[b];
+                    r1 = r1 + dwv[b] * row[b];
+                    if HESS {
+                        r2 = r2 + d2wv[b] * row[b];
+                    }
                 }
-            }
+                (r0, r1, r2)
+            };
             s.h = s.h + wu[a] * r0;
             s.hx = s.hx + dwu[a] * r0;
             s.hy = s.hy + wu[a] * r1;
@@ -376,5 +420,53 @@ mod tests {
         }
         assert!(t.sample(50.01, 10.0).is_none());
         assert!(t.sample(f64::NAN, 10.0).is_none());
+    }
+
+    #[test]
+    fn row_cubics_are_the_weighted_sums() {
+        // Σ_b w_b(t) c_b against the power basis, in f64: exact up to a few roundings.
+        let c = [3.25, -1.5, 7.0, 0.125];
+        let m = row_cubic_of(&c);
+        for k in 0..=16 {
+            let t = k as f64 / 16.0;
+            let (w, dw, d2w) = bspline_weights(t);
+            let dot = |w: [f64; 4]| w.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>();
+            let (r0, r1, r2) = row_cubic_at::<f64, true>(m, t);
+            assert!((r0 - dot(w)).abs() < 1e-13 && (r1 - dot(dw)).abs() < 1e-13 && (r2 - dot(d2w)).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn the_f32_row_cubic_form_matches_the_f64_weights() {
+        // Heights of ±50 ft, gradients ≲ 0.5, curvatures ≲ 0.01 per ft (10 ft spacing). The
+        // f32 form rounds each cubic coefficient once (relative 6e-8) and takes ~20 f32
+        // operations per value, so a few ulp (1.2e-7 each) of the height scale, and the
+        // derivatives the same relative to theirs per grid step (÷ dx, ÷ dx²). Seen: 2.1e-7
+        // at most; the bound is 1e-6 (~8 ulp).
+        let t = Terrain::from_fn(0.0, 300.0, 0.0, 200.0, 10.0, "test", |x, y| {
+            (x * 0.05).sin() * 30.0 + (y * 0.07).cos() * 20.0
+        })
+        .unwrap();
+        let mut worst = [0f64; 6];
+        for k in 0..2000 {
+            // A low-discrepancy walk over the grid, cell edges included.
+            let u = ((k as f64 * 0.618_033_988_7) % 1.0) * (t.nx - 1) as f64;
+            let v = ((k as f64 * 0.754_877_666_2) % 1.0) * (t.ny - 1) as f64;
+            let b = t.sample_grid::<f32, true>(u as f32, v as f32).unwrap();
+            // The f32 point itself moved by up to 2e-7 grid steps: compare at the f32 point.
+            let a32 = t.sample_grid::<f64, true>(u as f32 as f64, v as f32 as f64).unwrap();
+            let d = [
+                (a32.h - b.h as f64).abs() / 50.0,
+                (a32.hx - b.hx as f64).abs() * t.dx / 50.0,
+                (a32.hy - b.hy as f64).abs() * t.dy / 50.0,
+                (a32.hxx - b.hxx as f64).abs() * t.dx * t.dx / 50.0,
+                (a32.hxy - b.hxy as f64).abs() * t.dx * t.dy / 50.0,
+                (a32.hyy - b.hyy as f64).abs() * t.dy * t.dy / 50.0,
+            ];
+            for (w, d) in worst.iter_mut().zip(d) {
+                *w = w.max(d);
+            }
+        }
+        assert!(worst.iter().all(|&w| w < 1e-6), "relative errors (h, hx, hy, hxx, hxy, hyy): {worst:?}");
     }
 }

@@ -1,8 +1,10 @@
 // Terrain: interpolating uniform cubic B-spline over the padded coefficient texture.
-// Mirrors `Terrain::sample_grid` (src/terrain.rs): the same weights, taps and order.
-// The padded coefficient grid is (nx + 2) rows of (ny + 2); texel (col, row) of the RGBA
-// texture holds coefficients col .. col + 3 of row `row` (src/gpu/mod.rs `upload_terrain`),
-// so one fetch reads one row of the 4 × 4 stencil. A read-only storage texture (see there).
+// Mirrors the f32 form of `Terrain::sample_grid_inside` (src/terrain.rs): the same row
+// cubics, weights, taps and order. Texel (col, row) of the RGBA texture holds the cubic
+// (m0, m1, m2, m3) of padded row `row` on cell `col` (`Terrain::row_cubics_f32`, uploaded
+// as is by src/gpu/mod.rs `upload_terrain`), so one fetch reads one row of the 4 × 4
+// stencil already summed along y: the row's value and y-derivatives are Horner steps in
+// tv (`row_cubic_at`), with no y weights. A read-only storage texture (see there).
 
 struct TerrainSample {
     h: f32,
@@ -44,21 +46,20 @@ fn terrain_sample(u: f32, v: f32, hess: bool) -> TerrainSample {
     let wu = bspline_w(tu);
     let dwu = bspline_dw(tu);
     let d2wu = bspline_d2w(tu);
-    let wv = bspline_w(tv);
-    let dwv = bspline_dw(tv);
-    let d2wv = bspline_d2w(tv);
     let bu = i32(iu);
     let bv = i32(iv);
     for (var a = 0; a < 4; a = a + 1) {
-        // One row of four coefficients along y, in one fetch.
-        let row = textureLoad(terrain_tex, vec2<i32>(bv, bu + a));
-        let r0 = dot(wv, row);
-        let r1 = dot(dwv, row);
+        // Row a of the stencil as the cubic m0 + m1 tv + m2 tv² + m3 tv³, in one fetch.
+        let m = textureLoad(terrain_tex, vec2<i32>(bv, bu + a));
+        let m2x2 = m.z + m.z;
+        let m3x3 = 3.0 * m.w;
+        let r0 = ((m.w * tv + m.z) * tv + m.y) * tv + m.x;
+        let r1 = (m3x3 * tv + m2x2) * tv + m.y;
         s.h = s.h + wu[a] * r0;
         s.hx = s.hx + dwu[a] * r0;
         s.hy = s.hy + wu[a] * r1;
         if (hess) {
-            let r2 = dot(d2wv, row);
+            let r2 = (m3x3 + m3x3) * tv + m2x2;
             s.hxx = s.hxx + d2wu[a] * r0;
             s.hxy = s.hxy + dwu[a] * r1;
             s.hyy = s.hyy + wu[a] * r2;

@@ -293,7 +293,9 @@ impl GpuContext {
     }
 
     /// Uploads the B-spline coefficients as an RGBA32F texture whose texel (col, row) holds
-    /// coefficients col..col+4 of padded row `row`: one fetch per row of a 4 × 4 stencil
+    /// the cubic of padded row `row` on cell `col` (`Terrain::row_cubics_f32`, the CPU f32
+    /// kernels' form), so the kernel needs no y weights (LTP over hills: 5896 -> 5067
+    /// instructions in llvmpipe's step loop): one fetch per row of a 4 × 4 stencil
     /// instead of four (on llvmpipe each fetch is a call into the texture function, and four
     /// times fewer of them made LTP over hills ~2× faster). 16 bytes per grid sample. Bound
     /// as a read-only storage texture: `textureLoad` on it takes llvmpipe's image path, 1.7×
@@ -301,11 +303,11 @@ impl GpuContext {
     /// the same load); it is still a texture, with the same texels.
     fn upload_terrain(&mut self, pb: &Problem) -> Result<()> {
         let t = &pb.terrain;
-        // Padded grid: (nx + 2) rows of (ny + 2) coefficients; a stencil starts at columns
-        // 0 ..= ny − 2 (the cell index is clamped to ny − 2).
-        let (pw, ph) = (t.ny + 2, t.nx + 2);
+        // Padded grid: (nx + 2) rows; a stencil starts at cells 0 ..= ny − 2 along y (the
+        // cell index is clamped to ny − 2), one row cubic per cell.
+        let ph = t.nx + 2;
         let (w, h) = ((t.ny - 1) as u32, ph as u32);
-        let key = terrain_key(&t.coeffs_f32, w, h);
+        let key = terrain_key(&t.row_cubics_f32, w, h);
         if self.terrain.as_ref().is_some_and(|x| x.key == key) {
             return Ok(());
         }
@@ -316,13 +318,9 @@ impl GpuContext {
                 self.info.name
             )));
         }
-        let c = &t.coeffs_f32;
-        let mut packed = Vec::with_capacity(w as usize * ph * 4);
-        for r in 0..ph {
-            for col in 0..w as usize {
-                packed.extend_from_slice(&c[r * pw + col..r * pw + col + 4]);
-            }
-        }
+        // The CPU f32 kernels' row cubics, texel for texel (the same layout).
+        let packed = &t.row_cubics_f32;
+        debug_assert_eq!(packed.len(), w as usize * ph * 4);
         let texture = self.device.create_texture_with_data(
             &self.queue,
             &wgpu::TextureDescriptor {
@@ -336,7 +334,7 @@ impl GpuContext {
                 view_formats: &[],
             },
             wgpu::util::TextureDataOrder::LayerMajor,
-            bytemuck::cast_slice(&packed),
+            bytemuck::cast_slice(packed),
         );
         let view = texture.create_view(&Default::default());
         self.terrain = Some(TerrainTexture { key, _texture: texture, view });
