@@ -224,9 +224,12 @@ impl<'a, T: Real> Dynamics<'a, T> {
             let ts = self.terrain_rhs(i, rx, ry)?;
             mask = mask + (ts.h - self.h_ref) * self.inv_h_scale;
             let (p, q) = (ts.hx, ts.hy);
+            let ltp = self.model == Model::Ltp;
             let (e1, e2) = self.basis(p, q);
-            let a = lx * e1[0] + ly * e1[1];
-            let b = lx * e2[0] + ly * e2[1];
+            // The simplified model's basis is the identity: λ itself, not its products by 1
+            // and 0 (a fifth of a flat step's arithmetic in the kernels, which mirror this;
+            // the results differ at most in the sign of a zero).
+            let (a, b) = if ltp { (lx * e1[0] + ly * e1[1], lx * e2[0] + ly * e2[1]) } else { (lx, ly) };
             let m2 = a * a + b * b;
             if !(m2 > T::zero()) || !m2.is_finite() {
                 return Err(Fault::Singular);
@@ -235,8 +238,9 @@ impl<'a, T: Real> Dynamics<'a, T> {
             let (c, s) = (-a * inv_m, -b * inv_m);
             heading[i] = [c, s];
             let v = self.speed[i];
-            d[4 * i] = v * (c * e1[0] + s * e2[0]);
-            d[4 * i + 1] = v * (c * e1[1] + s * e2[1]);
+            let (vx, vy) = if ltp { (c * e1[0] + s * e2[0], c * e1[1] + s * e2[1]) } else { (c, s) };
+            d[4 * i] = v * vx;
+            d[4 * i + 1] = v * vy;
             dl[i][0] = -self.k * p * self.inv_h_scale;
             dl[i][1] = -self.k * q * self.inv_h_scale;
             if self.model == Model::Ltp {

@@ -248,8 +248,8 @@ fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool, const N: usize>(
             } else {
                 ([one, zero], [zero, one])
             };
-            let a = lx * e1[0] + ly * e1[1];
-            let b = lx * e2[0] + ly * e2[1];
+            // The identity basis of the simplified model as λ itself (as the scalar kernel).
+            let (a, b) = if LTP { (lx * e1[0] + ly * e1[1], lx * e2[0] + ly * e2[1]) } else { (lx, ly) };
             let m2 = a * a + b * b;
             flt |= on & (!inside | !(m2 > zero) | !m2.is_finite());
             let inv_m = one / m2.sqrt();
@@ -259,8 +259,9 @@ fn eval_impl<T: Real, const LTP: bool, const TERRAIN: bool, const N: usize>(
                 let (ga, gb) = ltp_basis_gradients(lx, ly, &ts);
                 g = [g[0] - v * (c * ga[0] + s * gb[0]), g[1] - v * (c * ga[1] + s * gb[1])];
             }
-            d[4 * i][l] = if on { v * (c * e1[0] + s * e2[0]) } else { zero };
-            d[4 * i + 1][l] = if on { v * (c * e1[1] + s * e2[1]) } else { zero };
+            let (vx, vy) = if LTP { (c * e1[0] + s * e2[0], c * e1[1] + s * e2[1]) } else { (c, s) };
+            d[4 * i][l] = if on { v * vx } else { zero };
+            d[4 * i + 1][l] = if on { v * vy } else { zero };
             dl[i] = if on { g } else { [zero; 2] };
         }
         // `Dynamics::collision_terms`, every pair flying; selects, not branches, so the loop

@@ -109,8 +109,15 @@ fn eval(y: St, alive: u32) -> Ev {
                 e1 = vec2<f32>(roots.y, 0.0);
                 e2 = vec2<f32>(-p * q * (roots.y * roots.z), roots.x * (roots.y * roots.z));
             }
-            let a = lx * e1.x + ly * e1.y;
-            let b = lx * e2.x + ly * e2.y;
+            // The simplified model's basis is the identity: λ itself, not its products by 1
+            // and 0 (mirrors `eval_costate`, where the CPU compiler keeps x·0; llvmpipe's
+            // NIR folds it either way: the same 1052-instruction step loop).
+            var a = lx;
+            var b = ly;
+            if (LTP) {
+                a = lx * e1.x + ly * e1.y;
+                b = lx * e2.x + ly * e2.y;
+            }
             let m2 = a * a + b * b;
             // `m2 > 0` is false for NaN too; the upper bound catches infinity.
             if ((!(m2 > 0.0) || !(m2 < 3.0e38)) && fault == NO_FAULT) {
@@ -125,7 +132,13 @@ fn eval(y: St, alive: u32) -> Ev {
                 let g = ltp_basis_gradients(lx, ly, ts, roots);
                 dl = dl - v * vec2<f32>(c * g.x + s * g.z, c * g.y + s * g.w);
             }
-            d.v[i] = vec4<f32>(v * (c * e1.x + s * e2.x), v * (c * e1.y + s * e2.y), dl.x, dl.y);
+            var vx = c;
+            var vy = s;
+            if (LTP) {
+                vx = c * e1.x + s * e2.x;
+                vy = c * e1.y + s * e2.y;
+            }
+            d.v[i] = vec4<f32>(v * vx, v * vy, dl.x, dl.y);
         }
     }
     #endfor
