@@ -118,7 +118,7 @@ fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples
         for b in 0..4 {
             let off = unit * a * py + b;
             for l in 0..L {
-                // SAFETY: base[l] + off ≤ base[l] + 3·py + 3 < c.len(), asserted above.
+                // SAFETY: base[l] + off ≤ base[l] + unit·3·py + 3 < c.len(), asserted above.
                 cf[4 * a + b][l] = unsafe { *c.get_unchecked(base[l] as usize + off) };
             }
         }
@@ -126,6 +126,7 @@ fn sample<T: Real, const HESS: bool>(t: &Terrain, u: &V<T>, v: &V<T>) -> Samples
     let mut s = Samples::flat(zero);
     for l in 0..L {
         let (wu, dwu, d2wu) = bspline_weights(tu[l]);
+        // The y weights serve the coefficient form only (compiled out for row cubics).
         let (wv, dwv, d2wv) = bspline_weights(tv[l]);
         let (mut h, mut hx, mut hy, mut hxx, mut hxy, mut hyy) = (zero, zero, zero, zero, zero, zero);
         for a in 0..4 {

@@ -45,8 +45,8 @@ pub struct Terrain {
     /// The f32 form: for each padded row and each cell along y, the row's cubic on that cell
     /// in the power basis (`row_cubic_of`), rounded once from f64; `(nx + 2) × (ny − 1)`
     /// cubics of 4, cubic `(ix + 1) * (ny − 1) + iy` for cell iy. The same layout is the GPU
-    /// texture. A sample then needs no y weights and one Horner pass per row: the f32 kernels
-    /// (CPU lanes, GPU) do ~30 % fewer operations per sample; 16 bytes per grid point.
+    /// texture. A sample then needs no y weights, one Horner pass per row (llvmpipe's LTP
+    /// step loop: 5896 -> 5067 instructions); 16 bytes per grid point.
     pub row_cubics_f32: Vec<f32>,
     /// True when every sample is the same height: gradients are then exactly zero.
     pub is_flat: bool,
@@ -329,6 +329,7 @@ impl Terrain {
         let (tu, tv) = (u - iu, v - iv);
         let (iu, iv) = (iu.to_f64() as usize, iv.to_f64() as usize);
         let (wu, dwu, d2wu) = bspline_weights(tu);
+        // The y weights serve the coefficient form only (compiled out for row cubics).
         let (wv, dwv, d2wv) = bspline_weights(tv);
         let c = T::coeffs(self);
         let py = self.ny + 2;
