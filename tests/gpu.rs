@@ -156,9 +156,10 @@ fn gpu_f32_matches_cpu_f64_and_f32() {
         // Against the CPU's own f32 kernel. Not tighter: measured on lavapipe over 1024
         // candidates of each case, GPU − CPU f32 differences (max arrival 7.4e-3 s, miss
         // 0.40 ft, separation 0.33 ft in case 1) are the size of CPU f32 − CPU f64 ones
-        // (7.1e-3 s, 0.39 ft, 0.51 ft): the driver contracts a·b + c into FMAs and rounds
-        // sqrt and division its own way, and those last-bit differences are amplified
-        // by the dynamics exactly as f32's own rounding is. So the same bound applies.
+        // (7.1e-3 s, 0.39 ft, 0.51 ft): the driver's compiler rewrites inexact float
+        // expressions (NIR's algebraic passes fold and refactor them; llvmpipe emits no
+        // FMAs, seen in its JIT code), and those last-bit differences are amplified by the
+        // dynamics exactly as f32's own rounding is. So the same bound applies.
         let n32 = compare(&format!("{name}-f32"), &pop, &keep(&gpu), &keep(&c32), &c64, &f64_tol);
         assert!(n64 >= 500 && n32 >= 500, "{name}: only {n64}/{n32} candidates kept 10 ft");
         let ok = gpu.iter().filter(|o| o.status == Status::Ok).count();
