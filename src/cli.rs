@@ -160,10 +160,10 @@ pub struct BenchArgs {
     /// GPU: most RK4 iterations per candidate in one dispatch.
     #[arg(long, default_value_t = 512)]
     pub budget: u32,
-    /// GPU: most candidates on the device at once (larger populations run batch after batch
-    /// through the same buffers, 224 bytes per candidate of batch).
+    /// GPU: most candidates on the device at once; a larger population runs through the same
+    /// device buffers in turns (224 bytes of device memory per candidate on the device).
     #[arg(long, default_value_t = 1 << 18)]
-    pub batch: u32,
+    pub device_batch: u32,
     /// Repeat the timed batch this many times and report the best.
     #[arg(long, default_value_t = 3)]
     pub repeat: u32,

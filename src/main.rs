@@ -187,7 +187,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let pipeline_seconds = match &mut ev {
         Evaluator::Gpu(g) => {
             g.split.budget = a.budget.max(1);
-            g.split.batch = a.batch.max(1);
+            g.split.batch = a.device_batch.max(1);
             g.pipeline_seconds
         }
         Evaluator::Cpu(_) => 0.0,
