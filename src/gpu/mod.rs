@@ -44,9 +44,9 @@ pub struct Split {
     /// Most candidates in one dispatch.
     pub chunk: u32,
     /// Most candidates on the device at once (`noe bench --device-batch`). A larger population
-    /// runs batch after batch
-    /// through the same buffers, so device memory (host RAM on lavapipe) stops growing at
-    /// this size: 262144 × 224 B = 56 MiB of initial costates, states and results.
+    /// runs batch after batch through the same buffers, so device memory (host RAM on
+    /// lavapipe) stops growing at this size: 262144 × 224 B = 56 MiB of initial costates,
+    /// states and results.
     pub batch: u32,
 }
 
