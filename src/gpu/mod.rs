@@ -308,7 +308,7 @@ impl GpuContext {
         // cell index is clamped to ny − 2), one row cubic per cell.
         let ph = t.nx + 2;
         let (w, h) = ((t.ny - 1) as u32, ph as u32);
-        let key = terrain_key(&t.row_cubics_f32, w, h);
+        let key = terrain_key(&t.heights, t.nx, t.ny);
         if self.terrain.as_ref().is_some_and(|x| x.key == key) {
             return Ok(());
         }
@@ -571,11 +571,15 @@ pub const MAX_BUDGET: u32 = 4096;
 /// Candidates per upload and read-back piece (1.75 MiB of result staging).
 const PIECE: usize = 1 << 14;
 
-fn terrain_key(c: &[f32], w: u32, h: u32) -> u64 {
-    // FNV-1a over the coefficients: a changed terrain is re-uploaded.
-    let mut k = 0xcbf2_9ce4_8422_2325u64 ^ ((w as u64) << 32 | h as u64);
-    for v in c {
-        k = (k ^ v.to_bits() as u64).wrapping_mul(0x0000_0100_0000_01b3);
+fn terrain_key(heights: &[f64], nx: usize, ny: usize) -> u64 {
+    // FNV-1a over the heights, which fix the texture (the row cubics are a function of them
+    // and the grid shape), so a changed terrain is re-uploaded. The heights, not the texels:
+    // a quarter of the values to hash at every evaluation.
+    let mut k = 0xcbf2_9ce4_8422_2325u64 ^ ((nx as u64) << 32 | ny as u64);
+    for v in heights {
+        let b = v.to_bits();
+        k = (k ^ (b & 0xffff_ffff)).wrapping_mul(0x0000_0100_0000_01b3);
+        k = (k ^ (b >> 32)).wrapping_mul(0x0000_0100_0000_01b3);
     }
     k
 }
