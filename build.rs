@@ -1,7 +1,7 @@
 //! Expands `#import`s of every kernel in `shaders/` and validates it with naga, so that a
 //! broken shader fails the build (as `vello_shaders/build.rs` does).
 
-#[path = "src/gpu/preprocess.rs"]
+#[path = "src/backend/gpu/preprocess.rs"]
 mod preprocess;
 
 use std::path::PathBuf;
@@ -10,7 +10,7 @@ fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("shaders");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     println!("cargo:rerun-if-changed=shaders");
-    println!("cargo:rerun-if-changed=src/gpu/preprocess.rs");
+    println!("cargo:rerun-if-changed=src/backend/gpu/preprocess.rs");
     let mut kernels: Vec<_> = std::fs::read_dir(&root)
         .expect("shaders/ exists")
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-pub use noe::evaluator::{BackendKind as Backend, Precision};
+pub use noe::backend::{BackendKind as Backend, Precision};
 use noe::scenario::{Form, Model};
 
 #[derive(Parser, Debug)]
@@ -72,7 +72,7 @@ pub struct PlanArgs {
     pub seed: u64,
     /// paper: lowest c1 among feasible hitting extremals; cost: lowest J = c1 + c2.
     #[arg(long, value_enum, default_value = "paper")]
-    pub select: noe::optimize::Select,
+    pub select: noe::search::Select,
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
     #[command(flatten)]

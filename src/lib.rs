@@ -2,27 +2,21 @@
 //! several constant-speed aircraft by indirect shooting (Twigg, Calise, Johnson, AIAA
 //! 2005-7098), with the contract in `shared/PROBLEM.md`.
 //!
-//! Data path: [`scenario`] → [`terrain`] → [`params`] (population) → [`dynamics`] +
-//! [`extremal`] (the kernel) → outputs.
+//! The data path, one folder a stage, each importing only from the stages before it:
+//! [`scenario`] → [`terrain`] → [`problem`] → [`kernel`] → [`backend`] → [`search`] →
+//! [`output`]. [`constants`] (shared with the WGSL kernels), [`real`], [`geo`] and [`error`]
+//! serve them all.
 
-pub mod cpu;
-pub mod dem;
-pub mod dynamics;
+pub mod backend;
+pub mod constants;
 pub mod error;
-pub mod evaluator;
-pub mod extremal;
 pub mod geo;
-pub mod gpu;
-pub mod lanes;
-pub mod optimize;
-pub mod params;
-pub mod polish;
-pub mod population;
+pub mod kernel;
+pub mod output;
 pub mod problem;
 pub mod real;
-pub mod render;
-pub mod report;
 pub mod scenario;
+pub mod search;
 pub mod terrain;
 
 pub use error::{Error, Result};

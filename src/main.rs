@@ -12,10 +12,9 @@ use clap::Parser;
 use serde_json::json;
 
 use cli::{BenchArgs, Cli, Command, EvalArgs, ModelArgs, PlanArgs};
-use noe::evaluator::{Evaluator, Precision};
-use noe::extremal::{integrate, Outcome, Trace};
-use noe::params::Params;
-use noe::problem::{Overrides, Problem};
+use noe::backend::{Evaluator, Precision};
+use noe::kernel::{initial_state, integrate, Dynamics, Outcome, Trace};
+use noe::problem::{Overrides, Params, Problem};
 
 fn overrides(m: &ModelArgs) -> Overrides {
     Overrides { model: m.model, form: m.form, dt: m.dt }
@@ -61,7 +60,7 @@ fn terrain_info(input: &Path) -> anyhow::Result<ExitCode> {
             "seconds": t0.elapsed().as_secs_f64(),
         })
     } else {
-        let d = noe::dem::read(input)?;
+        let d = noe::terrain::dem::read(input)?;
         if d.voids > 0 {
             eprintln!(
                 "noe: warning: {}: {} void (NoData) samples, filled by repeated averaging of their valid neighbours",
@@ -78,9 +77,9 @@ fn terrain_info(input: &Path) -> anyhow::Result<ExitCode> {
 fn render(input: &Path, out: &Path, size: u32) -> anyhow::Result<ExitCode> {
     let is_scenario = input.extension().is_some_and(|e| e == "toml");
     let r = if is_scenario {
-        noe::render::render_scenario(input, out, size)
+        noe::output::render::render_scenario(input, out, size)
     } else {
-        noe::render::render_file(input, out, size)
+        noe::output::render::render_file(input, out, size)
     }?;
     println!(
         "wrote {} ({}×{} px, {:.1}…{:.1} m, contours every {} m)",
@@ -140,7 +139,7 @@ fn outcome_json(
 
 fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     let pb = Problem::load(&a.scenario, overrides(&a.model))?;
-    let pop = noe::population::read_params_csv(&a.params, &pb.geom)?;
+    let pop = noe::problem::population::read_params_csv(&a.params, &pb.geom)?;
     if let Some(dir) = &a.trace {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create trace directory {}", dir.display()))?;
     }
@@ -163,9 +162,9 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
 
 /// Re-integrates one candidate in f64 with a recorder and writes t,vehicle,x,y,h,psi.
 fn write_trace(pb: &Problem, p: &Params, every: u64, path: &Path) -> anyhow::Result<()> {
-    let dy = pb.dynamics::<f64>();
+    let dy = Dynamics::<f64>::of(pb);
     let mut tr = Trace::new(every);
-    integrate(&dy, pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut tr);
+    integrate(&dy, initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut tr);
     let mut s = String::from("t,vehicle,x,y,h,psi\n");
     for q in &tr.points {
         s.push_str(&format!("{:.6},{},{:.6},{:.6},{:.6},{:.8}\n", q.t, q.vehicle + 1, q.x, q.y, q.h, q.psi));
@@ -179,7 +178,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         bail!("--population and --steps must be positive");
     }
     pb.settings.t_max = a.steps as f64 * pb.settings.dt;
-    let pop = noe::population::random_population(&pb.geom, a.population, 1);
+    let pop = noe::problem::population::random_population(&pb.geom, a.population, 1);
     if let Some(t) = a.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global().ok();
     }
@@ -231,8 +230,8 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
-    use noe::optimize::{self, Options, Progress};
-    use noe::report::{self, Path2};
+    use noe::search::{self as optimize, Options, Progress};
+    use noe::output::report::{self, Path2};
     let pb = Problem::load(&a.scenario, overrides(&a.model))?;
     // Fail on an unwritable --out before any work.
     std::fs::create_dir_all(&a.out)
@@ -273,16 +272,9 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     // Alone paths: each vehicle on its own (one unknown, ψ).
     let mut alone = Vec::new();
     if pb.scenario.vehicles.len() > 1 {
-        for v in &pb.scenario.vehicles {
-            let mut s = pb.scenario.clone();
-            s.vehicles = vec![v.clone()];
-            s.requirements.arrival_gap = None;
-            s.requirements.second_no_later = false;
-            // The paper's 7-ODE form is a two-vehicle form: a vehicle alone flies the
-            // costate form (the same extremals; PROBLEM.md §5).
-            let mut o = overrides(&a.model);
-            o.form = Some(noe::scenario::Form::Costate);
-            let single = Problem::new(s, o)?;
+        for i in 0..pb.scenario.vehicles.len() {
+            // Over the pair's grid, in the costate form (the 7-ODE form is a two-vehicle form).
+            let single = pb.alone(i)?;
             let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
             let r = optimize::plan(&single, &mut ev, &o, |_| {})?;
             alone.push((single, r));

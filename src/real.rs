@@ -11,11 +11,9 @@ pub trait Real: num_traits::Float + num_traits::FloatConst + Debug + Default + S
     /// mantissa bits; 2⁵² for f64): unlike `as`, which saturates lane by lane in scalar
     /// code, this stays vector code. Other inputs give some u32 (callers bound-check it).
     fn whole_to_u32(self) -> u32;
-    /// The terrain in the form this precision samples: the padded B-spline coefficients
-    /// (`ROW_CUBICS` false) or the row cubics (`Terrain::row_cubics_f32`, true).
-    fn coeffs(t: &crate::terrain::Terrain) -> &[Self];
-    /// Whether `coeffs` holds row cubics: f32, the GPU's form and the fast one; f64 keeps
-    /// the B-spline weights, the reference the f32 kernels are checked against.
+    /// Whether this precision samples the terrain from row cubics (f32: the GPU's form and
+    /// the fast one) or from the B-spline coefficients and weights (f64: the reference the
+    /// f32 kernels are checked against); see `Terrain::coeffs`.
     const ROW_CUBICS: bool;
     const NAME: &'static str;
 }
@@ -33,10 +31,6 @@ impl Real for f64 {
     fn whole_to_u32(self) -> u32 {
         (self + 4_503_599_627_370_496.0).to_bits() as u32
     }
-    #[inline(always)]
-    fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {
-        &t.coeffs_f64
-    }
     const ROW_CUBICS: bool = false;
     const NAME: &'static str = "f64";
 }
@@ -53,10 +47,6 @@ impl Real for f32 {
     #[inline(always)]
     fn whole_to_u32(self) -> u32 {
         (self + 8_388_608.0).to_bits().wrapping_sub(0x4B00_0000)
-    }
-    #[inline(always)]
-    fn coeffs(t: &crate::terrain::Terrain) -> &[Self] {
-        &t.row_cubics_f32
     }
     const ROW_CUBICS: bool = true;
     const NAME: &'static str = "f32";

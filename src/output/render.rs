@@ -10,7 +10,8 @@ use std::path::Path;
 
 use resvg::tiny_skia::{Color, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
-use crate::dem::{self, Crs, Dem};
+use crate::geo::Crs;
+use crate::terrain::dem::{self, Dem};
 use crate::error::{Error, Result};
 use crate::problem::{Overrides, Problem};
 use crate::scenario::TerrainSpec;

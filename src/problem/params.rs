@@ -1,11 +1,9 @@
 //! The shooting unknowns (PROBLEM.md §6): the paper's (λx1, ψ1, ψ2) and the compact
-//! (s, ψ1, ψ2), converted both ways, and the initial state they define.
+//! (s, ψ1, ψ2), converted both ways, and the initial costates they define.
 
-use crate::dynamics::{Dynamics, State, C1, NS, PAPER_LX1};
 use crate::error::{Error, Result};
-use crate::real::Real;
-use crate::scenario::{Form, Model, Scenario, MAX_VEHICLES};
-use crate::terrain::Terrain;
+use crate::scenario::{Model, Scenario, MAX_VEHICLES};
+use crate::terrain::{tangent_basis, Terrain};
 
 /// Compact parameters: costate shares on the simplex and initial headings (radians).
 /// Vehicle i starts with |λi|e = share(i) · L0 / Vi. Only the first n − 1 shares are stored
@@ -81,30 +79,46 @@ pub struct StartGeometry {
 }
 
 impl StartGeometry {
+    /// The running cost at the starts and each start's e-basis. L0 is the kernel's running
+    /// cost at t = 0, in the kernel's order of operations (`Dynamics::running_cost`): the
+    /// masking sum, then (1 − K) + K·mask, then W Σ 1/d² over the pairs.
     pub fn new(s: &Scenario, terrain: &Terrain, model: Model) -> Result<Self> {
-        let dy = Dynamics::<f64>::new(s, terrain, model, Form::Costate);
         let n = s.vehicles.len();
-        let mut active = [false; MAX_VEHICLES];
-        active[..n].fill(true);
-        let y = [0.0; NS];
-        let l0 =
-            dy.running_cost(&y, &active).map_err(|_| Error::Terrain("a start lies off the terrain grid".into()))?;
+        let c = &s.cost;
+        // The kernels take the terrain's slope only where it enters (Dynamics::needs_slope);
+        // elsewhere the flat sample, whose height is the grid's first.
+        let needs_slope = !terrain.is_flat && (model == Model::Ltp || c.k != 0.0);
         let mut g = StartGeometry {
             n,
-            l0,
+            l0: 0.0,
             speed: [0.0; MAX_VEHICLES],
             e1: [[0.0; 2]; MAX_VEHICLES],
             e2: [[0.0; 2]; MAX_VEHICLES],
         };
-        for i in 0..n {
-            let ts = dy
-                .terrain_at::<false>(i, 0.0, 0.0)
+        let mut mask = 0.0;
+        let inv_h_scale = 1.0 / c.h_scale;
+        for (i, v) in s.vehicles.iter().enumerate() {
+            let (u, w) = terrain.grid_coords(v.start[0], v.start[1]);
+            let ts = terrain
+                .sample_grid::<f64, false>(u, w)
                 .ok_or_else(|| Error::Terrain(format!("start of vehicle {} lies off the terrain grid", i + 1)))?;
-            let (e1, e2) = dy.basis(ts.hx, ts.hy);
-            g.e1[i] = e1;
-            g.e2[i] = e2;
-            g.speed[i] = s.vehicles[i].speed;
+            let h = if needs_slope { ts.h } else { terrain.heights[0] };
+            mask += (h - c.h_ref) * inv_h_scale;
+            (g.e1[i], g.e2[i]) = match model {
+                Model::Simplified => ([1.0, 0.0], [0.0, 1.0]),
+                Model::Ltp => tangent_basis(ts.hx, ts.hy),
+            };
+            g.speed[i] = v.speed;
         }
+        let mut sum = 0.0;
+        for i in 0..n {
+            for j in i + 1..n {
+                let (a, b) = (s.vehicles[i].start, s.vehicles[j].start);
+                let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+                sum += 1.0 / (dx * dx + dy * dy);
+            }
+        }
+        g.l0 = (1.0 - c.k) + c.k * mask + c.w * sum;
         Ok(g)
     }
 
@@ -164,26 +178,6 @@ impl StartGeometry {
             });
         }
         Ok(p)
-    }
-
-    /// The initial state of a candidate, in the chosen form.
-    pub fn initial_state<T: Real>(&self, p: &Params, form: Form) -> State<T> {
-        let mut y = [T::zero(); NS];
-        for i in 0..self.n {
-            match form {
-                Form::Costate => {
-                    let l = self.costate(p, i);
-                    y[4 * i + 2] = T::c(l[0]);
-                    y[4 * i + 3] = T::c(l[1]);
-                }
-                Form::Paper => y[4 * i + 2] = T::c(p.psi[i]),
-            }
-        }
-        if form == Form::Paper {
-            y[PAPER_LX1] = T::c(self.lambda_x1(p));
-        }
-        debug_assert_eq!(y[C1], T::zero());
-        y
     }
 }
 

@@ -18,27 +18,21 @@
 //! after the first arrival is zero (the transversality condition of the free first arrival
 //! time): `Outcome::h_after_first_arrival` is the check.
 
-use argmin::core::{CostFunction, Executor, Gradient};
 use std::cell::{Cell, RefCell};
 
+use argmin::core::{CostFunction, Executor, Gradient};
 use argmin::solver::conjugategradient::beta::PolakRibierePlus;
 use argmin::solver::conjugategradient::NonlinearConjugateGradient;
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use nalgebra::{DMatrix, DVector};
 
-use crate::extremal::{integrate, Outcome, Status};
-use crate::optimize::{from_genes, genes, shortfalls, Select};
-use crate::params::Params;
-use crate::problem::Problem;
+use super::genes::{from_genes, genes, in_box};
+use super::objective::{charged_cost, selected_cost, Select};
+use super::shoot::{jacobian, residuals, shoot_to, violated, Active, Hit, SHOOT_TOL};
+use crate::backend::cpu::evaluate_f64;
+use crate::kernel::Outcome;
+use crate::problem::{Params, Problem};
 
-/// Shooting stops when the residual norm (ft) is below this: far below the 1 ft a miss may
-/// have, and small enough that the cost's central differences along the curve (h = 1e-6)
-/// see no noise from it.
-const SHOOT_TOL: f64 = 1e-8;
-/// An active separation constraint is held this far inside (scenario length units).
-const SEPARATION_MARGIN: f64 = 1e-3;
-/// An active ordering constraint is held this far inside (seconds).
-const ORDER_MARGIN: f64 = 1e-4;
 /// The first step of each line search moves about this far along the manifold (radians):
 /// small enough that the chord correction converges from it in a few evaluations.
 const TRUST: f64 = 0.01;
@@ -53,157 +47,6 @@ pub const ROUNDS: usize = 40;
 /// straightens, each round gaining ~25 % of the rest) the rounds would otherwise run to
 /// `ROUNDS`; 1500 is ~5× what a converging polish takes (case 1 J: ~850).
 const EVAL_BUDGET: u64 = 1500;
-
-/// One candidate in f64 on the CPU.
-pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
-    integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut ())
-}
-
-/// The cost `--select` minimises, as §8 defines it (no penalties).
-pub fn selected_cost(o: &Outcome, select: Select) -> f64 {
-    match select {
-        Select::Paper => o.c1,
-        Select::Cost => o.c1 + o.c2,
-    }
-}
-
-/// The selected cost with inactive inequalities charged quadratically (1e4 per ft² or s²).
-fn charged_cost(pb: &Problem, o: &Outcome, select: Select) -> f64 {
-    let (short, late) = shortfalls(pb, o);
-    selected_cost(o, select) + 1e4 * (short * short + late * late)
-}
-
-/// Screening of a GA candidate: shot onto the hitting manifold (at whatever dt `pb` has),
-/// its genes there and the selected cost with the inequalities charged. `None` when the shot
-/// fails.
-pub fn screen(pb: &Problem, x: &[f64], select: Select) -> (Option<(f64, Vec<f64>)>, u64) {
-    let mut evals = 0;
-    let hit = shoot_to(pb, x, Active::default(), 20, &mut evals);
-    (hit.map(|h| (charged_cost(pb, &h.outcome, select), h.x)), evals)
-}
-
-/// The inequalities held as equations.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-struct Active {
-    separation: bool,
-    order: bool,
-}
-
-/// The equations of the hitting extremals: signed misses (ft), the coordinated-arrival gap
-/// and the active inequalities, all in length units (times × the speed of vehicle 2).
-fn residuals(pb: &Problem, o: &Outcome, active: Active) -> Option<Vec<f64>> {
-    if o.status != Status::Ok {
-        return None;
-    }
-    let rq = &pb.scenario.requirements;
-    let mut r: Vec<f64> = o.cross_track[..o.n].to_vec();
-    if o.n > 1 {
-        let v2 = pb.scenario.vehicles[1].speed;
-        if let Some(gap) = rq.arrival_gap {
-            r.push((o.arrival[1] - o.arrival[0] - gap) * v2);
-        }
-        if active.separation {
-            r.push(o.min_separation - (rq.min_separation + SEPARATION_MARGIN));
-        }
-        if active.order {
-            r.push((o.arrival[1] - o.arrival[0] + ORDER_MARGIN) * v2);
-        }
-    }
-    r.iter().all(|v| v.is_finite()).then_some(r)
-}
-
-/// An inequality the outcome breaks that is not yet active.
-fn violated(pb: &Problem, o: &Outcome, active: Active) -> Option<Active> {
-    let (short, late) = shortfalls(pb, o);
-    if !active.separation && short > 0.0 {
-        return Some(Active { separation: true, ..active });
-    }
-    if !active.order && late > 0.0 {
-        return Some(Active { order: true, ..active });
-    }
-    None
-}
-
-fn in_box(x: &[f64]) -> bool {
-    x.len() == 1 || (x[0] > 0.0 && x[0] < 1.0)
-}
-
-/// A point on the hitting manifold.
-#[derive(Clone)]
-struct Hit {
-    x: Vec<f64>,
-    outcome: Outcome,
-}
-
-/// Gauss–Newton on the residuals: minimum-norm steps (dx = −Jᵀ(JJᵀ)⁻¹r, Jacobian by central
-/// differences) with backtracking. From a GA candidate in the right basin this lands on the
-/// hitting manifold in a few steps. `None` when it does not get below `SHOOT_TOL`.
-fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &mut u64) -> Option<Hit> {
-    let eval = |x: &[f64], evals: &mut u64| -> Option<(Vec<f64>, Outcome)> {
-        if !in_box(x) {
-            return None;
-        }
-        *evals += 1;
-        let o = evaluate_f64(pb, &from_genes(x));
-        residuals(pb, &o, active).map(|r| (r, o))
-    };
-    let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let mut x = x0.to_vec();
-    let (mut r, mut o) = eval(&x, evals)?;
-    for _ in 0..iters {
-        if norm(&r) < SHOOT_TOL {
-            break;
-        }
-        let jac = jacobian(&x, |y| eval(y, evals).map(|e| e.0))?;
-        let (m, nx) = (r.len(), x.len());
-        let jjt = &jac * jac.transpose();
-        let w = jjt.try_inverse()? * DVector::from_vec(r.clone());
-        let dx = -(jac.transpose() * w);
-        let mut step = 1.0;
-        let mut improved = false;
-        for _ in 0..12 {
-            let cand: Vec<f64> = (0..nx).map(|k| x[k] + step * dx[k]).collect();
-            if let Some((rc, oc)) = eval(&cand, evals) {
-                if norm(&rc) < norm(&r) {
-                    (x, r, o) = (cand, rc, oc);
-                    improved = true;
-                    break;
-                }
-            }
-            step *= 0.5;
-        }
-        debug_assert_eq!(r.len(), m);
-        if !improved {
-            break;
-        }
-    }
-    (norm(&r) < SHOOT_TOL).then_some(Hit { x, outcome: o })
-}
-
-/// Jacobian (rows: residuals) by central differences; 1e-6 balances truncation (h²) against
-/// f64 noise of the integration.
-fn jacobian(x: &[f64], mut f: impl FnMut(&[f64]) -> Option<Vec<f64>>) -> Option<DMatrix<f64>> {
-    let h = 1e-6;
-    let mut cols = Vec::with_capacity(x.len());
-    for k in 0..x.len() {
-        let (mut a, mut b) = (x.to_vec(), x.to_vec());
-        a[k] += h;
-        b[k] -= h;
-        let (ra, rb) = (f(&a)?, f(&b)?);
-        cols.push(DVector::from_iterator(ra.len(), ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h))));
-    }
-    Some(DMatrix::from_columns(&cols))
-}
-
-/// Shoots a candidate onto the targets (and the coordinated-arrival gap); returns it
-/// unchanged when shooting does not converge.
-pub fn shoot(pb: &Problem, p: &Params, iters: usize) -> (Params, u64) {
-    let mut evals = 0;
-    match shoot_to(pb, &genes(p), Active::default(), iters, &mut evals) {
-        Some(hit) => (from_genes(&hit.x), evals),
-        None => (*p, evals),
-    }
-}
 
 /// The chart of the hitting manifold at a point: x(z) = base + basis·z, corrected back onto
 /// the manifold by chord steps with the Jacobian taken at base (each one evaluation; the

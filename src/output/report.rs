@@ -5,9 +5,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::extremal::{integrate, Trace, TracePoint};
-use crate::params::Params;
-use crate::problem::Problem;
+use crate::kernel::{initial_state, integrate, Dynamics, Trace, TracePoint};
+use crate::problem::{Params, Problem};
 
 /// A sampled path: (vehicle, points), coordinated or alone.
 pub struct Path2 {
@@ -20,7 +19,7 @@ pub struct Path2 {
 /// Samples a candidate's trajectory in f64 (every `every` steps, and every arrival).
 pub fn trace(pb: &Problem, p: &Params, every: u64) -> Vec<TracePoint> {
     let mut tr = Trace::new(every);
-    integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut tr);
+    integrate(&Dynamics::<f64>::of(pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut tr);
     tr.points
 }
 

@@ -1,29 +1,22 @@
-//! Terrain: a regular height grid in the local level frame (x north, y east) and its interpolant.
+//! Terrain: a regular height grid in the local level frame (x north, y east), its
+//! interpolant ([`bspline`]), the DEM readers ([`dem`]) and the grid a scenario builds
+//! ([`build`]).
 //!
-//! The interpolant is an *interpolating uniform cubic B-spline*: the samples are prefiltered
-//! into B-spline coefficients once, and evaluation is a 4×4 tensor product of cubic B-spline
-//! weights. Why this and not bicubic (Catmull-Rom) patches: the LTP costate equations contain
-//! the terrain Hessian, and a B-spline is C² — height, slope and curvature are all continuous —
-//! so the right-hand side of the ODE is continuous and RK4 keeps its order across cell
-//! boundaries; Catmull-Rom is only C¹ and its curvature jumps at every grid line. The same 16
-//! coefficients and weights are used by the WGSL kernel (`shaders/shared/terrain.wgsl`).
-//!
-//! Boundary: the end coefficients satisfy zero second difference (c₋₁ = 2c₀ − c₁), which makes
-//! c₀ = f₀ and reproduces linear terrain (a plane) exactly, up to the edges.
+//! A plan builds its terrain once and shares it (`Arc`): the coordinated pair, the alone
+//! paths, the coarse GA steps and every continuation step fly the same grid, and the GPU
+//! recognises it by [`Terrain::id`].
+
+pub mod bspline;
+pub mod build;
+pub mod dem;
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+pub use bspline::{ltp_roots, tangent_basis, TerrainSample};
+use bspline::{prefilter_line, row_cubic_of, sample_lanes, Grid};
 
 use crate::error::{Error, Result};
 use crate::real::Real;
-
-/// Height and its first and second derivatives at a point, in the grid's length unit.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct TerrainSample<T> {
-    pub h: T,
-    pub hx: T,
-    pub hy: T,
-    pub hxx: T,
-    pub hxy: T,
-    pub hyy: T,
-}
 
 /// A regular grid of heights with its B-spline coefficients, in f64 and f32.
 #[derive(Clone, Debug)]
@@ -54,83 +47,15 @@ pub struct Terrain {
     pub source: String,
     /// Where the local frame lies on the Earth (or in a projected CRS), for a DEM's grid.
     pub frame: Option<crate::geo::LocalFrame>,
+    /// Unique to this grid among the grids built by the process (a smoothed copy is a new
+    /// grid): the GPU keeps the texture of the terrain it last saw by this number.
+    pub id: u64,
 }
 
-/// Solves the interpolation conditions along one line: `(c[i-1] + 4c[i] + c[i+1]) / 6 = f[i]`
-/// with c₀ = f₀, cₙ₋₁ = fₙ₋₁; writes c₋₁..cₙ (n + 2 values) into `out`.
-fn prefilter_line(f: &[f64], out: &mut [f64], scratch: &mut Vec<f64>) {
-    let n = f.len();
-    debug_assert_eq!(out.len(), n + 2);
-    let c = &mut out[1..n + 1];
-    c[0] = f[0];
-    c[n - 1] = f[n - 1];
-    if n > 2 {
-        // Thomas algorithm on the interior unknowns c[1..n-1]: 4 on the diagonal, 1 off it.
-        let m = n - 2;
-        scratch.clear();
-        scratch.resize(m, 0.0);
-        let mut rhs: Vec<f64> = (1..n - 1).map(|i| 6.0 * f[i]).collect();
-        rhs[0] -= c[0];
-        rhs[m - 1] -= c[n - 1];
-        let mut beta = 4.0;
-        rhs[0] /= beta;
-        for k in 1..m {
-            scratch[k] = 1.0 / beta;
-            beta = 4.0 - scratch[k];
-            rhs[k] = (rhs[k] - rhs[k - 1]) / beta;
-        }
-        for k in (0..m - 1).rev() {
-            rhs[k] -= scratch[k + 1] * rhs[k + 1];
-        }
-        c[1..n - 1].copy_from_slice(&rhs);
-    }
-    out[0] = 2.0 * out[1] - out[2];
-    out[n + 1] = 2.0 * out[n] - out[n - 1];
-}
-
-/// The cubic m0 + m1 t + m2 t² + m3 t³ that four consecutive B-spline coefficients make on
-/// their middle cell (t ∈ [0, 1]): Σ_b w_b(t) c_b with the weights of `bspline_weights`.
-pub fn row_cubic_of(c: &[f64]) -> [f64; 4] {
-    [
-        (c[0] + 4.0 * c[1] + c[2]) / 6.0,
-        (c[2] - c[0]) / 2.0,
-        (c[0] - 2.0 * c[1] + c[2]) / 2.0,
-        (c[3] - c[0] + 3.0 * (c[1] - c[2])) / 6.0,
-    ]
-}
-
-/// A row cubic's value and first and second derivatives at t, by Horner's rule (the same
-/// operations as `terrain_sample` in shaders/shared/terrain.wgsl).
-#[inline(always)]
-pub fn row_cubic_at<T: Real, const HESS: bool>(m: [T; 4], t: T) -> (T, T, T) {
-    let m2x2 = m[2] + m[2];
-    let m3x3 = T::c(3.0) * m[3];
-    let r0 = ((m[3] * t + m[2]) * t + m[1]) * t + m[0];
-    let r1 = (m3x3 * t + m2x2) * t + m[1];
-    let r2 = if HESS { (m3x3 + m3x3) * t + m2x2 } else { T::zero() };
-    (r0, r1, r2)
-}
-
-/// Cubic B-spline weights and their first and second derivatives at fraction `t` ∈ [0, 1].
-#[inline(always)]
-pub fn bspline_weights<T: Real>(t: T) -> ([T; 4], [T; 4], [T; 4]) {
-    let one = T::one();
-    let s = one - t;
-    let t2 = t * t;
-    let t3 = t2 * t;
-    let sixth = T::c(1.0 / 6.0);
-    let half = T::c(0.5);
-    let three = T::c(3.0);
-    let w = [
-        s * s * s * sixth,
-        (three * t3 - T::c(6.0) * t2 + T::c(4.0)) * sixth,
-        (-three * t3 + three * t2 + three * t + one) * sixth,
-        t3 * sixth,
-    ];
-    let dw =
-        [-s * s * half, (three * t2 - T::c(4.0) * t) * half, (-three * t2 + T::c(2.0) * t + one) * half, t2 * half];
-    let d2w = [s, three * t - T::c(2.0), -three * t + one, t];
-    (w, dw, d2w)
+/// The next [`Terrain::id`].
+fn next_id() -> u64 {
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
 }
 
 impl Terrain {
@@ -214,6 +139,7 @@ impl Terrain {
             is_flat,
             source: source.into(),
             frame: None,
+            id: next_id(),
         })
     }
 
@@ -305,9 +231,20 @@ impl Terrain {
         ((x - self.x0) / self.dx, (y - self.y0) / self.dy)
     }
 
+    /// The coefficients in the form precision T samples: row cubics for f32, the padded
+    /// B-spline coefficients for f64 (`Real::ROW_CUBICS`).
+    pub fn coeffs<T: Real>(&self) -> &[T] {
+        let form: &dyn std::any::Any = if T::ROW_CUBICS { &self.row_cubics_f32 } else { &self.coeffs_f64 };
+        form.downcast_ref::<Vec<T>>().map(Vec::as_slice).expect("f32 samples row cubics, f64 the coefficients")
+    }
+
+    /// What the samplers read, in precision T.
+    pub fn grid<T: Real>(&self) -> Grid<'_, T> {
+        Grid { nx: self.nx, ny: self.ny, inv_dx: T::c(1.0 / self.dx), inv_dy: T::c(1.0 / self.dy), coeffs: self.coeffs() }
+    }
+
     /// Evaluates the interpolant at grid coordinates (u, v); `None` outside the grid.
     /// With `HESS = false` the second derivatives are left zero (cheaper).
-    #[inline(always)]
     pub fn sample_grid<T: Real, const HESS: bool>(&self, u: T, v: T) -> Option<TerrainSample<T>> {
         let umax = T::c((self.nx - 1) as f64);
         let vmax = T::c((self.ny - 1) as f64);
@@ -315,63 +252,7 @@ impl Terrain {
         if !(u >= T::zero() && u <= umax && v >= T::zero() && v <= vmax) {
             return None;
         }
-        Some(self.sample_grid_inside::<T, HESS>(u, v))
-    }
-
-    /// [`Self::sample_grid`] for (u, v) known to lie on the grid (the structure-of-arrays
-    /// kernel clamps lanes that left it, then discards their values).
-    #[inline(always)]
-    pub fn sample_grid_inside<T: Real, const HESS: bool>(&self, u: T, v: T) -> TerrainSample<T> {
-        let umax = T::c((self.nx - 1) as f64);
-        let vmax = T::c((self.ny - 1) as f64);
-        let iu = u.floor().min(umax - T::one());
-        let iv = v.floor().min(vmax - T::one());
-        let (tu, tv) = (u - iu, v - iv);
-        let (iu, iv) = (iu.to_f64() as usize, iv.to_f64() as usize);
-        let (wu, dwu, d2wu) = bspline_weights(tu);
-        // The y weights serve the coefficient form only (compiled out for row cubics).
-        let (wv, dwv, d2wv) = bspline_weights(tv);
-        let c = T::coeffs(self);
-        let py = self.ny + 2;
-        let pw = self.ny - 1;
-        let mut s = TerrainSample::<T>::default();
-        for a in 0..4 {
-            let (r0, r1, r2) = if T::ROW_CUBICS {
-                // Row cubic of padded row iu + a on cell iv.
-                let o = ((iu + a) * pw + iv) * 4;
-                row_cubic_at::<T, HESS>([c[o], c[o + 1], c[o + 2], c[o + 3]], tv)
-            } else {
-                // Padded index of coefficient (iu - 1 + a, iv - 1 + b) is (iu + a) * py + (iv + b).
-                let row = &c[(iu + a) * py + iv..(iu + a) * py + iv + 4];
-                let (mut r0, mut r1, mut r2) = (T::zero(), T::zero(), T::zero());
-                for b in 0..4 {
-                    r0 = r0 + wv[b] * row[b];
-                    r1 = r1 + dwv[b] * row[b];
-                    if HESS {
-                        r2 = r2 + d2wv[b] * row[b];
-                    }
-                }
-                (r0, r1, r2)
-            };
-            s.h = s.h + wu[a] * r0;
-            s.hx = s.hx + dwu[a] * r0;
-            s.hy = s.hy + wu[a] * r1;
-            if HESS {
-                s.hxx = s.hxx + d2wu[a] * r0;
-                s.hxy = s.hxy + dwu[a] * r1;
-                s.hyy = s.hyy + wu[a] * r2;
-            }
-        }
-        let idx = T::c(1.0 / self.dx);
-        let idy = T::c(1.0 / self.dy);
-        s.hx = s.hx * idx;
-        s.hy = s.hy * idy;
-        if HESS {
-            s.hxx = s.hxx * idx * idx;
-            s.hxy = s.hxy * idx * idy;
-            s.hyy = s.hyy * idy * idy;
-        }
-        s
+        Some(sample_lanes::<T, 1, HESS>(&self.grid(), &[u], &[v]).at(0))
     }
 
     /// Evaluates the interpolant (with Hessian) at a local point in f64.
@@ -393,6 +274,7 @@ impl Terrain {
 
 #[cfg(test)]
 mod tests {
+    use super::bspline::{bspline_weights, row_cubic_at};
     use super::*;
 
     #[test]

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::params::{Params, StartGeometry};
+use super::params::{Params, StartGeometry};
 
 /// Which columns a parameter file uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -19,10 +19,10 @@ use std::time::{Duration, Instant};
 use types::*;
 use wgpu::util::DeviceExt;
 
+pub use crate::constants::MAX_BUDGET;
 use crate::error::{Error, Result};
-use crate::extremal::{Outcome, Status};
-use crate::params::Params;
-use crate::problem::Problem;
+use crate::kernel::{initial_state, Dynamics, Outcome, Status};
+use crate::problem::{Params, Problem};
 use crate::scenario::{Form, Model, MAX_VEHICLES};
 
 /// The kernel for n vehicles after `#import` expansion and unrolling (done and validated by
@@ -308,7 +308,8 @@ impl GpuContext {
         // cell index is clamped to ny − 2), one row cubic per cell.
         let ph = t.nx + 2;
         let (w, h) = ((t.ny - 1) as u32, ph as u32);
-        let key = terrain_key(&t.heights, t.nx, t.ny);
+        // The terrain is known by its identity: a plan shares one grid across all its work.
+        let key = t.id;
         if self.terrain.as_ref().is_some_and(|x| x.key == key) {
             return Ok(());
         }
@@ -435,7 +436,7 @@ impl GpuContext {
     /// Appends the outcomes of one batch to `out` (one vector for all batches: 280 B per
     /// candidate once, not twice).
     fn evaluate_batch(&mut self, pb: &Problem, pop: &[Params], out: &mut Vec<Outcome>) -> Result<()> {
-        let dy = pb.dynamics::<f32>();
+        let dy = Dynamics::<f32>::of(pb);
         let n = dy.n;
         let init_stride = n.div_ceil(2) as u32;
         let max_groups = self.limits.max_compute_workgroups_per_dimension.max(1);
@@ -461,7 +462,7 @@ impl GpuContext {
         for (piece, part) in pop.chunks(PIECE).enumerate() {
             let init = &mut init[..part.len() * stride];
             for (k, p) in part.iter().enumerate() {
-                let y = pb.geom.initial_state::<f32>(p, Form::Costate);
+                let y = initial_state::<f32>(&pb.geom, p, Form::Costate);
                 for i in 0..n {
                     init[k * stride + 2 * i] = y[4 * i + 2];
                     init[k * stride + 2 * i + 1] = y[4 * i + 3];
@@ -563,29 +564,11 @@ impl GpuContext {
     }
 }
 
-/// Most plain steps per pass. The plain-step loop holds no nested loop (the per-vehicle
-/// loops are unrolled), so llvmpipe's limit of 65535 nested iterations only meets the
-/// general step's root-finding loops (≤ ~200 per pass); the bound keeps passes short.
-pub const MAX_BUDGET: u32 = 4096;
-
 /// Candidates per upload and read-back piece (1.75 MiB of result staging).
 const PIECE: usize = 1 << 14;
 
-fn terrain_key(heights: &[f64], nx: usize, ny: usize) -> u64 {
-    // FNV-1a over the heights, which fix the texture (the row cubics are a function of them
-    // and the grid shape), so a changed terrain is re-uploaded. The heights, not the texels:
-    // a quarter of the values to hash at every evaluation.
-    let mut k = 0xcbf2_9ce4_8422_2325u64 ^ ((nx as u64) << 32 | ny as u64);
-    for v in heights {
-        let b = v.to_bits();
-        k = (k ^ (b & 0xffff_ffff)).wrapping_mul(0x0000_0100_0000_01b3);
-        k = (k ^ (b >> 32)).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    k
-}
-
 /// The uniform block from the f32 dynamics (the same rounding as the CPU f32 kernel).
-pub fn problem_uniform(pb: &Problem, dy: &crate::dynamics::Dynamics<f32>, budget: u32, init_stride: u32) -> GpuProblem {
+pub fn problem_uniform(pb: &Problem, dy: &Dynamics<f32>, budget: u32, init_stride: u32) -> GpuProblem {
     let mut p: GpuProblem = bytemuck::Zeroable::zeroed();
     p.n = dy.n as u32;
     p.model = (dy.model == Model::Ltp) as u32;
@@ -616,7 +599,7 @@ pub fn problem_uniform(pb: &Problem, dy: &crate::dynamics::Dynamics<f32>, budget
     p
 }
 
-fn outcome(dy: &crate::dynamics::Dynamics<f32>, r: &GpuResult) -> Result<Outcome> {
+fn outcome(dy: &Dynamics<f32>, r: &GpuResult) -> Result<Outcome> {
     let status = Status::from_code(r.status).ok_or_else(|| {
         Error::Gpu(format!(
             "a candidate ended with status code {:#x} after {} steps: the passes ran out (internal error) c2={} c1={}",

@@ -1,12 +1,14 @@
-//! The population evaluator the rest of the program uses: the GPU kernels or the CPU ones,
-//! chosen once and kept (the GPU context is long-lived).
+//! Where populations are integrated: the CPU kernels ([`cpu`]) or the WGSL ones ([`gpu`]),
+//! behind the [`Evaluator`] the rest of the program uses, chosen once and kept (the GPU
+//! context is long-lived).
 
-use crate::cpu;
+pub mod cpu;
+pub mod gpu;
+
 use crate::error::Result;
-use crate::extremal::Outcome;
-use crate::gpu::GpuContext;
-use crate::params::Params;
-use crate::problem::Problem;
+use crate::kernel::Outcome;
+use crate::problem::{Params, Problem};
+use gpu::GpuContext;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -89,8 +91,8 @@ impl Evaluator {
     /// Evaluates every candidate, in order.
     pub fn evaluate(&mut self, pb: &Problem, pop: &[Params]) -> Result<Vec<Outcome>> {
         match self {
-            Evaluator::Cpu(Precision::F64) => Ok(cpu::evaluate::<f64>(&pb.dynamics(), &pb.geom, pop, &pb.settings)),
-            Evaluator::Cpu(Precision::F32) => Ok(cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, pop, &pb.settings)),
+            Evaluator::Cpu(Precision::F64) => Ok(cpu::evaluate::<f64>(pb, pop)),
+            Evaluator::Cpu(Precision::F32) => Ok(cpu::evaluate::<f32>(pb, pop)),
             Evaluator::Gpu(g) => g.evaluate(pb, pop),
         }
     }

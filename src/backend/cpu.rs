@@ -1,0 +1,51 @@
+//! CPU batch evaluation: every candidate of a population integrated in parallel (rayon),
+//! chunk by chunk through the lane kernel (`kernel::lanes`), which gives the scalar kernel's
+//! results bit for bit.
+
+use rayon::prelude::*;
+
+use crate::kernel::{initial_state, integrate, lanes, Dynamics, Outcome};
+use crate::problem::{Params, Problem};
+use crate::real::Real;
+
+/// Evaluates a population in precision T.
+pub fn evaluate<T: Real>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
+    let dy = Dynamics::<T>::of(pb);
+    // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
+    // at the end (rayon concatenates per-chunk vectors).
+    let mut out = vec![Outcome::new(dy.n); pop.len()];
+    let chunk = chunk_len(pop.len(), rayon::current_num_threads());
+    out.par_chunks_mut(chunk).zip(pop.par_chunks(chunk)).for_each(|(dst, chunk)| {
+        let y0s: Vec<_> = chunk.iter().map(|p| initial_state::<T>(&pb.geom, p, pb.form)).collect();
+        dst.copy_from_slice(&lanes::integrate(&dy, &y0s, &pb.settings));
+    });
+    out
+}
+
+/// Candidates per rayon task. A block of lanes idles at the end of its chunk until the
+/// chunk's longest flight lands, so long chunks keep the lanes full (each lane flies ~chunk/16
+/// candidates in a row); eight tasks per thread keep the threads balanced. The results do not
+/// depend on it (every lane gives the scalar kernel's bits).
+fn chunk_len(candidates: usize, threads: usize) -> usize {
+    let per_task = candidates / (8 * threads.max(1));
+    per_task.clamp(MIN_CHUNK, MAX_CHUNK).next_multiple_of(lanes::L)
+}
+
+/// Four 16-lane blocks at least; at most 128 candidates per lane.
+const MIN_CHUNK: usize = 64;
+const MAX_CHUNK: usize = 2048;
+
+/// Every candidate through the scalar kernel, in parallel (the reference the lane kernel is
+/// checked against).
+pub fn evaluate_scalar<T: Real>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
+    let dy = Dynamics::<T>::of(pb);
+    pop.par_iter()
+        .with_min_len(16)
+        .map(|p| integrate(&dy, initial_state::<T>(&pb.geom, p, pb.form), &pb.settings, &mut ()))
+        .collect()
+}
+
+/// One candidate in f64 through the scalar kernel (the polish's evaluation).
+pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
+    integrate(&Dynamics::<f64>::of(pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut ())
+}

@@ -1,0 +1,213 @@
+//! The CPU batch kernel: [`L`] candidates per block in structure-of-arrays form
+//! ([`Lanes`]), so the plain RK4 step — the hot loop, written once in `kernel::step` and
+//! `kernel::dynamics` — runs as vector instructions (SSE2 everywhere; AVX2 or AVX-512 when
+//! the CPU has them, chosen at run time). A lane whose step holds an event (arrival, close
+//! pass, collision, fault, t_max) is handed to its candidate's [`Flight`] for that event
+//! step and reloaded after it, so every lane's numbers are the scalar kernel's bit for bit.
+//!
+//! The kernel is compiled once per shape (vehicle count, model, whether the terrain is
+//! sampled, form), so every loop over vehicles and slots has constant bounds and the
+//! branches on the shape vanish.
+
+use super::dynamics::{Dynamics, Shape};
+use super::flight::Flight;
+use super::outcome::Outcome;
+use super::state::{State, NS};
+use super::step::{accept, step, Lanes, Scratch};
+use crate::problem::Settings;
+use crate::real::Real;
+use crate::scenario::MAX_VEHICLES;
+
+/// Lanes per block: 16 f32 fill an AVX-512 register, 16 f64 two (two independent chains
+/// hide the latency of the square roots and divisions).
+pub const L: usize = 16;
+
+/// Integrates candidates through the lane kernel; results in input order.
+pub fn integrate<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the features the function is compiled for.
+            return unsafe { integrate_avx512(dy, y0s, set) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { integrate_avx2(dy, y0s, set) };
+        }
+    }
+    by_shape(dy, y0s, set)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,avx")]
+unsafe fn integrate_avx512<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    by_shape(dy, y0s, set)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx")]
+unsafe fn integrate_avx2<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    by_shape(dy, y0s, set)
+}
+
+/// The kernel compiled for the problem's shape.
+#[inline(always)]
+fn by_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    let s = dy.shape();
+    if s.paper {
+        // The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
+        return match s.terrain {
+            false => run::<T, 2, false, false, true>(dy, y0s, set),
+            true => run::<T, 2, false, true, true>(dy, y0s, set),
+        };
+    }
+    match s.n {
+        1 => by_model::<T, 1>(dy, y0s, set),
+        2 => by_model::<T, 2>(dy, y0s, set),
+        3 => by_model::<T, 3>(dy, y0s, set),
+        4 => by_model::<T, 4>(dy, y0s, set),
+        n => unreachable!("{n} vehicles: the scenario loader caps them at {MAX_VEHICLES}"),
+    }
+}
+
+#[inline(always)]
+fn by_model<T: Real, const N: usize>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    let s = dy.shape();
+    match (s.ltp, s.terrain) {
+        (false, false) => run::<T, N, false, false, false>(dy, y0s, set),
+        (false, true) => run::<T, N, false, true, false>(dy, y0s, set),
+        (true, false) => run::<T, N, true, false, false>(dy, y0s, set),
+        (true, true) => run::<T, N, true, true, false>(dy, y0s, set),
+    }
+}
+
+/// Copies lane 0 of a flight into lane l of the block.
+#[inline(always)]
+fn load<T: Real>(ln: &mut Lanes<T, L>, l: usize, f: &Lanes<T, 1>) {
+    for j in 0..NS {
+        ln.y[j][l] = f.y[j][0];
+        ln.k[j][l] = f.k[j][0];
+    }
+    for i in 0..MAX_VEHICLES {
+        ln.act[i][l] = f.act[i][0];
+        ln.path[i][l] = f.path[i][0];
+        ln.speed[i][l] = f.speed[i][0];
+    }
+    ln.min_d2[l] = f.min_d2[0];
+    ln.since[l] = f.since[0];
+    ln.steps[l] = f.steps[0];
+}
+
+/// Copies lane l of the block into lane 0 of a flight.
+#[inline(always)]
+fn store<T: Real>(ln: &Lanes<T, L>, l: usize, f: &mut Lanes<T, 1>) {
+    for j in 0..NS {
+        f.y[j][0] = ln.y[j][l];
+        f.k[j][0] = ln.k[j][l];
+    }
+    for i in 0..MAX_VEHICLES {
+        f.act[i][0] = ln.act[i][l];
+        f.path[i][0] = ln.path[i][l];
+        f.speed[i][0] = ln.speed[i][l];
+    }
+    f.min_d2[0] = ln.min_d2[l];
+    f.since[0] = ln.since[l];
+    f.steps[0] = ln.steps[l];
+}
+
+#[inline(always)]
+fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+    dy: &Dynamics<T>,
+    y0s: &[State<T>],
+    set: &Settings,
+) -> Vec<Outcome> {
+    let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER };
+    debug_assert_eq!(shape, dy.shape());
+    let mut out: Vec<Option<Outcome>> = vec![None; y0s.len()];
+    let mut next = 0usize;
+    let mut ln = Box::new(Lanes::<T, L>::empty());
+    let mut s = Box::new(Scratch::<T, L>::new());
+    // The candidate in each lane and its flight (the event step's state).
+    let mut lanes: Vec<Option<(usize, Box<Flight<T>>)>> = (0..L).map(|_| None).collect();
+    // Whether a lane may take plain steps, and up to which `since`.
+    let mut live = [false; L];
+    let mut until = [0u64; L];
+    // A benign state for lanes without a candidate (heading defined, vehicles apart), so
+    // their arithmetic stays ordinary numbers.
+    let benign = {
+        let mut b = [T::zero(); NS];
+        for i in 0..N {
+            b[4 * i + 2] = -T::one();
+        }
+        b
+    };
+    // Puts the next candidate that does not finish at once into lane l; an emptied lane is
+    // parked once (with no vehicle active its state stays ordinary numbers).
+    let mut fill = |l: usize, ln: &mut Lanes<T, L>, out: &mut Vec<Option<Outcome>>| -> Option<(usize, Box<Flight<T>>)> {
+        while next < y0s.len() {
+            let index = next;
+            next += 1;
+            let f = Box::new(Flight::start(dy, set, y0s[index], &mut ()));
+            if f.done {
+                out[index] = Some(f.out);
+                continue;
+            }
+            load(ln, l, &f.ln);
+            return Some((index, f));
+        }
+        for i in 0..MAX_VEHICLES {
+            ln.act[i][l] = false;
+        }
+        for j in 0..NS {
+            ln.y[j][l] = benign[j];
+            ln.k[j][l] = T::zero();
+        }
+        None
+    };
+    for l in 0..L {
+        lanes[l] = fill(l, &mut ln, &mut out);
+        if let Some((_, f)) = &lanes[l] {
+            (live[l], until[l]) = (f.until.is_some(), f.until.unwrap_or(0));
+        }
+    }
+    while lanes.iter().any(Option::is_some) {
+        let mut plain = [false; L];
+        for l in 0..L {
+            plain[l] = live[l] & (ln.since[l] <= until[l]);
+        }
+        if plain.iter().any(|&p| p) {
+            step(dy, shape, set, &ln, &mut s, &mut plain);
+        }
+        // Lanes with something else to do: their flight takes the state before this step.
+        for l in 0..L {
+            if !plain[l] {
+                if let Some((_, f)) = &mut lanes[l] {
+                    store(&ln, l, &mut f.ln);
+                }
+            }
+        }
+        // Every lane takes the step, without selects on `plain`: the others are reloaded
+        // from their flights below.
+        accept(dy, shape, set, &mut ln, &s);
+        for l in 0..L {
+            if plain[l] {
+                continue;
+            }
+            let Some((index, mut f)) = lanes[l].take() else { continue };
+            f.step(dy, set, &mut ());
+            if f.done {
+                out[index] = Some(f.out);
+                lanes[l] = fill(l, &mut ln, &mut out);
+                live[l] = false;
+                if let Some((_, g)) = &lanes[l] {
+                    (live[l], until[l]) = (g.until.is_some(), g.until.unwrap_or(0));
+                }
+            } else {
+                load(&mut ln, l, &f.ln);
+                (live[l], until[l]) = (f.until.is_some(), f.until.unwrap_or(0));
+                lanes[l] = Some((index, f));
+            }
+        }
+    }
+    out.into_iter().map(|o| o.expect("every candidate finishes")).collect()
+}

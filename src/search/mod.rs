@@ -1,0 +1,150 @@
+//! The optimizer (PROBLEM.md §6, §8): a genetic algorithm over the compact box (s, ψ1, ψ2) in
+//! islands that evolve apart, each generation one batch on the chosen evaluator; a screen that
+//! shoots distinct GA candidates onto the targets and ranks them by the selected cost there;
+//! then the best of them polished in f64 on the CPU along the hitting curve (`polish`: argmin's
+//! nonlinear CG with a More–Thuente line search). The answer is chosen among the polished
+//! candidates as `--select` says; a continuation in W is the fallback when none is feasible.
+
+pub mod continuation;
+pub mod ga;
+pub mod genes;
+pub mod objective;
+pub mod polish;
+pub mod shoot;
+
+use crate::backend::Evaluator;
+use crate::error::Result;
+use crate::kernel::Outcome;
+use crate::problem::{Params, Problem};
+use genes::{distance, from_genes};
+pub use objective::{feasible, objective, Select};
+use polish::{polish, ROUNDS};
+use shoot::screen;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    pub seed: u64,
+    pub population: usize,
+    pub generations: usize,
+    pub select: Select,
+    /// Distinct screened candidates polished.
+    pub polish: usize,
+    /// The GA and the screen integrate with a step this many times the scenario's dt (1: the
+    /// same). They only rank candidates and find basins: RK4's error grows as the fourth
+    /// power of the step (≤ 1e-4 s at dt in the dt-halving checks, so ≲ 0.4 s at 8 × dt),
+    /// far less than the differences between basins, and the polish then runs at the
+    /// scenario's dt. 8 gives the same answers as 4 on every scenario and seed tried, in
+    /// half the GA time.
+    pub ga_coarsen: u32,
+    /// Groups the population is split into, each evolving apart (at most one per 32).
+    pub islands: usize,
+    /// GA candidates shot onto the hitting manifold to choose the `polish` seeds from.
+    pub screen: usize,
+}
+
+/// Where the work stands, for a progress bar.
+pub enum Progress {
+    Generation(usize, usize, f64),
+    Polish(usize, usize),
+}
+
+/// The answer and how it was found.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub params: Params,
+    pub outcome: Outcome,
+    pub feasible: bool,
+    pub evaluations: u64,
+    /// Best shooting cost after each generation.
+    pub history: Vec<f64>,
+}
+
+/// Runs the GA and the polish; deterministic for a seed on a backend.
+pub fn plan(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    mut progress: impl FnMut(Progress) + Send,
+) -> Result<Plan> {
+    let mut coarse = pb.clone();
+    coarse.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
+    let ga::Islands { ranked, mut evaluations, history } = ga::evolve(&coarse, ev, opts, &mut progress)?;
+    // Screening: up to `screen` distinct candidates (each island's best, then the next best of
+    // the islands in turn, none within 0.05 of another) are shot onto the hitting manifold at
+    // the GA's dt and ranked by the selected cost there, the measure the answer is chosen by;
+    // near the hitting set the GA's ranking still mixes misses with cost.
+    let mut picked: Vec<Vec<f64>> = Vec::new();
+    let mut cursor = vec![0usize; ranked.len()];
+    let want = opts.screen.max(opts.polish).max(1);
+    while picked.len() < want && cursor.iter().zip(&ranked).any(|(&c, r)| c < r.len()) {
+        for (i, r) in ranked.iter().enumerate() {
+            while cursor[i] < r.len() {
+                let g = &r[cursor[i]].1;
+                cursor[i] += 1;
+                if picked.iter().all(|s| distance(s, g) > 0.05) {
+                    picked.push(g.clone());
+                    break;
+                }
+            }
+            if picked.len() == want {
+                break;
+            }
+        }
+    }
+    let screened: Vec<(Option<(f64, Vec<f64>)>, u64)> = {
+        use rayon::prelude::*;
+        picked.par_iter().map(|g| screen(&coarse, g, opts.select)).collect()
+    };
+    let mut on_manifold: Vec<(f64, Vec<f64>)> = Vec::new();
+    for (r, e) in screened {
+        evaluations += e;
+        on_manifold.extend(r);
+    }
+    on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // The polished: the best distinct shot points, then (when shots failed) the GA's picks.
+    let mut seeds: Vec<Vec<f64>> = Vec::new();
+    for g in on_manifold.iter().map(|(_, g)| g).chain(picked.iter()) {
+        if seeds.len() == opts.polish.max(1) {
+            break;
+        }
+        if seeds.iter().all(|s| distance(s, g) > 0.05) {
+            seeds.push(g.clone());
+        }
+    }
+    // Each seed is shot and polished independently, in parallel; the results are taken in
+    // seed order, so the answer does not depend on the thread count.
+    // Progress is reported as each polish finishes (from whichever thread ran it).
+    progress(Progress::Polish(0, seeds.len()));
+    let polished: Vec<(Params, Outcome, u64)> = {
+        use rayon::prelude::*;
+        let done = std::sync::Mutex::new((0usize, &mut progress));
+        seeds
+            .par_iter()
+            .map(|g| {
+                let r = polish(pb, &from_genes(g), opts.select, ROUNDS);
+                let mut d = done.lock().unwrap_or_else(|e| e.into_inner());
+                d.0 += 1;
+                let k = d.0;
+                (d.1)(Progress::Polish(k, seeds.len()));
+                (r.params, r.outcome, r.evaluations)
+            })
+            .collect()
+    };
+    let mut best: Option<(f64, Params, Outcome)> = None;
+    for (p, o, e) in polished {
+        evaluations += e;
+        let score = objective(pb, &o, opts.select) + if feasible(pb, &o) { 0.0 } else { 1e9 };
+        if best.as_ref().is_none_or(|b| score < b.0) {
+            best = Some((score, p, o));
+        }
+    }
+    let (_, mut params, mut outcome) = best.expect("at least one candidate");
+    if !feasible(pb, &outcome) {
+        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, opts)? {
+            (params, outcome) = (p, o);
+            evaluations += e;
+        }
+    }
+    Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history })
+}
+

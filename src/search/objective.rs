@@ -1,0 +1,83 @@
+//! The cost of PROBLEM.md §8 and the scenario's requirements, in one place: what `--select`
+//! minimises ([`selected_cost`]), how far an outcome falls short of the inequalities
+//! ([`shortfalls`]), whether it is feasible ([`feasible`]), the GA's ranking ([`objective`])
+//! and the polish's charged cost ([`charged_cost`]).
+
+use crate::kernel::{Outcome, Status};
+use crate::problem::Problem;
+
+/// How the answer is chosen among feasible hitting extremals.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Select {
+    /// As the paper (§8): lowest c1 = ∫(1−K) + K Σ f̂ dt.
+    Paper,
+    /// Lowest J = c1 + c2, the optimum of the optimal-control problem.
+    Cost,
+}
+
+/// How far an outcome falls short of the inequalities (PROBLEM.md §8 and the scenario's
+/// order): (separation below the required minimum, length units; vehicle 2's arrival after
+/// vehicle 1's, seconds). Both 0 when met, and for one vehicle.
+pub fn shortfalls(pb: &Problem, o: &Outcome) -> (f64, f64) {
+    let rq = &pb.scenario.requirements;
+    if o.n < 2 {
+        return (0.0, 0.0);
+    }
+    let short = (rq.min_separation - o.min_separation).max(0.0);
+    let late = if rq.second_no_later { (o.arrival[1] - o.arrival[0]).max(0.0) } else { 0.0 };
+    (short, late)
+}
+
+/// The objective the GA ranks by: misses (linear plus a small quadratic part), the
+/// separation shortfall, coordinated-arrival and ordering terms, plus the selected cost.
+/// Outcomes that did not arrive get a large constant plus their misses, so the GA still sees
+/// a slope.
+pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
+    let rq = &pb.scenario.requirements;
+    let n = o.n;
+    let misses: f64 = o.miss[..n].iter().sum();
+    if o.status != Status::Ok {
+        return 1e6 + misses;
+    }
+    // Misses enter linearly (an exact penalty: 1 per length unit is far above what a unit
+    // of miss is worth in c1 or J, ~1/V), so near the hitting set the GA ranks by the cost
+    // itself rather than by which candidate comes closest; the quadratic part keeps far
+    // misses, which cut the flight short and so carry a small cost, ranked last.
+    let mut f: f64 = o.miss[..n].iter().map(|m| m + 0.01 * m * m).sum();
+    if n > 1 {
+        let (short, late) = shortfalls(pb, o);
+        f += 100.0 * short * short;
+        if let Some(gap) = rq.arrival_gap {
+            let g = o.arrival[1] - o.arrival[0] - gap;
+            f += 1e4 * g * g;
+        }
+        f += 1e4 * late * late;
+    }
+    f + selected_cost(o, select)
+}
+
+/// Whether an outcome meets the scenario's requirements (§8).
+pub fn feasible(pb: &Problem, o: &Outcome) -> bool {
+    let rq = &pb.scenario.requirements;
+    let n = o.n;
+    o.status == Status::Ok
+        && o.miss[..n].iter().all(|&m| m <= rq.miss)
+        && (n < 2 || o.min_separation >= rq.min_separation)
+        && rq.arrival_gap.is_none_or(|g| (o.arrival[1] - o.arrival[0] - g).abs() <= 0.02)
+        && (!rq.second_no_later || o.arrival[1] <= o.arrival[0])
+}
+
+/// The cost `--select` minimises, as §8 defines it (no penalties).
+pub fn selected_cost(o: &Outcome, select: Select) -> f64 {
+    match select {
+        Select::Paper => o.c1,
+        Select::Cost => o.c1 + o.c2,
+    }
+}
+
+/// The selected cost with inactive inequalities charged quadratically (1e4 per ft² or s²).
+pub fn charged_cost(pb: &Problem, o: &Outcome, select: Select) -> f64 {
+    let (short, late) = shortfalls(pb, o);
+    selected_cost(o, select) + 1e4 * (short * short + late * late)
+}
