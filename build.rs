@@ -1,6 +1,11 @@
-//! Expands `#import`s of every kernel in `shaders/` and validates it with naga, so that a
-//! broken shader fails the build (as `vello_shaders/build.rs` does).
+//! Expands the `#import`s of every kernel in `shaders/`, specialises it for each vehicle count
+//! and validates every variant with naga, so that a broken shader fails the build (as
+//! `vello_shaders/build.rs` does). The module `shared/constants` is generated here from
+//! `src/constants.rs`, the one source of the kernels' tolerances, budgets and status codes.
 
+#[path = "src/constants.rs"]
+#[allow(dead_code)]
+mod constants;
 #[path = "src/backend/gpu/preprocess.rs"]
 mod preprocess;
 
@@ -10,7 +15,9 @@ fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("shaders");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     println!("cargo:rerun-if-changed=shaders");
+    println!("cargo:rerun-if-changed=src/constants.rs");
     println!("cargo:rerun-if-changed=src/backend/gpu/preprocess.rs");
+    let generated = [("shared/constants", constants::wgsl())];
     let mut kernels: Vec<_> = std::fs::read_dir(&root)
         .expect("shaders/ exists")
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -20,16 +27,16 @@ fn main() {
     for path in kernels {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let text = std::fs::read_to_string(&path).unwrap();
-        let full = match preprocess::preprocess(&text, &root) {
+        let full = match preprocess::preprocess(&text, &root, &generated) {
             Ok(s) => s,
             Err(e) => panic!("shaders/{name}: {e}"),
         };
         // One variant per vehicle count (the per-vehicle loops unrolled).
         let stem = name.trim_end_matches(".wgsl");
-        for nv in 1..=4u32 {
+        for nv in 1..=constants::MAX_VEHICLES as u32 {
             let variant = match preprocess::specialise(&full, nv) {
                 Ok(s) => s,
-                Err(e) => panic!("shaders/{name}: {e}"),
+                Err(e) => panic!("shaders/{name} (NV = {nv}): {e}"),
             };
             let vname = format!("{stem}.nv{nv}.wgsl");
             let module = match naga::front::wgsl::parse_str(&variant) {

@@ -2,8 +2,8 @@
 //! same figure as candidate-steps per second for one configuration.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use noe::evaluator::{BackendKind, Evaluator, Precision};
-use noe::population::random_population;
+use noe::backend::{BackendKind, Evaluator, Precision};
+use noe::problem::population::random_population;
 use noe::problem::{Overrides, Problem};
 use noe::scenario::Model;
 

@@ -30,7 +30,7 @@ fn bench(c: &mut Criterion) {
     for f in ["srtm/S46W066.hgt.gz", "dted/e015_n42.dt2.gz"] {
         let p = root().join("../shared/terrain").join(f);
         g.bench_function(format!("{}/decode-whole", Path::new(f).file_name().unwrap().to_string_lossy()), |b| {
-            b.iter(|| noe::dem::read(&p).unwrap())
+            b.iter(|| noe::terrain::dem::read(&p).unwrap())
         });
     }
     g.finish();

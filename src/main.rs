@@ -230,8 +230,8 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
-    use noe::search::{self as optimize, Options, Progress};
     use noe::output::report::{self, Path2};
+    use noe::search::{self as optimize, Options, Progress};
     let pb = Problem::load(&a.scenario, overrides(&a.model))?;
     // Fail on an unwritable --out before any work.
     std::fs::create_dir_all(&a.out)

@@ -25,7 +25,7 @@ fn srtm_tile_georeference_and_mount_washington() {
     if !have_shared() {
         return;
     }
-    let d = noe::dem::read(&shared("srtm/N44W072.hgt")).unwrap();
+    let d = noe::terrain::dem::read(&shared("srtm/N44W072.hgt")).unwrap();
     assert_eq!((d.cols, d.rows, d.voids), (1201, 1201, 0));
     assert_eq!(d.bounds(), [-72.0, 44.0, -71.0, 45.0]);
     let (lo, hi) = d.min_max();
@@ -40,7 +40,7 @@ fn gzipped_full_resolution_tile() {
     if !have_shared() {
         return;
     }
-    let d = noe::dem::read(&shared("srtm/S46W066.hgt.gz")).unwrap();
+    let d = noe::terrain::dem::read(&shared("srtm/S46W066.hgt.gz")).unwrap();
     assert_eq!((d.cols, d.rows), (3601, 3601));
     let (lo, hi) = d.min_max();
     assert_eq!((lo, hi), (-3.0, 146.0));
@@ -52,7 +52,7 @@ fn esri_ascii_grid() {
     if !have_shared() {
         return;
     }
-    let d = noe::dem::read(&shared("asc/jacksboro_fault_dem.asc")).unwrap();
+    let d = noe::terrain::dem::read(&shared("asc/jacksboro_fault_dem.asc")).unwrap();
     assert_eq!((d.cols, d.rows, d.voids), (403, 344, 0));
     let (lo, hi) = d.min_max();
     assert_eq!((lo, hi), (236.0, 1076.0));
@@ -63,18 +63,18 @@ fn truncated_or_foreign_files_are_refused_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();
     let short = dir.path().join("N44W072.hgt");
     std::fs::write(&short, vec![0u8; 1000]).unwrap();
-    let e = noe::dem::read(&short).unwrap_err().to_string();
+    let e = noe::terrain::dem::read(&short).unwrap_err().to_string();
     assert!(e.contains("N44W072.hgt") && e.contains("1000 bytes") && e.contains("truncated"), "{e}");
     let asc = dir.path().join("x.asc");
     std::fs::write(&asc, "ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3 4 5\n").unwrap();
-    let e = noe::dem::read(&asc).unwrap_err().to_string();
+    let e = noe::terrain::dem::read(&asc).unwrap_err().to_string();
     assert!(e.contains("x.asc") && e.contains("5 samples"), "{e}");
     let gz = dir.path().join("y.hgt.gz");
     std::fs::write(&gz, b"not gzip").unwrap();
-    assert!(noe::dem::read(&gz).unwrap_err().to_string().contains("gzip"));
+    assert!(noe::terrain::dem::read(&gz).unwrap_err().to_string().contains("gzip"));
     let other = dir.path().join("z.png");
     std::fs::write(&other, b"png").unwrap();
-    assert!(noe::dem::read(&other).unwrap_err().to_string().contains("DEM format"));
+    assert!(noe::terrain::dem::read(&other).unwrap_err().to_string().contains("DEM format"));
 }
 
 #[test]
@@ -86,7 +86,7 @@ fn voids_are_counted_and_filled() {
         "ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 10\nNODATA_value -9999\n1 1 1\n1 -9999 1\n1 1 1\n",
     )
     .unwrap();
-    let d = noe::dem::read(&asc).unwrap();
+    let d = noe::terrain::dem::read(&asc).unwrap();
     assert_eq!(d.voids, 1);
     assert_eq!(d.data[4], 1.0);
 }
@@ -104,7 +104,7 @@ fn geotiffs_of_every_sample_format_in_the_shared_set() {
         ("geotiff/ETOPO1_Ice_g_geotiff.resampled-1deg.tif", 361, 181, -9200.0, 5855.0, 0),
         ("geotiff/davosdorf.tif", 559, 495, 1535.9, 2843.1, 0),
     ] {
-        let d = noe::dem::read(&shared(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let d = noe::terrain::dem::read(&shared(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert_eq!((d.cols, d.rows, d.voids), (c, r, voids), "{f}");
         let (a, b) = d.min_max();
         // PROVENANCE.md rounds to 0.1 m or 0.01 m; voids are filled from their neighbours,
@@ -112,8 +112,8 @@ fn geotiffs_of_every_sample_format_in_the_shared_set() {
         assert!((a as f64 - lo).abs() < 0.06 && (b as f64 - hi).abs() < 0.06, "{f}: {a}..{b}");
     }
     // pysheds_dem.tif: 3″ cells, geographic.
-    let d = noe::dem::read(&shared("geotiff/pysheds_dem.tif")).unwrap();
-    assert_eq!(d.crs, noe::dem::Crs::Geographic);
+    let d = noe::terrain::dem::read(&shared("geotiff/pysheds_dem.tif")).unwrap();
+    assert_eq!(d.crs, noe::terrain::dem::Crs::Geographic);
     assert!((d.dx - 1.0 / 1200.0).abs() < 1e-12);
 }
 
@@ -122,7 +122,7 @@ fn dted_level2_gzipped() {
     if !have_shared() {
         return;
     }
-    let d = noe::dem::read(&shared("dted/e015_n42.dt2.gz")).unwrap();
+    let d = noe::terrain::dem::read(&shared("dted/e015_n42.dt2.gz")).unwrap();
     assert_eq!((d.cols, d.rows, d.voids), (3601, 3601, 0));
     assert_eq!(d.bounds(), [15.0, 42.0, 16.0, 43.0]);
     assert_eq!(d.min_max(), (-4.0, 114.0));
@@ -138,7 +138,7 @@ fn dted_level2_gzipped() {
     };
     let cut = dir.path().join("cut.dt2");
     std::fs::write(&cut, &raw[..raw.len() / 2]).unwrap();
-    let e = noe::dem::read(&cut).unwrap_err().to_string();
+    let e = noe::terrain::dem::read(&cut).unwrap_err().to_string();
     assert!(e.contains("cut.dt2") && e.contains("truncated"), "{e}");
 }
 
@@ -189,9 +189,9 @@ fn windowed_reads_equal_the_whole_file_cut_to_the_window() {
         "geotiff/davosdorf.tif",
         "geotiff/ETOPO1_Ice_g_geotiff.resampled-1deg.tif",
     ] {
-        let full = noe::dem::read(&shared(f)).unwrap();
-        let w = noe::dem::Window { c0: 37, c1: 37 + 61, r0: 23, r1: 23 + 45 };
-        let part = noe::dem::read_window(&shared(f), |_| Ok(Some(w))).unwrap();
+        let full = noe::terrain::dem::read(&shared(f)).unwrap();
+        let w = noe::terrain::dem::Window { c0: 37, c1: 37 + 61, r0: 23, r1: 23 + 45 };
+        let part = noe::terrain::dem::read_window(&shared(f), |_| Ok(Some(w))).unwrap();
         assert_eq!((part.cols, part.rows), (61, 45), "{f}");
         assert_eq!(part.file, full.file, "{f}");
         assert!(
@@ -270,7 +270,7 @@ fn utm_geotiff_with_model_transformation_maps_into_the_local_frame() {
         &[(34264, xform)],
         &keys,
     );
-    let d = noe::dem::read(&tif).unwrap();
+    let d = noe::terrain::dem::read(&tif).unwrap();
     assert!(matches!(d.crs, noe::geo::Crs::Utm { zone: 14, north: true, epsg: 32614 }), "{:?}", d.crs);
     let text = UTM_SCENARIO.replace("FILE", tif.to_str().unwrap());
     let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("utm.toml")).unwrap();
@@ -308,7 +308,7 @@ fn projected_dem_takes_a_projected_origin() {
         return;
     }
     let f = shared("geotiff/davosdorf.tif");
-    let d = noe::dem::read(&f).unwrap();
+    let d = noe::terrain::dem::read(&f).unwrap();
     assert_eq!(d.crs, noe::geo::Crs::Projected { epsg: Some(21781) });
     let text = UTM_SCENARIO
         .replace("FILE", f.to_str().unwrap())
@@ -378,7 +378,7 @@ fn geotiff_headers_that_lie_are_refused_before_any_sample_buffer() {
     let case = |name: &str, bytes: Vec<u8>| {
         let p = dir.path().join(name);
         std::fs::write(&p, bytes).unwrap();
-        noe::dem::read(&p).unwrap_err().to_string()
+        noe::terrain::dem::read(&p).unwrap_err().to_string()
     };
     // 10⁶ × 10⁶ int16 (2 TB): refused from the header alone.
     let e = case("huge.tif", tiny_tiff(&header(1_000_000, 1_000_000, 1, 16, 2, u32::MAX), &[0; 64]));
@@ -435,10 +435,10 @@ fn a_region_past_the_texture_side_is_downsampled() {
     .replace("spacing = 100.0", "spacing = 1.0");
     let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("big.toml")).unwrap();
     let (x0, x1, y0, y1) = s.region();
-    let (sp, nx, ny) = s.grid_spacing(x0, x1, y0, y1).unwrap();
+    let (sp, nx, ny) = noe::terrain::build::grid_spacing(&s, x0, x1, y0, y1).unwrap();
     assert!(nx.max(ny) <= noe::scenario::MAX_GRID_SIDE && nx.max(ny) >= noe::scenario::MAX_GRID_SIDE - 1, "{nx}×{ny}");
     assert!(sp > 1.0 && sp < 1.4, "{sp}");
-    let (sp, _, _) = s.grid_spacing(x0, x1, y0, y1 - 9000.0).unwrap();
+    let (sp, _, _) = noe::terrain::build::grid_spacing(&s, x0, x1, y0, y1 - 9000.0).unwrap();
     assert!(sp > 1.0);
 }
 
@@ -453,8 +453,8 @@ fn geojson_on_real_terrain_is_lon_lat() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     std::env::set_current_dir(&root).unwrap();
     let pb = noe::problem::Problem::load(&root.join("scenarios/coordinated-arrival.toml"), Default::default()).unwrap();
-    let pt = |x: f64, y: f64| noe::extremal::TracePoint { t: 0.0, vehicle: 0, x, y, h: 700.0, psi: 0.0 };
-    let paths = [noe::report::Path2 {
+    let pt = |x: f64, y: f64| noe::kernel::TracePoint { t: 0.0, vehicle: 0, x, y, h: 700.0, psi: 0.0 };
+    let paths = [noe::output::report::Path2 {
         vehicle: 0,
         alone: false,
         arrival: 62.5,
@@ -462,7 +462,7 @@ fn geojson_on_real_terrain_is_lon_lat() {
     }];
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("t.geojson");
-    noe::report::write_geojson(&f, &pb, &paths).unwrap();
+    noe::output::report::write_geojson(&f, &pb, &paths).unwrap();
     let gj: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
     let c = &gj["features"][0]["geometry"]["coordinates"][0];
     let (m, n) = noe::geo::radii(32.55);
@@ -522,7 +522,7 @@ fn geotiff_sample_formats_and_compressions_round_trip() {
     }
     assert_eq!(files.len(), 20);
     for f in &files {
-        let d = noe::dem::read(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let d = noe::terrain::dem::read(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
         assert_eq!((d.cols, d.rows, d.voids), (w as usize, h as usize, 1), "{}", f.display());
         // Pixel-is-area: the first sample centre is half a cell in from the tiepoint corner.
         assert!((d.x0 - 10.25).abs() < 1e-12 && (d.y0 - 49.875).abs() < 1e-12, "{}", f.display());
@@ -536,8 +536,8 @@ fn geotiff_sample_formats_and_compressions_round_trip() {
         // The NoData sample is filled from its neighbours (row 0: left, right, below).
         let fill = (value(4, 0) + value(6, 0) + value(5, 1)) / 3.0;
         assert!((d.data[5] as f64 - fill).abs() < 1e-4, "{}: {}", f.display(), d.data[5]);
-        let win = noe::dem::Window { c0: 3, c1: 17, r0: 6, r1: 16 };
-        let part = noe::dem::read_window(f, |_| Ok(Some(win))).unwrap();
+        let win = noe::terrain::dem::Window { c0: 3, c1: 17, r0: 6, r1: 16 };
+        let part = noe::terrain::dem::read_window(f, |_| Ok(Some(win))).unwrap();
         for r in 0..10 {
             for c in 0..14 {
                 assert_eq!(part.data[r * 14 + c] as f64, value(c as u32 + 3, r as u32 + 6), "{} window", f.display());
@@ -553,8 +553,8 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
     if !have_shared() {
         return;
     }
-    use noe::evaluator::{BackendKind, Evaluator, Precision};
-    use noe::optimize::{plan, Options, Select};
+    use noe::backend::{BackendKind, Evaluator, Precision};
+    use noe::search::{plan, Options, Select};
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     std::env::set_current_dir(&root).unwrap();
     for model in [noe::scenario::Model::Simplified, noe::scenario::Model::Ltp] {

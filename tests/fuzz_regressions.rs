@@ -51,7 +51,7 @@ fn the_seeds_decode() {
             if let Some(n) = pad {
                 bytes.resize(n, 0);
             }
-            let r = noe::dem::parse(std::path::Path::new(name), name, bytes, |_| Ok(None));
+            let r = noe::terrain::dem::parse(std::path::Path::new(name), name, bytes, |_| Ok(None));
             assert!(r.is_ok(), "{}: {}", p.display(), r.unwrap_err());
         }
     }

@@ -7,10 +7,10 @@ mod common;
 use std::io::Write;
 
 use common::*;
-use noe::extremal::{Outcome, Status};
-use noe::gpu::GpuContext;
-use noe::params::Params;
-use noe::population::random_population;
+use noe::backend::gpu::GpuContext;
+use noe::kernel::{Outcome, Status};
+use noe::problem::population::random_population;
+use noe::problem::Params;
 use noe::problem::{Overrides, Problem};
 use noe::scenario::Model;
 
@@ -129,8 +129,8 @@ fn gpu_f32_matches_cpu_f64_and_f32() {
     for (name, pb) in cases() {
         let pop = random_population(&pb.geom, 1024, 21);
         let gpu = g.evaluate(&pb, &pop).unwrap();
-        let c64 = noe::cpu::evaluate::<f64>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
-        let c32 = noe::cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
+        let c64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
+        let c32 = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
         // Issue bounds for f32 against f64: the f32 state carries ~1e-7 relative error per
         // step, grown by the dynamics over a few thousand steps.
         let f64_tol = Tol { arrival: 0.01, miss_abs: 0.1, miss_rel_path: 2e-5, sep: 0.1 };
@@ -198,7 +198,7 @@ fn a_quarter_million_candidates_in_one_call() {
     // Spot-check against the CPU f32 kernel at both ends and the middle.
     let idx: Vec<usize> = (0..64).chain(131_040..131_104).chain(262_080..262_144).collect();
     let sample: Vec<Params> = idx.iter().map(|&k| pop[k]).collect();
-    let cpu = noe::cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, &sample, &pb.settings);
+    let cpu = noe::backend::cpu::evaluate::<f32>(&pb, &sample);
     for (j, &k) in idx.iter().enumerate() {
         assert_eq!(out[k].status, cpu[j].status, "candidate {k}");
         assert!((out[k].c1 - cpu[j].c1).abs() < 1e-4, "candidate {k}: c1 {} vs {}", out[k].c1, cpu[j].c1);

@@ -1,10 +1,10 @@
 //! The host twins of the WGSL structs (src/gpu/types.rs) have the sizes and member offsets
 //! that naga computes for shaders/shared/types.wgsl.
 
-use noe::gpu::types::*;
+use noe::backend::gpu::types::*;
 
 fn layout_of(name: &str) -> (u32, Vec<(String, u32)>) {
-    let module = naga::front::wgsl::parse_str(noe::gpu::integrate_wgsl(2)).expect("kernel parses");
+    let module = naga::front::wgsl::parse_str(noe::backend::gpu::integrate_wgsl(2)).expect("kernel parses");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
     for (h, ty) in module.types.iter() {

@@ -4,16 +4,17 @@
 mod common;
 
 use common::*;
-use noe::dynamics::{ltp_a_b, ltp_basis_gradients, Dynamics, Eval, State, NS};
-use noe::extremal::{integrate, Outcome, Recorder, Status};
-use noe::params::Params;
-use noe::population::random_population;
+use noe::kernel::dynamics::{ltp_a_b, ltp_basis_gradients, Dynamics, Eval};
+use noe::kernel::{initial_state, integrate, Outcome, Recorder, Status};
+use noe::kernel::{State, NS};
+use noe::problem::population::random_population;
+use noe::problem::Params;
 use noe::problem::{Overrides, Problem};
 use noe::scenario::{Form, Model, MAX_VEHICLES};
 use proptest::prelude::*;
 
 fn run(pb: &Problem, p: &Params) -> Outcome {
-    integrate(&pb.dynamics::<f64>(), pb.geom.initial_state::<f64>(p, pb.form), &pb.settings, &mut ())
+    integrate(&Dynamics::<f64>::of(&pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut ())
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -27,10 +28,10 @@ fn ltp_equals_simplified_on_flat_ground() {
     let pop = random_population(&simp.geom, 64, 7);
     // On flat ground the kernels take the exact flat sample; `sampled` forces the LTP model
     // through the B-spline terrain path (slopes and curvatures from the interpolant).
-    let mut sampled = ltp.dynamics::<f64>();
+    let mut sampled = Dynamics::<f64>::of(&ltp);
     sampled.needs_slope = true;
     for p in &pop {
-        let c = integrate(&sampled, ltp.geom.initial_state::<f64>(p, ltp.form), &ltp.settings, &mut ());
+        let c = integrate(&sampled, initial_state::<f64>(&ltp.geom, p, ltp.form), &ltp.settings, &mut ());
         for (a, b) in [(run(&simp, p), run(&ltp, p)), (run(&simp, p), c)] {
             check_same(p, &a, &b);
         }
@@ -126,8 +127,8 @@ proptest! {
     ) {
         let model = if ltp { Model::Ltp } else { Model::Simplified };
         let pb = from_text(HILLS_LTP, Overrides { model: Some(model), ..Default::default() });
-        let d = pb.dynamics::<f64>();
-        let mut y: State<f64> = pb.geom.initial_state(&Params::pair(s, psi1, psi2), Form::Costate);
+        let d = Dynamics::<f64>::of(&pb);
+        let mut y: State<f64> = initial_state(&pb.geom, &Params::pair(s, psi1, psi2), Form::Costate);
         y[0] += dx; y[1] += dy; // move vehicle 1 off its start
         let active = [true, true, false, false];
         let e = d.eval(&y, &active).unwrap();
@@ -179,7 +180,7 @@ impl Recorder<f64> for HamiltonianLog<'_> {
 }
 
 fn hamiltonian_check(pb: &Problem, count: usize) {
-    let d = pb.dynamics::<f64>();
+    let d = Dynamics::<f64>::of(&pb);
     let mut checked = 0;
     for p in random_population(&pb.geom, 400, 3) {
         let o = run(pb, &p);
@@ -187,7 +188,7 @@ fn hamiltonian_check(pb: &Problem, count: usize) {
             continue;
         }
         let mut log = HamiltonianLog { dy: &d, max_all: 0.0, after: None, min_sep_ok: true };
-        integrate(&d, pb.geom.initial_state(&p, pb.form), &pb.settings, &mut log);
+        integrate(&d, initial_state(&pb.geom, &p, pb.form), &pb.settings, &mut log);
         let bound = 1e-8 * pb.geom.l0;
         assert!(log.max_all <= bound, "{p:?}: max |H| = {:e} > {bound:e}", log.max_all);
         let (_, drift) = log.after.expect("a second vehicle flew on");
@@ -224,12 +225,12 @@ impl Recorder<f64> for MinCos {
 /// Candidates of case 1 whose trajectory stays clear of cos ψ1 = 0 (|cos ψ1| ≥ 0.2: the
 /// paper form divides λx1's error by cos ψ1) and of the collision singularity (≥ 50 ft).
 fn paper_candidates(pb: &Problem) -> Vec<Params> {
-    let d = pb.dynamics::<f64>();
+    let d = Dynamics::<f64>::of(&pb);
     random_population(&pb.geom, 600, 11)
         .into_iter()
         .filter(|p| {
             let mut m = MinCos(1.0);
-            let o = integrate(&d, pb.geom.initial_state(p, Form::Costate), &pb.settings, &mut m);
+            let o = integrate(&d, initial_state(&pb.geom, p, Form::Costate), &pb.settings, &mut m);
             o.status == Status::Ok && o.min_separation > 50.0 && m.0 >= 0.2
         })
         .take(8)
@@ -258,7 +259,7 @@ fn max_form_difference(pb: &Problem, dt: f64, cands: &[Params]) -> f64 {
     for q in cands {
         let at = |pb: &Problem| {
             let mut r = PositionsAt(1.0, None);
-            integrate(&pb.dynamics::<f64>(), pb.geom.initial_state(q, pb.form), &pb.settings, &mut r);
+            integrate(&Dynamics::<f64>::of(&pb), initial_state(&pb.geom, q, pb.form), &pb.settings, &mut r);
             r.1.expect("both fly at t = 1 s")
         };
         let (a, b) = (at(&c), at(&p));
@@ -425,8 +426,8 @@ fn compact_and_paper_parameters_convert_both_ways() {
             let back = pb.geom.from_paper(lx, p.psi[0], p.psi[1]).unwrap();
             assert!((back.s() - p.s()).abs() < 1e-12, "{p:?} → {lx} → {back:?}");
             // The initial state satisfies H(0) = 0 and the minimum principle.
-            let d = pb.dynamics::<f64>();
-            let y = pb.geom.initial_state::<f64>(&p, Form::Costate);
+            let d = Dynamics::<f64>::of(&pb);
+            let y = initial_state::<f64>(&pb.geom, &p, Form::Costate);
             let active = [true, true, false, false];
             let h = d.hamiltonian(&y, &active).unwrap();
             assert!(h.abs() < 1e-12 * pb.geom.l0, "H(0) = {h}");
@@ -480,11 +481,11 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
     ];
     for pb in &cases {
         // 203 candidates: not a multiple of the lane count, so lanes run empty at the end.
-        let pop = noe::population::random_population(&pb.geom, 203, 11);
-        let a = noe::cpu::evaluate::<f64>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
-        let b = noe::cpu::evaluate_scalar::<f64>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
-        let c = noe::cpu::evaluate::<f32>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
-        let d = noe::cpu::evaluate_scalar::<f32>(&pb.dynamics(), &pb.geom, &pop, &pb.settings);
+        let pop = noe::problem::population::random_population(&pb.geom, 203, 11);
+        let a = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
+        let b = noe::backend::cpu::evaluate_scalar::<f64>(&pb, &pop);
+        let c = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
+        let d = noe::backend::cpu::evaluate_scalar::<f32>(&pb, &pop);
         let mut statuses = std::collections::BTreeSet::new();
         for k in 0..pop.len() {
             assert!(a[k].same_bits(&b[k]), "f64 candidate {k}: {:?} vs {:?}", a[k], b[k]);

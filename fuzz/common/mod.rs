@@ -1,7 +1,7 @@
 //! Shared by the fuzz targets: the first 8 bytes choose a window (or none), the rest is the
 //! file; every outcome must be `Ok` or a clean `Err`, never a panic, hang or huge allocation.
 
-use noe::dem::{Grid, Window};
+use noe::terrain::dem::{Grid, Window};
 
 pub fn run(name: &str, data: &[u8], pad_to: Option<usize>) {
     if data.len() < 8 {
@@ -24,5 +24,5 @@ pub fn run(name: &str, data: &[u8], pad_to: Option<usize>) {
         // Sometimes an inverted or empty window, which the reader must refuse cleanly.
         Ok(Some(Window { c0: a.min(b), c1: a.max(b) + (pick[1] & 1) as usize, r0: c.min(d), r1: c.max(d) + 1 }))
     };
-    let _ = noe::dem::parse(std::path::Path::new(name), name, bytes, choose);
+    let _ = noe::terrain::dem::parse(std::path::Path::new(name), name, bytes, choose);
 }

@@ -1,4 +1,4 @@
-//! Fuzzes the asc reader (noe::dem::parse with a asc file name).
+//! Fuzzes the asc reader (noe::terrain::dem::parse with a asc file name).
 #![no_main]
 
 #[path = "../common/mod.rs"]

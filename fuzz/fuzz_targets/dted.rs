@@ -1,4 +1,4 @@
-//! Fuzzes the dted reader (noe::dem::parse with a dted file name).
+//! Fuzzes the dted reader (noe::terrain::dem::parse with a dted file name).
 #![no_main]
 
 #[path = "../common/mod.rs"]

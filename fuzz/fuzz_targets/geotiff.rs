@@ -1,4 +1,4 @@
-//! Fuzzes the geotiff reader (noe::dem::parse with a geotiff file name).
+//! Fuzzes the geotiff reader (noe::terrain::dem::parse with a geotiff file name).
 #![no_main]
 
 #[path = "../common/mod.rs"]

@@ -1,4 +1,4 @@
-//! Fuzzes the hgt reader (noe::dem::parse with a hgt file name).
+//! Fuzzes the hgt reader (noe::terrain::dem::parse with a hgt file name).
 #![no_main]
 
 #[path = "../common/mod.rs"]

@@ -1,11 +1,10 @@
 // Costate-form right-hand side for N vehicles, both models (PROBLEM.md §2–§4).
-// Mirrors `Dynamics::eval_costate` (src/dynamics.rs).
+// Mirrors `rhs` in src/kernel/dynamics.rs (the paper's 7-ODE form is CPU-only).
 //
-// The state keeps one vec4 (x, y, λx, λy) per vehicle (the CPU's slots 4i..4i+4) and
-// (c1, c2) apart. The vehicle count NV and the model LTP are pipeline-overridable constants,
-// so every per-vehicle loop has a constant trip count and is unrolled by the driver:
-// llvmpipe caps the iterations of the loops nested in a shader's outer loop at 65535 per
-// invocation, and unrolled loops do not count.
+// NV is made a constant and every `#for` over vehicles unrolled by the preprocessor
+// (src/backend/gpu/preprocess.rs): llvmpipe caps the iterations of the loops nested in a
+// shader's outer loop at 65535 per invocation, and unrolled loops do not count. The model
+// LTP and whether the terrain is sampled are pipeline-overridable constants.
 
 override NV: u32 = 2u;
 override LTP: bool = false;
@@ -14,35 +13,6 @@ override LTP: bool = false;
 // the flag case 1's flat ground still paid a texture fetch per vehicle and stage (a third of
 // its time, from a profile of the JIT code).
 override TERRAIN: bool = true;
-
-struct St {
-    v: array<vec4<f32>, 4>,
-    c: vec2<f32>,
-}
-
-// The right-hand side at a state, the running cost, and NO_FAULT or the status that ends
-// the candidate. Returned by value: drivers keep it in registers, where a private global
-// was memory indexed lane by lane.
-struct Ev {
-    d: St,
-    lag: f32,
-    fault: u32,
-}
-
-fn is_active(alive: u32, i: u32) -> bool {
-    return ((alive >> i) & 1u) != 0u;
-}
-
-fn axpy(y: St, h: f32, k: St) -> St {
-    var o: St;
-    #for i in 0..NV
-    {
-        o.v[i] = y.v[i] + h * k.v[i];
-    }
-    #endfor
-    o.c = y.c + h * k.c;
-    return o;
-}
 
 fn terrain_rhs(i: u32, rx: f32, ry: f32) -> TerrainSample {
     let u = P.veh[i].z + rx * P.inv_dx;
@@ -56,14 +26,15 @@ fn terrain_rhs(i: u32, rx: f32, ry: f32) -> TerrainSample {
     return s;
 }
 
-// ∇a and ∇b (PROBLEM.md §4), as (∇a, ∇b) in .xy and .zw.
-// (a1², 1/a1, 1/a2), shared by the basis and its gradients (mirrors `ltp_roots`).
+// (a1², 1/a1, 1/a2), shared by the basis and its gradients (mirrors `ltp_roots`,
+// src/terrain/bspline.rs).
 fn ltp_roots(p: f32, q: f32) -> vec3<f32> {
     let a1s = 1.0 + p * p;
     let a2s = a1s + q * q;
     return vec3<f32>(a1s, 1.0 / sqrt(a1s), 1.0 / sqrt(a2s));
 }
 
+// ∇a and ∇b (PROBLEM.md §4), as (∇a, ∇b) in .xy and .zw (mirrors `ltp_basis_gradients`).
 fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample, roots: vec3<f32>) -> vec4<f32> {
     let p = ts.hx;
     let q = ts.hy;
@@ -110,8 +81,7 @@ fn eval(y: St, alive: u32) -> Ev {
                 e2 = vec2<f32>(-p * q * (roots.y * roots.z), roots.x * (roots.y * roots.z));
             }
             // The simplified model's basis is the identity: λ itself, not its products by 1
-            // and 0 (mirrors `eval_costate`, where the CPU compiler keeps x·0; llvmpipe's
-            // NIR folds it either way: the same 1052-instruction step loop).
+            // and 0 (as the CPU kernel, whose compiler keeps x·0 for IEEE zeros).
             var a = lx;
             var b = ly;
             if (LTP) {

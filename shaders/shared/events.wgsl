@@ -1,5 +1,5 @@
 // Event location inside a step: cubic Hermite interpolation and a bracketed root.
-// Mirrors `hermite` and `bracket_root` (src/extremal.rs).
+// Mirrors `hermite`, `bracket_root`, `range_rate` and `inside_circle` (src/kernel/events.rs).
 
 struct Herm {
     p: vec2<f32>,
@@ -7,7 +7,7 @@ struct Herm {
 }
 
 fn hermite(p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, tau: f32) -> Herm {
-    // In p1 − p0: h00 p0 + h01 p1 would cancel catastrophically in f32 (see src/extremal.rs).
+    // In p1 − p0: h00 p0 + h01 p1 would cancel catastrophically in f32 (see events.rs).
     let t2 = tau * tau;
     let t3 = t2 * tau;
     let h10 = t3 - 2.0 * t2 + tau;
@@ -25,23 +25,27 @@ fn hermite(p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, t
 
 // Event functions on the interpolant: kind 0 is the range rate p·p' (closest approach),
 // kind 1 is c − |p|² (entering a circle of radius² c).
+const RANGE_RATE: u32 = 0u;
+const INSIDE_CIRCLE: u32 = 1u;
+
 fn event_fn(kind: u32, c: f32, p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, s: f32) -> f32 {
     let q = hermite(p0, v0, p1, v1, h, s);
-    if (kind == 0u) {
+    if (kind == RANGE_RATE) {
         return dot(q.p, q.v);
     }
     return c - dot(q.p, q.p);
 }
 
-// A root on [0, hi] with f(0) = f0 < 0 ≤ f(hi) = fhi (Illinois false position).
+// A root on [0, hi] with f(0) = f0 < 0 ≤ f(hi) = fhi (Illinois false position); the right end
+// of the last bracket (the event has happened there).
 fn bracket_root(kind: u32, c: f32, p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, f0: f32, hi: f32, fhi: f32) -> f32 {
     var a = 0.0;
     var fa = f0;
     var b = hi;
     var fb = fhi;
-    let tol = 1.1920929e-7 * 8.0;
+    let tol = EPS * BRACKET_EPS;
     var side = 0;
-    for (var it = 0; it < 60; it = it + 1) {
+    for (var it = 0u; it < BRACKET_ITERS; it = it + 1u) {
         if (b - a <= tol) {
             break;
         }

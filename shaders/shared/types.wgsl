@@ -1,29 +1,17 @@
-// Shared types of the population kernels.
-// Kept in sync with src/gpu/types.rs (`GpuProblem`, `GpuChunk`, `GpuState`, `GpuResult`);
-// a test checks the sizes.
-
-const MAXV: u32 = 4u;
-const NS: u32 = 18u;
-const C1: u32 = 16u;
-const C2: u32 = 17u;
-
-// Status codes: the order of `extremal::Status`.
-const STATUS_OK: u32 = 0u;
-const STATUS_COLLIDED: u32 = 1u;
-const STATUS_SINGULAR: u32 = 2u;
-const STATUS_LEFT_TERRAIN: u32 = 3u;
-const STATUS_TIMEOUT: u32 = 4u;
-const STATUS_RUNNING: u32 = 0xffffffffu;
-// eval() returns this when the right-hand side is defined.
-const NO_FAULT: u32 = 0xffffffffu;
+// Shared types of the kernels. The host twins of `Problem`, `Chunk`, `CandState` and
+// `CandResult` are in src/backend/gpu/types.rs (kept in sync; a test checks the sizes and
+// offsets against naga's layout). `St` mirrors src/kernel/state.rs.
 
 const MODEL_SIMPLIFIED: u32 = 0u;
 const MODEL_LTP: u32 = 1u;
+// No vehicle (an index that no #for reaches).
+const NONE: u32 = 99u;
+const F32_MAX: f32 = 3.4028235e38;
 
 struct Problem {
     n: u32,
     model: u32,
-    needs_slope: u32, // the kernel reads the TERRAIN override; kept for the layout and dumps
+    needs_slope: u32, // the kernels read the TERRAIN override; kept for the layout and dumps
     count: u32,
     k: f32,
     w: f32,
@@ -63,7 +51,7 @@ struct CandState {
     status: u32,
     steps: u32,
     first_seen: u32,
-    pad: u32,
+    since: u32,
 }
 
 // What is read back.
@@ -75,9 +63,65 @@ struct CandResult {
     c1: f32,
     c2: f32,
     h_after: f32,
-    pad: f32,
+    // 1 once h_after holds the Hamiltonian after the first arrival.
+    h_set: f32,
     arrival: vec4<f32>,
     miss: vec4<f32>,
     final_xy: array<vec4<f32>, 2>,
     path: vec4<f32>,
+}
+
+// The state: one vec4 (x, y, λx, λy) per vehicle (the CPU's slots 4i..4i+4) and (c1, c2).
+struct St {
+    v: array<vec4<f32>, 4>,
+    c: vec2<f32>,
+}
+
+// The right-hand side at a state, the running cost, and NO_FAULT or the status that ends
+// the candidate. Returned by value: drivers keep it in registers, where a private global
+// was memory indexed lane by lane.
+struct Ev {
+    d: St,
+    lag: f32,
+    fault: u32,
+}
+
+// One candidate's flight (mirrors src/kernel/flight.rs): the state, the right-hand side
+// there, the clock (t_base + since·dt) and what still flies.
+struct Flight {
+    y: St,
+    k: St,
+    t_base: f32,
+    since: u32,
+    alive: u32,
+    steps: u32,
+    first_seen: u32,
+    status: u32,
+}
+
+// The ends of one step of length h from time t (mirrors `StepEnds`, src/kernel/step.rs).
+struct StepEnds {
+    y: St,
+    k: St,
+    y1: St,
+    k1: St,
+    h: f32,
+    t: f32,
+}
+
+fn is_active(alive: u32, i: u32) -> bool {
+    return ((alive >> i) & 1u) != 0u;
+}
+
+fn pos(y: St, i: u32) -> vec2<f32> {
+    return y.v[i].xy;
+}
+
+fn vel(k: St, i: u32) -> vec2<f32> {
+    return k.v[i].xy;
+}
+
+// The first of two faults (NO_FAULT when neither).
+fn first_fault(a: u32, b: u32) -> u32 {
+    return select(a, b, a == NO_FAULT);
 }

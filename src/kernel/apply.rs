@@ -112,7 +112,13 @@ pub fn apply_arrival<T: Real, R: Recorder<T>>(
 }
 
 /// The step is taken whole (no arrival or collision inside it).
-pub fn apply_step<T: Real, R: Recorder<T>>(f: &mut Flight<T>, dy: &Dynamics<T>, set: &Settings, st: &StepEnds<T>, rec: &mut R) {
+pub fn apply_step<T: Real, R: Recorder<T>>(
+    f: &mut Flight<T>,
+    dy: &Dynamics<T>,
+    set: &Settings,
+    st: &StepEnds<T>,
+    rec: &mut R,
+) {
     let vel = |d: &[T], i: usize| [d[4 * i], d[4 * i + 1]];
     for i in 0..dy.n {
         if f.ln.act[i][0] {

@@ -34,7 +34,14 @@ impl<T: Real> Flight<T> {
         let mut ln = Lanes::<T, 1>::empty();
         ln.y = one_lane(&y0);
         ln.act = active.map(|a| [a]);
-        let mut f = Flight { ln, out: Outcome::new(n), t_base: 0.0, until: plain_until(0.0, 0, set), first_arrival_seen: false, done: false };
+        let mut f = Flight {
+            ln,
+            out: Outcome::new(n),
+            t_base: 0.0,
+            until: plain_until(0.0, 0, set),
+            first_arrival_seen: false,
+            done: false,
+        };
         let e = match dy.eval(&y0, &active) {
             Ok(e) => e,
             Err(fault) => {

@@ -143,27 +143,28 @@ fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPE
     };
     // Puts the next candidate that does not finish at once into lane l; an emptied lane is
     // parked once (with no vehicle active its state stays ordinary numbers).
-    let mut fill = |l: usize, ln: &mut Lanes<T, L>, out: &mut Vec<Option<Outcome>>| -> Option<(usize, Box<Flight<T>>)> {
-        while next < y0s.len() {
-            let index = next;
-            next += 1;
-            let f = Box::new(Flight::start(dy, set, y0s[index], &mut ()));
-            if f.done {
-                out[index] = Some(f.out);
-                continue;
+    let mut fill =
+        |l: usize, ln: &mut Lanes<T, L>, out: &mut Vec<Option<Outcome>>| -> Option<(usize, Box<Flight<T>>)> {
+            while next < y0s.len() {
+                let index = next;
+                next += 1;
+                let f = Box::new(Flight::start(dy, set, y0s[index], &mut ()));
+                if f.done {
+                    out[index] = Some(f.out);
+                    continue;
+                }
+                load(ln, l, &f.ln);
+                return Some((index, f));
             }
-            load(ln, l, &f.ln);
-            return Some((index, f));
-        }
-        for i in 0..MAX_VEHICLES {
-            ln.act[i][l] = false;
-        }
-        for j in 0..NS {
-            ln.y[j][l] = benign[j];
-            ln.k[j][l] = T::zero();
-        }
-        None
-    };
+            for i in 0..MAX_VEHICLES {
+                ln.act[i][l] = false;
+            }
+            for j in 0..NS {
+                ln.y[j][l] = benign[j];
+                ln.k[j][l] = T::zero();
+            }
+            None
+        };
     for l in 0..L {
         lanes[l] = fill(l, &mut ln, &mut out);
         if let Some((_, f)) = &lanes[l] {

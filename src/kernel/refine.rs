@@ -41,7 +41,8 @@ pub fn refine_arrival<T: Real>(
     let (v0, v1) = st.vel(who);
     let capture = rc2 > T::zero() && dot(r1, r1) <= rc2;
     let h = st.h;
-    let event = |s: T| if capture { inside_circle(rc2, r0, v0, r1, v1, h, s) } else { range_rate(r0, v0, r1, v1, h, s) };
+    let event =
+        |s: T| if capture { inside_circle(rc2, r0, v0, r1, v1, h, s) } else { range_rate(r0, v0, r1, v1, h, s) };
     let ds = T::c(REFINE_SLOPE_STEP);
     let mut ye = st.y;
     let mut slope = T::zero();

@@ -10,11 +10,11 @@ use std::path::Path;
 
 use resvg::tiny_skia::{Color, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
-use crate::geo::Crs;
-use crate::terrain::dem::{self, Dem};
 use crate::error::{Error, Result};
+use crate::geo::Crs;
 use crate::problem::{Overrides, Problem};
 use crate::scenario::TerrainSpec;
+use crate::terrain::dem::{self, Dem};
 
 /// A height field over a map rectangle.
 pub struct Field<'a> {

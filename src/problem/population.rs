@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use crate::error::{Error, Result};
 use super::params::{Params, StartGeometry};
+use crate::error::{Error, Result};
 
 /// Which columns a parameter file uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

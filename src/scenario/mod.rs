@@ -13,7 +13,6 @@ use crate::geo::Crs;
 /// max_texture_dimension_2d, so one grid serves the GPU and the CPU alike.
 pub const MAX_GRID_SIDE: usize = 8192 - 2;
 
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Model {
@@ -522,6 +521,4 @@ impl Scenario {
             1.0
         }
     }
-
-
 }

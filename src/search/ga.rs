@@ -22,7 +22,12 @@ pub struct Islands {
 }
 
 /// Runs the GA on `coarse` (the problem at the GA's step); deterministic for a seed.
-pub fn evolve(coarse: &Problem, ev: &mut Evaluator, opts: &Options, progress: &mut impl FnMut(Progress)) -> Result<Islands> {
+pub fn evolve(
+    coarse: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    progress: &mut impl FnMut(Progress),
+) -> Result<Islands> {
     let pb = coarse;
     let n = pb.scenario.vehicles.len();
     let dims = if n == 1 { 1 } else { 3 };

@@ -147,4 +147,3 @@ pub fn plan(
     }
     Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history })
 }
-

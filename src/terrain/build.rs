@@ -29,9 +29,7 @@ pub fn build(sc: &Scenario) -> Result<Terrain> {
             let (h0, gx, gy) = (*h0, *gx, *gy);
             Terrain::from_fn(x0, x1, y0, y1, s, "plane", move |x, y| h0 + gx * x + gy * y)?
         }
-        TerrainSpec::File { path, origin, crs } => {
-            resample_dem(sc, path, *origin, crs.as_ref(), (x0, x1, y0, y1), s)?
-        }
+        TerrainSpec::File { path, origin, crs } => resample_dem(sc, path, *origin, crs.as_ref(), (x0, x1, y0, y1), s)?,
         TerrainSpec::Hills(hills) => Terrain::from_fn(x0, x1, y0, y1, s, "hills", |x, y| {
             hills
                 .iter()
@@ -125,12 +123,9 @@ fn resample_dem(
         let (mut a, mut b, mut c, mut d) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         for k in 0..=64 {
             let u = k as f64 / 64.0;
-            for (x, y) in [
-                (x0 + u * (x1 - x0), y0),
-                (x0 + u * (x1 - x0), y1),
-                (x0, y0 + u * (y1 - y0)),
-                (x1, y0 + u * (y1 - y0)),
-            ] {
+            for (x, y) in
+                [(x0 + u * (x1 - x0), y0), (x0 + u * (x1 - x0), y1), (x0, y0 + u * (y1 - y0)), (x1, y0 + u * (y1 - y0))]
+            {
                 let (p, q) = f.to_dem(x, y);
                 (a, b, c, d) = (a.min(p), b.max(p), c.min(q), d.max(q));
             }

@@ -240,7 +240,13 @@ impl Terrain {
 
     /// What the samplers read, in precision T.
     pub fn grid<T: Real>(&self) -> Grid<'_, T> {
-        Grid { nx: self.nx, ny: self.ny, inv_dx: T::c(1.0 / self.dx), inv_dy: T::c(1.0 / self.dy), coeffs: self.coeffs() }
+        Grid {
+            nx: self.nx,
+            ny: self.ny,
+            inv_dx: T::c(1.0 / self.dx),
+            inv_dy: T::c(1.0 / self.dy),
+            coeffs: self.coeffs(),
+        }
     }
 
     /// Evaluates the interpolant at grid coordinates (u, v); `None` outside the grid.

@@ -621,7 +621,7 @@ fn outcome(dy: &Dynamics<f32>, r: &GpuResult) -> Result<Outcome> {
         steps: r.steps as u64,
         arrival_rate: [f64::NAN; MAX_VEHICLES],
         cross_track: [f64::NAN; MAX_VEHICLES],
-        h_after_first_arrival: if r.pad == 1.0 { r.h_after as f64 } else { f64::NAN },
+        h_after_first_arrival: if r.h_set == 1.0 { r.h_after as f64 } else { f64::NAN },
     };
     for i in 0..n {
         o.arrival[i] = r.arrival[i] as f64;

@@ -1,19 +1,34 @@
-//! A small `#import` preprocessor for WGSL (as vello does): a line `#import shared/x` is
-//! replaced by the text of `shaders/shared/x.wgsl`, each file at most once. Used by
-//! `build.rs` (which validates the result with naga) and by tests.
+//! A small preprocessor for WGSL (as vello's): `#import shared/x` is replaced by the text of
+//! `shaders/shared/x.wgsl` (or of a generated module), each module at most once; then
+//! [`specialise`] makes the vehicle count a constant and unrolls `#for` blocks. Used by
+//! `build.rs` (which validates every result with naga) and by tests. Every directive that is
+//! not understood, and every pattern that must be replaced but is missing, is an error: a
+//! silent miss would leave a kernel that naga still validates but that computes the wrong
+//! vehicle count.
 
 use std::collections::HashSet;
 use std::path::Path;
 
-/// Expands the imports of `source`; `root` is the `shaders/` directory.
-pub fn preprocess(source: &str, root: &Path) -> Result<String, String> {
+/// The line that [`specialise`] turns into a constant (exactly once per kernel).
+pub const NV_OVERRIDE: &str = "override NV: u32 = 2u;";
+
+/// Expands the imports of `source`; `root` is the `shaders/` directory, and `generated`
+/// holds modules made by the build (name, text), found before files of the same name.
+pub fn preprocess(source: &str, root: &Path, generated: &[(&str, String)]) -> Result<String, String> {
     let mut seen = HashSet::new();
     let mut out = String::new();
-    expand(source, root, &mut seen, &mut out, 0)?;
+    expand(source, root, generated, &mut seen, &mut out, 0)?;
     Ok(out)
 }
 
-fn expand(source: &str, root: &Path, seen: &mut HashSet<String>, out: &mut String, depth: usize) -> Result<(), String> {
+fn expand(
+    source: &str,
+    root: &Path,
+    generated: &[(&str, String)],
+    seen: &mut HashSet<String>,
+    out: &mut String,
+    depth: usize,
+) -> Result<(), String> {
     if depth > 16 {
         return Err("#import nested more than 16 deep".into());
     }
@@ -21,15 +36,23 @@ fn expand(source: &str, root: &Path, seen: &mut HashSet<String>, out: &mut Strin
         let trimmed = line.trim();
         if let Some(name) = trimmed.strip_prefix("#import") {
             let name = name.trim();
-            if name.is_empty() {
-                return Err(format!("line {}: `#import` needs a name such as shared/types", k + 1));
+            if name.is_empty() || name.contains(char::is_whitespace) {
+                return Err(format!(
+                    "line {}: `{trimmed}`: `#import` takes one module name such as shared/types",
+                    k + 1
+                ));
             }
             if seen.insert(name.to_string()) {
-                let path = root.join(format!("{name}.wgsl"));
-                let text =
-                    std::fs::read_to_string(&path).map_err(|e| format!("#import {name}: {}: {e}", path.display()))?;
+                let text = match generated.iter().find(|(n, _)| *n == name) {
+                    Some((_, text)) => text.clone(),
+                    None => {
+                        let path = root.join(format!("{name}.wgsl"));
+                        std::fs::read_to_string(&path)
+                            .map_err(|e| format!("line {}: #import {name}: {}: {e}", k + 1, path.display()))?
+                    }
+                };
                 out.push_str(&format!("// ---- begin {name} ----\n"));
-                expand(&text, root, seen, out, depth + 1)?;
+                expand(&text, root, generated, seen, out, depth + 1)?;
                 out.push_str(&format!("// ---- end {name} ----\n"));
             }
         } else {
@@ -40,35 +63,61 @@ fn expand(source: &str, root: &Path, seen: &mut HashSet<String>, out: &mut Strin
     Ok(())
 }
 
-/// Specialises an expanded kernel for `nv` vehicles: `override NV` becomes a constant and
-/// every `#for i in A..NV` … `#endfor` block is unrolled, each copy opening with
-/// `let i = <value>u;` (A is a number or `j+1` for an enclosing loop's j). Unrolled loops
-/// keep every per-vehicle index constant, so drivers keep the state in registers instead
-/// of indexing private arrays lane by lane (llvmpipe did not unroll them itself).
+/// Specialises an expanded kernel for `nv` vehicles: the line [`NV_OVERRIDE`] becomes
+/// `const NV: u32 = <nv>u;` and every `#for i in A..B` … `#endfor` block is unrolled, each
+/// copy opening with `let i = <value>u;` (A is a number or `j+1` for an enclosing loop's j;
+/// B is a number or NV). Unrolled loops keep every per-vehicle index constant, so drivers
+/// keep the state in registers instead of indexing private arrays lane by lane (llvmpipe
+/// did not unroll them itself). Errors: the override missing or repeated, a malformed or
+/// unclosed `#for`, a stray `#endfor`, any other `#` directive.
 pub fn specialise(source: &str, nv: u32) -> Result<String, String> {
-    let text = source.replace("override NV: u32 = 2u;", &format!("const NV: u32 = {nv}u;"));
+    if nv == 0 {
+        return Err("specialise: the vehicle count must be at least 1".into());
+    }
+    match source.matches(NV_OVERRIDE).count() {
+        1 => {}
+        0 => return Err(format!("specialise: `{NV_OVERRIDE}` is missing, so the vehicle count cannot be set")),
+        c => return Err(format!("specialise: `{NV_OVERRIDE}` appears {c} times; it must appear once")),
+    }
+    let text = source.replace(NV_OVERRIDE, &format!("const NV: u32 = {nv}u;"));
     let lines: Vec<&str> = text.lines().collect();
     let mut out = String::new();
-    unroll(&lines, nv, &mut Vec::new(), &mut out)?;
+    unroll(&lines, 0, nv, &mut Vec::new(), &mut out)?;
     Ok(out)
 }
 
-fn unroll(lines: &[&str], nv: u32, vars: &mut Vec<(String, u32)>, out: &mut String) -> Result<(), String> {
+fn unroll(
+    lines: &[&str],
+    first: usize,
+    nv: u32,
+    vars: &mut Vec<(String, u32)>,
+    out: &mut String,
+) -> Result<(), String> {
     let mut k = 0;
     while k < lines.len() {
         let t = lines[k].trim();
+        let at = first + k + 1;
         if let Some(rest) = t.strip_prefix("#for ") {
-            let (var, range) = rest.split_once(" in ").ok_or_else(|| format!("bad #for: {t}"))?;
-            let (a, b) = range.split_once("..").ok_or_else(|| format!("bad #for range: {t}"))?;
+            let (var, range) = rest.split_once(" in ").ok_or_else(|| format!("line {at}: bad #for: `{t}`"))?;
+            let var = var.trim();
+            if var.is_empty() || !var.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                return Err(format!("line {at}: bad #for variable in `{t}`"));
+            }
+            let (a, b) = range.split_once("..").ok_or_else(|| format!("line {at}: bad #for range: `{t}`"))?;
+            let number = |s: &str| s.trim().parse::<u32>().map_err(|e| format!("line {at}: `{t}`: {e}"));
             let start = match a.split_once('+') {
                 Some((v, off)) => {
-                    let base =
-                        vars.iter().rev().find(|(n, _)| n == v.trim()).ok_or_else(|| format!("#for: unknown {v}"))?.1;
-                    base + off.trim().parse::<u32>().map_err(|e| format!("#for: {e}"))?
+                    let base = vars
+                        .iter()
+                        .rev()
+                        .find(|(n, _)| n == v.trim())
+                        .ok_or_else(|| format!("line {at}: `{t}`: {} is not an enclosing #for variable", v.trim()))?
+                        .1;
+                    base + number(off)?
                 }
-                None => a.trim().parse::<u32>().map_err(|e| format!("#for: {e}"))?,
+                None => number(a)?,
             };
-            let end = if b.trim() == "NV" { nv } else { b.trim().parse::<u32>().map_err(|e| format!("#for: {e}"))? };
+            let end = if b.trim() == "NV" { nv } else { number(b)? };
             // The body runs to the matching #endfor.
             let mut depth = 1;
             let mut j = k + 1;
@@ -85,21 +134,25 @@ fn unroll(lines: &[&str], nv: u32, vars: &mut Vec<(String, u32)>, out: &mut Stri
                 j += 1;
             }
             if j == lines.len() {
-                return Err(format!("#for {var} without #endfor"));
+                return Err(format!("line {at}: #for {var} without #endfor"));
             }
             let body = &lines[k + 1..j];
+            // The body is one `{ … }` block: the binding goes right inside it.
+            match body.first() {
+                Some(open) if open.trim() == "{" => {}
+                _ => return Err(format!("line {at}: the body of #for {var} must open with a line holding `{{`")),
+            }
             for v in start..end {
-                vars.push((var.trim().to_string(), v));
-                // The body is one `{ … }` block: the binding goes right inside it.
-                if let Some((first, rest)) = body.split_first() {
-                    out.push_str(first);
-                    out.push('\n');
-                    out.push_str(&format!("let {} = {v}u;\n", var.trim()));
-                    unroll(rest, nv, vars, out)?;
-                }
+                vars.push((var.to_string(), v));
+                out.push_str(body[0]);
+                out.push('\n');
+                out.push_str(&format!("let {var} = {v}u;\n"));
+                unroll(&body[1..], first + k + 2, nv, vars, out)?;
                 vars.pop();
             }
             k = j + 1;
+        } else if t.starts_with('#') {
+            return Err(format!("line {at}: `{t}` is not a directive the preprocessor knows (#import, #for, #endfor)"));
         } else {
             out.push_str(lines[k]);
             out.push('\n');
@@ -107,4 +160,64 @@ fn unroll(lines: &[&str], nv: u32, vars: &mut Vec<(String, u32)>, out: &mut Stri
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const KERNEL: &str = "override NV: u32 = 2u;\nfn f() {\n#for i in 0..NV\n{\n  x[i] = 1.0;\n#for j in i+1..NV\n{\n  y[i][j] = 2.0;\n}\n#endfor\n}\n#endfor\n}\n";
+
+    #[test]
+    fn unrolls_loops_for_each_vehicle_count() {
+        for nv in 1..=4u32 {
+            let s = specialise(KERNEL, nv).unwrap();
+            assert!(s.contains(&format!("const NV: u32 = {nv}u;")), "{s}");
+            assert_eq!(s.matches("x[i] = 1.0;").count(), nv as usize);
+            assert_eq!(s.matches("y[i][j] = 2.0;").count(), (nv * (nv - 1) / 2) as usize);
+            assert!(!s.contains("#for") && !s.contains("#endfor") && !s.contains("override NV"));
+        }
+    }
+
+    #[test]
+    fn a_missing_or_repeated_override_is_an_error() {
+        let e = specialise(&KERNEL.replace(NV_OVERRIDE, "override NV: u32 = 3u;"), 2).unwrap_err();
+        assert!(e.contains("missing"), "{e}");
+        let e = specialise(&format!("{KERNEL}{NV_OVERRIDE}\n"), 2).unwrap_err();
+        assert!(e.contains("2 times"), "{e}");
+        assert!(specialise(KERNEL, 0).is_err());
+    }
+
+    #[test]
+    fn malformed_directives_are_errors_naming_the_line() {
+        let cases = [
+            ("#for i in 0..NV\n{\n}\n", "without #endfor"),
+            ("#for i 0..NV\n{\n}\n#endfor\n", "bad #for"),
+            ("#for i in 0-NV\n{\n}\n#endfor\n", "bad #for range"),
+            ("#for i in k+1..NV\n{\n}\n#endfor\n", "not an enclosing"),
+            ("#for i in 0..NV\nx = 1;\n#endfor\n", "must open"),
+            ("#endfor\n", "not a directive"),
+            ("#include shared/x\n", "not a directive"),
+        ];
+        for (body, want) in cases {
+            let e = specialise(&format!("{NV_OVERRIDE}\n{body}"), 2).unwrap_err();
+            assert!(e.contains(want) && e.contains("line "), "{body:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn imports_expand_once_and_a_missing_module_is_an_error() {
+        let dir = std::env::temp_dir().join(format!("noe-pre-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("shared")).unwrap();
+        std::fs::write(dir.join("shared/a.wgsl"), "#import shared/gen\nconst A = 1;\n").unwrap();
+        let gen = [("shared/gen", "const G = 2;\n".to_string())];
+        let s = preprocess("#import shared/a\n#import shared/a\nfn main() {}\n", &dir, &gen).unwrap();
+        assert_eq!(s.matches("const A = 1;").count(), 1);
+        assert_eq!(s.matches("const G = 2;").count(), 1);
+        let e = preprocess("#import shared/nope\n", &dir, &gen).unwrap_err();
+        assert!(e.contains("shared/nope") && e.contains("line 1"), "{e}");
+        assert!(preprocess("#import\n", &dir, &gen).unwrap_err().contains("one module name"));
+        assert!(preprocess("#import a b\n", &dir, &gen).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -1,5 +1,5 @@
 //! Host twins of the WGSL structs. Kept in sync with shaders/shared/types.wgsl; the test
-//! `gpu_struct_sizes_match_wgsl` checks the sizes against naga's layout of the shader.
+//! `gpu_struct_sizes_match_wgsl` checks the sizes and offsets against naga's layout.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -51,7 +51,7 @@ pub struct GpuState {
     pub status: u32,
     pub steps: u32,
     pub first_seen: u32,
-    pub pad: u32,
+    pub since: u32,
 }
 
 /// `CandResult` (storage, read back).
@@ -65,7 +65,7 @@ pub struct GpuResult {
     pub c1: f32,
     pub c2: f32,
     pub h_after: f32,
-    pub pad: f32,
+    pub h_set: f32,
     pub arrival: [f32; 4],
     pub miss: [f32; 4],
     pub final_xy: [[f32; 4]; 2],
