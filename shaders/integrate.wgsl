@@ -38,19 +38,7 @@ fn start(idx: u32) {
     F.status = STATUS_RUNNING;
     F.steps = 0u;
     F.first_seen = 0u;
-    R.status = STATUS_RUNNING;
-    R.steps = 0u;
-    R.arrived = 0u;
-    R.min_sep = F32_MAX;
-    R.c1 = 0.0;
-    R.c2 = 0.0;
-    R.h_after = 0.0;
-    R.h_set = 0.0;
-    R.arrival = vec4<f32>(0.0);
-    R.miss = vec4<f32>(0.0);
-    R.final_xy[0] = vec4<f32>(0.0);
-    R.final_xy[1] = vec4<f32>(0.0);
-    R.path = vec4<f32>(0.0);
+    clear_result();
     let ev = eval(F.y, F.alive);
     F.k = ev.d;
     if (ev.fault != NO_FAULT) {

@@ -125,12 +125,12 @@ fn test_bracket(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // In: y (NS), k (NS), t_base, since, alive, steps, first_seen. Out: the flight after one
 // event step — y (NS), k (NS), t_base, since, alive, steps, first_seen, status — then the
-// result's status, arrived, min_sep, c1, c2, h_after, h_set, arrival (4), miss (4), path (4).
-// (NS and the vehicle arrays are the kernel's MAXV-sized ones.)
+// result's status, arrived, min_sep, c1, c2, h_after, h_set, arrival (MAXV), miss (MAXV),
+// path (MAXV).
 @compute @workgroup_size(WG)
 fn test_event_step(@builtin(global_invocation_id) gid: vec3<u32>) {
     P = problem;
-    let out_stride = 2u * NS + 6u + 19u;
+    let out_stride = 2u * NS + 13u + 3u * MAXV;
     if (!has_record(gid.x, out_stride)) {
         return;
     }
@@ -144,16 +144,7 @@ fn test_event_step(@builtin(global_invocation_id) gid: vec3<u32>) {
     F.steps = input[i0 + 2u * NS + 3u];
     F.first_seen = input[i0 + 2u * NS + 4u];
     F.status = STATUS_RUNNING;
-    R.status = STATUS_RUNNING;
-    R.arrived = 0u;
-    R.min_sep = F32_MAX;
-    R.c1 = 0.0;
-    R.c2 = 0.0;
-    R.h_after = 0.0;
-    R.h_set = 0.0;
-    R.arrival = vec4<f32>(0.0);
-    R.miss = vec4<f32>(0.0);
-    R.path = vec4<f32>(0.0);
+    clear_result();
     event_step();
     write_st(o0, F.y);
     write_st(o0 + NS, F.k);
@@ -171,13 +162,9 @@ fn test_event_step(@builtin(global_invocation_id) gid: vec3<u32>) {
     outf(b + 10u, R.c2);
     outf(b + 11u, R.h_after);
     outf(b + 12u, R.h_set);
-    for (var i = 0u; i < 4u; i = i + 1u) {
+    for (var i = 0u; i < MAXV; i = i + 1u) {
         outf(b + 13u + i, R.arrival[i]);
-    }
-    for (var i = 0u; i < 4u; i = i + 1u) {
-        outf(b + 17u + i, R.miss[i]);
-    }
-    for (var i = 0u; i < 4u; i = i + 1u) {
-        outf(b + 21u + i, R.path[i]);
+        outf(b + 13u + MAXV + i, R.miss[i]);
+        outf(b + 13u + 2u * MAXV + i, R.path[i]);
     }
 }

@@ -7,28 +7,11 @@ mod common;
 use std::io::Write;
 
 use common::*;
-use noe::backend::gpu::GpuContext;
 use noe::kernel::{Outcome, Status};
 use noe::problem::population::random_population;
 use noe::problem::Params;
 use noe::problem::{Overrides, Problem};
 use noe::scenario::Model;
-
-fn gpu() -> Option<GpuContext> {
-    match GpuContext::new() {
-        Ok(g) => {
-            eprintln!("GPU adapter: {}", g.adapter());
-            Some(g)
-        }
-        Err(e) => {
-            if std::env::var("CI").is_ok_and(|v| v == "true") {
-                panic!("CI=true and no GPU adapter: {e}");
-            }
-            eprintln!("SKIPPED: no GPU adapter ({e}); install mesa-vulkan-drivers for lavapipe");
-            None
-        }
-    }
-}
 
 /// Tolerances of one comparison.
 struct Tol {

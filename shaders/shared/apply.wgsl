@@ -13,6 +13,23 @@ fn set_final(i: u32, p: vec2<f32>) {
     }
 }
 
+// The result of a flight that has not begun.
+fn clear_result() {
+    R.status = STATUS_RUNNING;
+    R.steps = 0u;
+    R.arrived = 0u;
+    R.min_sep = F32_MAX;
+    R.c1 = 0.0;
+    R.c2 = 0.0;
+    R.h_after = 0.0;
+    R.h_set = 0.0;
+    R.arrival = vec4<f32>(0.0);
+    R.miss = vec4<f32>(0.0);
+    R.final_xy[0] = vec4<f32>(0.0);
+    R.final_xy[1] = vec4<f32>(0.0);
+    R.path = vec4<f32>(0.0);
+}
+
 // Ends the flight at state y and time t: vehicles still flying get the time, range and
 // position there.
 fn finish(y: St, t: f32, status: u32) {

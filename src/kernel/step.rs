@@ -253,14 +253,10 @@ pub fn rk4_eval<T: Real>(
     k: &State<T>,
     h: T,
 ) -> Result<(State<T>, State<T>), Fault> {
-    let (shape, act) = (dy.shape(), act.map(|a| [a]));
-    let mut s = Stages::<T, 1>::new();
-    let mut fault = [NO_FAULT];
-    let mut y1 = [[T::zero(); 1]; NS];
-    rk4(dy, shape, &act, &one_lane(y), &one_lane(k), h, &mut s, &mut y1, &mut fault);
+    let (y1, mut fault) = rk4_one(dy, act, y, k, h);
     let mut k1 = [[T::zero(); 1]; NS];
     if fault[0] == NO_FAULT {
-        eval(dy, shape, &act, &y1, &mut k1, &mut fault);
+        eval(dy, dy.shape(), &act.map(|a| [a]), &y1, &mut k1, &mut fault);
     }
     match Fault::from_code(fault[0]) {
         Some(f) => Err(f),
@@ -276,15 +272,22 @@ pub fn rk4_only<T: Real>(
     k: &State<T>,
     h: T,
 ) -> Result<State<T>, Fault> {
-    let (shape, act) = (dy.shape(), act.map(|a| [a]));
+    let (y1, fault) = rk4_one(dy, act, y, k, h);
+    Fault::from_code(fault[0]).map_or(Ok(y1.map(|v| v[0])), Err)
+}
+
+fn rk4_one<T: Real>(
+    dy: &Dynamics<T>,
+    act: &[bool; MAX_VEHICLES],
+    y: &State<T>,
+    k: &State<T>,
+    h: T,
+) -> (Slots<T, 1>, [u32; 1]) {
     let mut s = Stages::<T, 1>::new();
     let mut fault = [NO_FAULT];
     let mut y1 = [[T::zero(); 1]; NS];
-    rk4(dy, shape, &act, &one_lane(y), &one_lane(k), h, &mut s, &mut y1, &mut fault);
-    match Fault::from_code(fault[0]) {
-        Some(f) => Err(f),
-        None => Ok(y1.map(|v| v[0])),
-    }
+    rk4(dy, dy.shape(), &act.map(|a| [a]), &one_lane(y), &one_lane(k), h, &mut s, &mut y1, &mut fault);
+    (y1, fault)
 }
 
 /// The ends of one candidate's step of length h (f64: hf) from time t, as the event stages

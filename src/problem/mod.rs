@@ -108,10 +108,13 @@ impl Problem {
         Ok(pb)
     }
 
-    /// This problem with another repulsion weight W (continuation), over the same grid.
+    /// This problem with another repulsion weight W (continuation), over the same grid. The
+    /// start geometry is taken again: L0 holds the collision term, so the parameters map to
+    /// H(0) = 0 at this W.
     pub fn with_w(&self, w: f64) -> Self {
         let mut q = self.clone();
         q.scenario.cost.w = w;
+        q.geom = StartGeometry::new(&q.scenario, &q.terrain, q.model).expect("the starts lie on the grid (checked at load)");
         q
     }
 }

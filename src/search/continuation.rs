@@ -26,11 +26,7 @@ pub fn continue_in_w(pb: &Problem, ev: &mut Evaluator, opts: &Options) -> Result
     if pb.scenario.vehicles.len() < 2 || w_final <= W_START {
         return Ok(None);
     }
-    let at_w = |w: f64| {
-        let mut q = pb.clone();
-        q.scenario.cost.w = w;
-        q
-    };
+    let at_w = |w: f64| pb.with_w(w);
     let weak = at_w(W_START);
     let start = plan(&weak, ev, &Options { polish: opts.polish.min(4), ..*opts }, |_| {})?;
     let mut evaluations = start.evaluations;

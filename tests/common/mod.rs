@@ -68,3 +68,20 @@ start = [500.0, 1700.0]
 target = [1000.0, 740.0]
 speed = 90.0
 "#;
+
+/// The GPU context, or `None` with the reason printed; under CI=true a missing adapter fails.
+pub fn gpu() -> Option<noe::backend::gpu::GpuContext> {
+    match noe::backend::gpu::GpuContext::new() {
+        Ok(g) => {
+            eprintln!("GPU adapter: {}", g.adapter());
+            Some(g)
+        }
+        Err(e) => {
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                panic!("CI=true and no GPU adapter: {e}");
+            }
+            eprintln!("SKIPPED: no GPU adapter ({e}); install mesa-vulkan-drivers for lavapipe");
+            None
+        }
+    }
+}
