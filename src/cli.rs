@@ -1,10 +1,26 @@
-//! Command-line options (clap derive).
+//! Command-line options (clap derive). Counts are bounded here (a zero or an absurd count is
+//! a usage error, exit code 2); what depends on the scenario (memory, steps) is checked when
+//! it is loaded (exit code 1).
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 pub use noe::backend::{BackendKind as Backend, Precision};
 use noe::scenario::{Form, Model};
+
+/// Exit codes and the cost, for `noe --help`.
+const AFTER_HELP: &str = "\
+Exit codes: 0 success; 1 bad input (scenario, DEM, parameter file, a flag's value for this \
+scenario) or a runtime error, with a message naming the file, the key and the fix; 2 usage \
+(an unknown flag, a value out of its range); 3 `plan` found no feasible solution (its best \
+candidate is still written).
+
+Scenarios are TOML files (see scenarios/ and the README). The cost density a vehicle pays per \
+second is L = (1 - K) + K f̂ with f̂ = (h - h_ref)/h_scale, the masking height: how far it flies \
+above the reference height h_ref, in units of h_scale. L must stay positive over the whole \
+terrain, or time spent low lowers the cost and the problem has no minimum: the region's lowest \
+height is a safe h_ref, and `h_ref = \"min\"` takes exactly that. A scenario whose L reaches 0 \
+is refused with the values that fix it.";
 
 #[derive(Parser, Debug)]
 #[command(
@@ -14,7 +30,8 @@ use noe::scenario::{Form, Model};
     long_about = "noe plans coordinated terrain-following, terrain-masking flight for several \
 constant-speed aircraft (Twigg, Calise & Johnson, AIAA 2005-7098). Each candidate is an extremal \
 of the minimum principle fixed by a few initial values (s, psi1, psi2); populations of candidates \
-are integrated in parallel, on the GPU or on the CPU.\n\nScenarios are TOML files (see scenarios/)."
+are integrated in parallel, on the GPU or on the CPU.",
+    after_help = AFTER_HELP
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -23,13 +40,15 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Plan: genetic algorithm over (s, psi1, psi2), CG polish in f64, the answer chosen as
+    /// --select says; writes result.json, trajectories.csv/.geojson and plot.svg/.png.
+    #[command(after_help = AFTER_HELP)]
+    Plan(PlanArgs),
     /// Integrate given candidates and print one JSON object per candidate.
+    #[command(after_help = AFTER_HELP)]
     Eval(EvalArgs),
     /// Measure population throughput (RK4 candidate-steps per second).
     Bench(BenchArgs),
-    /// Plan: genetic algorithm over (s, psi1, psi2), CG polish in f64, the answer chosen as
-    /// --select says; writes result.json, trajectories.csv/.geojson and plot.svg.
-    Plan(PlanArgs),
     /// Inspect or draw a DEM file (SRTM .hgt, DTED .dt0/1/2, ESRI .asc, GeoTIFF; optionally
     /// .gz) or a scenario's terrain.
     #[command(subcommand)]
@@ -39,8 +58,9 @@ pub enum Command {
 #[derive(Subcommand, Debug)]
 pub enum TerrainCommand {
     /// Format, size, CRS, bounds, pixel size, min/max and voids of a DEM, as JSON; given a
-    /// scenario (.toml), the grid it builds (size, spacing, region, heights, georeference)
-    /// and the seconds it took to open, crop and resample the DEM.
+    /// scenario (.toml), the grid it builds (size, spacing, region, heights, georeference),
+    /// its least cost density and where it lies, and the seconds it took to open, crop and
+    /// resample the DEM.
     Info {
         /// A DEM file or a scenario TOML.
         file: PathBuf,
@@ -55,16 +75,20 @@ pub enum TerrainCommand {
         #[arg(long, value_name = "FILE.png")]
         out: PathBuf,
         /// Pixels along the longer side.
-        #[arg(long, default_value_t = 1200)]
+        #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(64..=8192))]
         size: u32,
     },
 }
+
+/// Most worker threads a command may ask for.
+pub const MAX_THREADS: u64 = 256;
 
 #[derive(Args, Debug)]
 pub struct PlanArgs {
     /// Scenario TOML file.
     pub scenario: PathBuf,
-    /// Output directory (created; checked writable before any work).
+    /// Output directory: its set of outputs is replaced whole when the plan is written (a
+    /// directory holding other files is refused before any work).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// Random seed: the same seed gives the same result.json on the same backend.
@@ -73,32 +97,37 @@ pub struct PlanArgs {
     /// paper: lowest c1 among feasible hitting extremals; cost: lowest J = c1 + c2.
     #[arg(long, value_enum, default_value = "paper")]
     pub select: noe::search::Select,
+    /// Where the GA's populations are integrated: cpu, gpu (fails without an adapter), or
+    /// auto (a hardware GPU when there is one, else the CPU).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
     #[command(flatten)]
     pub model: ModelArgs,
     /// Candidates per generation.
-    #[arg(long, default_value_t = 16384)]
-    pub population: usize,
+    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u64).range(8..))]
+    pub population: u64,
     /// Generations of the GA (each one batch of --population candidates).
-    #[arg(long, default_value_t = 12)]
-    pub generations: usize,
+    #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub generations: u64,
     /// Distinct screened candidates polished in f64: c1 or J minimised along the hitting curve
     /// by conjugate gradient, every trial shot back onto the targets.
-    #[arg(long, default_value_t = 8)]
-    pub polish: usize,
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub polish: u64,
     /// The GA's population is split into N islands that evolve apart, so that several basins
     /// survive to the polish (at most one island per 32 candidates).
     #[arg(long, default_value_t = 8, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub islands: u64,
     /// Distinct GA candidates shot onto the targets (at the GA's dt) and ranked by the
     /// selected cost there; the best --polish of them are polished.
-    #[arg(long, default_value_t = 64)]
-    pub screen: usize,
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub screen: u64,
     /// The GA and the screen integrate with N × the scenario's dt (they only rank candidates
     /// and find basins; the polish runs at the scenario's dt). 1: the scenario's dt throughout.
     #[arg(long, default_value_t = 8, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
     pub ga_coarsen: u32,
+    /// CPU threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
+    pub threads: Option<u64>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -112,7 +141,8 @@ pub struct ModelArgs {
     /// Costate form (reference) or the paper's reduced 7-ODE form (simplified, two vehicles).
     #[arg(long, value_enum)]
     pub form: Option<Form>,
-    /// RK4 step in seconds (default: the scenario's integration.dt).
+    /// RK4 step in seconds (default: the scenario's integration.dt); at most 1e8 steps of it
+    /// may fit in integration.t_max.
     #[arg(long)]
     pub dt: Option<f64>,
 }
@@ -126,7 +156,7 @@ pub struct EvalArgs {
     pub params: PathBuf,
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Kernel precision on the CPU (the GPU always runs f32).
+    /// Kernel precision (the GPU runs f64 where the adapter has it).
     #[arg(long, value_enum, default_value = "f64")]
     pub precision: Precision,
     /// Where the candidates are integrated.
@@ -136,8 +166,11 @@ pub struct EvalArgs {
     #[arg(long, value_name = "DIR")]
     pub trace: Option<PathBuf>,
     /// Keep every N-th step in traces.
-    #[arg(long, default_value_t = 10, value_name = "N")]
+    #[arg(long, default_value_t = 10, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub trace_every: u64,
+    /// CPU threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
+    pub threads: Option<u64>,
 }
 
 #[derive(Args, Debug)]
@@ -145,33 +178,33 @@ pub struct BenchArgs {
     /// Scenario TOML file.
     pub scenario: PathBuf,
     /// Candidates per batch.
-    #[arg(long, default_value_t = 65536)]
-    pub population: usize,
+    #[arg(long, default_value_t = 65536, value_parser = clap::value_parser!(u64).range(1..))]
+    pub population: u64,
     /// Most RK4 steps per candidate (t_max = steps × dt); candidates that arrive, collide or
     /// leave the terrain stop early, and only the steps run are counted.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     pub steps: u64,
     /// Where the candidates are integrated.
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
-    /// Kernel precision on the CPU (the GPU always runs f32).
+    /// Kernel precision.
     #[arg(long, value_enum, default_value = "f32")]
     pub precision: Precision,
-    /// GPU: most RK4 iterations per candidate in one dispatch.
-    #[arg(long, default_value_t = 512)]
+    /// GPU: most RK4 iterations per candidate in one pass (the default is what `plan` runs).
+    #[arg(long, default_value_t = noe::backend::gpu::Split::default().budget, value_parser = clap::value_parser!(u32).range(1..=noe::constants::MAX_BUDGET as i64))]
     pub budget: u32,
     /// GPU: most candidates on the device at once; a larger population runs through the same
     /// device buffers in turns (224 bytes of device memory per candidate on the device).
-    #[arg(long, default_value_t = 1 << 18)]
+    #[arg(long, default_value_t = noe::backend::gpu::Split::default().batch, value_parser = clap::value_parser!(u32).range(1..))]
     pub device_batch: u32,
     /// Repeat the timed batch this many times and report the best.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub repeat: u32,
     #[command(flatten)]
     pub model: ModelArgs,
     /// CPU threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
+    pub threads: Option<u64>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,

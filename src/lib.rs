@@ -10,6 +10,7 @@
 pub mod backend;
 pub mod constants;
 pub mod error;
+pub mod files;
 pub mod geo;
 pub mod kernel;
 pub mod output;

@@ -1,4 +1,5 @@
-//! The `noe` command line.
+//! The `noe` command line. Exit codes: 0 success, 1 bad input or a runtime error, 2 usage
+//! (clap's), 3 a plan with no feasible solution.
 
 mod cli;
 
@@ -7,20 +8,40 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Parser;
 use serde_json::json;
 
 use cli::{BenchArgs, Cli, Command, EvalArgs, ModelArgs, PlanArgs};
 use noe::backend::{Evaluator, Precision};
-use noe::kernel::{initial_state, integrate, Dynamics, Outcome, Trace};
+use noe::files::OutputSet;
+use noe::kernel::Outcome;
+use noe::output::report;
 use noe::problem::{Overrides, Params, Problem};
 
 fn overrides(m: &ModelArgs) -> Overrides {
     Overrides { model: m.model, form: m.form, dt: m.dt }
 }
 
+/// The most memory a population may take, in bytes.
+const MEMORY_LIMIT: u64 = 2_000_000_000;
+
+/// A message cut for people: every line at most ~200 characters (an input may hold a
+/// 100 MB line, which a parser's error would echo).
+fn cut(message: &str) -> String {
+    const MAX: usize = 200;
+    message
+        .lines()
+        .map(|l| match l.char_indices().nth(MAX) {
+            Some((i, _)) => format!("{}… ({} more characters)", &l[..i], l[i..].chars().count()),
+            None => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 fn main() -> ExitCode {
+    quiet_display_servers();
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Eval(a) => eval(a),
@@ -32,10 +53,54 @@ fn main() -> ExitCode {
     match r {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("noe: error: {err:#}");
-            ExitCode::from(2)
+            eprintln!("noe: error: {}", cut(&format!("{err:#}")));
+            ExitCode::from(1)
         }
     }
+}
+
+/// The Vulkan loader and Mesa's drivers look for a display server when an instance is
+/// created, and libwayland prints `error: XDG_RUNTIME_DIR is invalid or not set` when there
+/// is no session; noe draws nothing, so an empty runtime directory of its own silences them.
+fn quiet_display_servers() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join(format!("noe-runtime-{}", std::process::id()));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            // Single-threaded here: nothing else reads the environment yet.
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
+}
+
+/// Sets the worker threads of the CPU kernels.
+fn threads(t: Option<u64>) -> anyhow::Result<()> {
+    if let Some(t) = t {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t as usize)
+            .build_global()
+            .with_context(|| format!("--threads {t}: cannot start the thread pool"))?;
+    }
+    Ok(())
+}
+
+/// Refuses a population whose memory (bytes per candidate × candidates) passes the limit.
+fn check_memory(what: &str, candidates: u64, per_candidate: u64) -> anyhow::Result<()> {
+    let need = candidates.saturating_mul(per_candidate);
+    if need > MEMORY_LIMIT {
+        return Err(noe::Error::Memory {
+            what: format!("{what} {candidates}"),
+            need: noe::files::human(need),
+            limit: noe::files::human(MEMORY_LIMIT),
+            fix: format!("{per_candidate} bytes per candidate; use at most {}", MEMORY_LIMIT / per_candidate),
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// Bytes a candidate of a batch costs: its outcome and parameters, plus `extra`.
+fn per_candidate(extra: usize) -> u64 {
+    (std::mem::size_of::<Outcome>() + std::mem::size_of::<Params>() + extra) as u64
 }
 
 /// A DEM's header and statistics, or the grid a scenario builds (its DEM window opened,
@@ -44,6 +109,7 @@ fn terrain_info(input: &Path) -> anyhow::Result<ExitCode> {
     let info = if input.extension().is_some_and(|e| e == "toml") {
         let t0 = Instant::now();
         let pb = Problem::load(input, Overrides::default())?;
+        report_h_ref(&pb);
         let t = &pb.terrain;
         let (lo, hi) = t.min_max();
         json!({
@@ -56,22 +122,29 @@ fn terrain_info(input: &Path) -> anyhow::Result<ExitCode> {
             "units": pb.scenario.units,
             "min": lo,
             "max": hi,
+            "h_ref": pb.scenario.cost.h_ref,
+            "h_ref_is_min": pb.scenario.cost.h_ref_is_min,
+            "least_cost_density": noe::problem::density::least_density(&pb.scenario, t),
             "frame": t.frame,
             "seconds": t0.elapsed().as_secs_f64(),
         })
     } else {
         let d = noe::terrain::dem::read(input)?;
-        if d.voids > 0 {
-            eprintln!(
-                "noe: warning: {}: {} void (NoData) samples, filled by repeated averaging of their valid neighbours",
-                input.display(),
-                d.voids
-            );
+        if let Some(w) = d.void_warning(input) {
+            eprintln!("{w}");
         }
         d.info()
     };
-    println!("{}", serde_json::to_string_pretty(&info).unwrap());
+    println!("{}", serde_json::to_string_pretty(&info)?);
     Ok(ExitCode::SUCCESS)
+}
+
+/// Says which h_ref `h_ref = "min"` chose.
+fn report_h_ref(pb: &Problem) {
+    let c = &pb.scenario.cost;
+    if c.h_ref_is_min {
+        eprintln!("noe: h_ref = \"min\": {:.2} {} (the lowest height of the terrain grid)", c.h_ref, pb.scenario.units);
+    }
 }
 
 fn render(input: &Path, out: &Path, size: u32) -> anyhow::Result<ExitCode> {
@@ -93,55 +166,13 @@ fn render(input: &Path, out: &Path, size: u32) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn finite(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        serde_json::Value::Null
-    }
-}
-
-fn outcome_json(
-    pb: &Problem,
-    p: &Params,
-    o: &Outcome,
-    backend: &str,
-    adapter: &str,
-    precision: &str,
-) -> serde_json::Value {
-    let n = o.n;
-    json!({
-        "params": {
-            "s": p.s(),
-            "psi1": p.psi[0],
-            "psi2": if n > 1 { json!(p.psi[1]) } else { serde_json::Value::Null },
-            "lambda_x1": pb.geom.lambda_x1(p),
-        },
-        "status": o.status.name(),
-        "arrival_s": &o.arrival[..n],
-        "arrived": &o.arrived[..n],
-        "miss": &o.miss[..n],
-        "min_separation": finite(o.min_separation),
-        "c1": o.c1,
-        "c2": o.c2,
-        "J": o.c1 + o.c2,
-        "final": &o.final_pos[..n],
-        "path_length": &o.path_length[..n],
-        "h_after_first_arrival": finite(o.h_after_first_arrival),
-        "steps": o.steps,
-        "model": pb.model.name(),
-        "form": pb.form.name(),
-        "precision": precision,
-        "backend": backend,
-        "adapter": adapter,
-    })
-}
-
 fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
+    threads(a.threads)?;
     let pb = Problem::load(&a.scenario, overrides(&a.model))?;
+    report_h_ref(&pb);
     let pop = noe::problem::population::read_params_csv(&a.params, &pb.geom)?;
     if let Some(dir) = &a.trace {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create trace directory {}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|err| noe::Error::Write { path: dir.clone(), err })?;
     }
     let mut ev = Evaluator::open(a.backend, a.precision)?;
     let outs = ev.evaluate(&pb, &pop)?;
@@ -149,44 +180,30 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
     for (p, o) in pop.iter().zip(&outs) {
-        writeln!(w, "{}", outcome_json(&pb, p, o, backend, &adapter, precision))?;
+        writeln!(w, "{}", report::outcome_json(&pb, p, o, backend, &adapter, precision))?;
     }
     w.flush()?;
     if let Some(dir) = &a.trace {
         for (k, p) in pop.iter().enumerate() {
-            write_trace(&pb, p, a.trace_every, &dir.join(format!("candidate_{k}.csv")))?;
+            let points = report::trace(&pb, p, a.trace_every);
+            report::write_csv(&dir.join(format!("candidate_{k}.csv")), &pb, &points)?;
         }
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Re-integrates one candidate in f64 with a recorder and writes t,vehicle,x,y,h,psi.
-fn write_trace(pb: &Problem, p: &Params, every: u64, path: &Path) -> anyhow::Result<()> {
-    let dy = Dynamics::<f64>::of(pb);
-    let mut tr = Trace::new(every);
-    integrate(&dy, initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut tr);
-    let mut s = String::from("t,vehicle,x,y,h,psi\n");
-    for q in &tr.points {
-        s.push_str(&format!("{:.6},{},{:.6},{:.6},{:.6},{:.8}\n", q.t, q.vehicle + 1, q.x, q.y, q.h, q.psi));
-    }
-    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
-}
-
 fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
+    threads(a.threads)?;
     let mut pb = Problem::load(&a.scenario, overrides(&a.model))?;
-    if a.population == 0 || a.steps == 0 {
-        bail!("--population and --steps must be positive");
-    }
+    // Outcomes, parameters and the initial states of one chunk at a time.
+    check_memory("--population", a.population, per_candidate(0))?;
     pb.settings.t_max = a.steps as f64 * pb.settings.dt;
-    let pop = noe::problem::population::random_population(&pb.geom, a.population, 1);
-    if let Some(t) = a.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().ok();
-    }
+    let pop = noe::problem::population::random_population(&pb.geom, a.population as usize, 1);
     let mut ev = Evaluator::open(a.backend, a.precision)?;
     let pipeline_seconds = match &mut ev {
         Evaluator::Gpu(g) => {
-            g.split.budget = a.budget.max(1);
-            g.split.batch = a.device_batch.max(1);
+            g.split.budget = a.budget;
+            g.split.batch = a.device_batch;
             g.pipeline_seconds
         }
         Evaluator::Cpu(_) => 0.0,
@@ -195,7 +212,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
     ev.evaluate(&pb, &pop[..pop.len().min(4096)])?;
     let mut best = f64::INFINITY;
     let mut steps = 0u64;
-    for _ in 0..a.repeat.max(1) {
+    for _ in 0..a.repeat {
         let t0 = Instant::now();
         let outs = ev.evaluate(&pb, &pop)?;
         best = best.min(t0.elapsed().as_secs_f64());
@@ -223,37 +240,36 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         println!("model       {} / {} ({})", pb.model.name(), pb.form.name(), ev.precision().name());
         println!("population  {}   steps ≤ {}   candidate-steps run {steps}", a.population, a.steps);
         println!("pipeline    {pipeline_seconds:.3} s (created once)");
-        println!("batch       {best:.3} s (best of {})", a.repeat.max(1));
+        println!("batch       {best:.3} s (best of {})", a.repeat);
         println!("throughput  {:.2} M candidate-steps/s", rate / 1e6);
     }
     Ok(ExitCode::SUCCESS)
 }
 
 fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
-    use noe::output::report::{self, Path2};
     use noe::search::{self as optimize, Options, Progress};
+    threads(a.threads)?;
     let pb = Problem::load(&a.scenario, overrides(&a.model))?;
-    // Fail on an unwritable --out before any work.
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("--out {}: cannot create the directory", a.out.display()))?;
-    let probe = a.out.join(".noe-write-test");
-    std::fs::write(&probe, b"").with_context(|| format!("--out {}: not writable", a.out.display()))?;
-    let _ = std::fs::remove_file(&probe);
+    report_h_ref(&pb);
+    // The GA holds each candidate's genes twice (the population and its ranking) beside its
+    // outcome and parameters.
+    check_memory("--population", a.population, per_candidate(2 * (24 + 8 * 2 * noe::scenario::MAX_VEHICLES)))?;
+    // An --out that cannot take the outputs fails before any work.
+    let set = OutputSet::begin(&a.out, report::PLAN_FILES)?;
     let mut ev = Evaluator::open(a.backend, Precision::F32)?;
     let t0 = Instant::now();
-    let bar =
-        if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.generations as u64) };
-    bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg}").unwrap());
+    let bar = if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.generations) };
+    bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg}")?);
     bar.set_prefix("GA");
     let opts = Options {
         seed: a.seed,
-        population: a.population,
-        generations: a.generations,
+        population: a.population as usize,
+        generations: a.generations as usize,
         select: a.select,
-        polish: a.polish,
+        polish: a.polish as usize,
         ga_coarsen: a.ga_coarsen,
         islands: a.islands as usize,
-        screen: a.screen,
+        screen: a.screen as usize,
     };
     let result = optimize::plan(&pb, &mut ev, &opts, |p| match p {
         Progress::Generation(g, _, best) => {
@@ -269,11 +285,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             bar.set_position(k as u64);
         }
     })?;
-    // Alone paths: each vehicle on its own (one unknown, ψ).
+    // Alone paths: each vehicle on its own (one unknown, ψ), over the pair's grid.
     let mut alone = Vec::new();
     if pb.scenario.vehicles.len() > 1 {
         for i in 0..pb.scenario.vehicles.len() {
-            // Over the pair's grid, in the costate form (the 7-ODE form is a two-vehicle form).
             let single = pb.alone(i)?;
             let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
             let r = optimize::plan(&single, &mut ev, &o, |_| {})?;
@@ -282,103 +297,24 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     }
     bar.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
-    let o = &result.outcome;
-    let n = o.n;
-    let mut paths = Vec::new();
-    let pts = report::trace(&pb, &result.params, 5);
-    for i in 0..n {
-        paths.push(Path2 {
-            vehicle: i,
-            alone: false,
-            arrival: o.arrival[i],
-            points: pts.iter().filter(|q| q.vehicle == i).copied().collect(),
-        });
-    }
-    for (i, (single, r)) in alone.iter().enumerate() {
-        let mut p = report::trace(single, &r.params, 5);
-        for q in &mut p {
-            q.vehicle = i;
-        }
-        paths.push(Path2 { vehicle: i, alone: true, arrival: r.outcome.arrival[0], points: p });
-    }
-    report::write_csv(&a.out.join("trajectories.csv"), &pts)?;
-    report::write_geojson(&a.out.join("trajectories.geojson"), &pb, &paths)?;
-    let mut legend = vec![format!("{} ({}, {})", pb.scenario.name, pb.model.name(), ev.backend())];
-    for i in 0..n {
-        legend.push(format!("vehicle {}: {:.2} s (dashed)", i + 1, o.arrival[i]));
-    }
-    for (i, (_, r)) in alone.iter().enumerate() {
-        legend.push(format!("vehicle {} alone: {:.2} s (solid)", i + 1, r.outcome.arrival[0]));
-    }
-    if n > 1 {
-        legend.push(format!("min separation {:.1} {}", o.min_separation, pb.scenario.units));
-    }
-    legend.push(if result.feasible { "feasible".into() } else { "NOT feasible".into() });
-    report::write_svg(&a.out.join("plot.svg"), &pb, &paths, &legend)?;
-    let vehicles: Vec<serde_json::Value> = (0..n)
-        .map(|i| {
-            json!({
-                "arrival_s": o.arrival[i],
-                "miss": o.miss[i],
-                "arrived": o.arrived[i],
-                "alone_arrival_s": alone.get(i).map(|(_, r)| r.outcome.arrival[0]),
-                "path_length": o.path_length[i],
-            })
-        })
-        .collect();
-    let doc = json!({
-        "scenario": pb.scenario.name,
-        "model": pb.model.name(),
-        "form": pb.form.name(),
-        "backend": ev.backend(),
-        "adapter": ev.adapter(),
-        "seed": a.seed,
-        "params": {
-            "s": result.params.s(),
-            "psi1": result.params.psi[0],
-            "psi2": if n > 1 { json!(result.params.psi[1]) } else { serde_json::Value::Null },
-            "lambda_x1": pb.geom.lambda_x1(&result.params),
+    let written = report::write_plan(
+        &set,
+        &report::PlanReport {
+            pb: &pb,
+            plan: &result,
+            alone: &alone,
+            backend: ev.backend(),
+            adapter: ev.adapter(),
+            seed: a.seed,
+            select: a.select,
+            seconds,
         },
-        "vehicles": vehicles,
-        "min_separation": finite(o.min_separation),
-        "c1": o.c1,
-        "c2": o.c2,
-        "J": o.c1 + o.c2,
-        "h_after_first_arrival": finite(o.h_after_first_arrival),
-        "status": o.status.name(),
-        "select": a.select,
-        "evaluations": result.evaluations,
-        "seconds": seconds,
-        "feasible": result.feasible,
-    });
-    let path = a.out.join("result.json");
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(&doc)?)
-        .with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
-    println!("{:<10} {:>10} {:>10} {:>12}", "vehicle", "arrival s", "miss", "alone s");
-    for i in 0..n {
-        let al = alone.get(i).map(|(_, r)| format!("{:.2}", r.outcome.arrival[0])).unwrap_or_else(|| "-".into());
-        println!("{:<10} {:>10.3} {:>10.3} {:>12}", i + 1, o.arrival[i], o.miss[i], al);
-    }
-    if n > 1 {
-        println!(
-            "min separation {:.2} {}   c1 {:.4}   c2 {:.4}   J {:.4}",
-            o.min_separation,
-            pb.scenario.units,
-            o.c1,
-            o.c2,
-            o.c1 + o.c2
-        );
-    }
-    println!(
-        "{} evaluations in {seconds:.1} s on {}; outputs in {}",
-        result.evaluations,
-        ev.adapter(),
-        a.out.display()
-    );
+    )?;
+    set.commit()?;
+    print!("{}", written.summary);
+    println!("outputs in {}", a.out.display());
     if !result.feasible {
-        eprintln!("noe: no feasible solution found; the best candidate is in {}", path.display());
+        eprintln!("noe: no feasible solution found; the best candidate is in {}", a.out.join("result.json").display());
         return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)

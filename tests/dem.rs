@@ -159,19 +159,24 @@ fn case3_on_real_terrain_loads_in_the_local_frame() {
         .replace("pysheds_dem.tif", "missing.tif");
     let e = noe::scenario::Scenario::parse(&text, std::path::Path::new("x.toml")).unwrap_err().to_string();
     assert!(e.contains("missing.tif") && e.contains("not found"), "{e}");
-    // An origin that puts the region off the tile (the tile's north edge is 32.82° N).
+    // An origin that puts the starts off the tile (its north edge is 32.82° N): the first
+    // vehicle's start is named.
     let text = std::fs::read_to_string(root.join("scenarios/coordinated-arrival.toml"))
         .unwrap()
         .replace("origin = [32.55, -97.45]", "origin = [32.95, -97.45]");
     let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("far.toml")).unwrap();
     let e = noe::problem::Problem::new(s, Default::default()).unwrap_err().to_string();
     assert!(
-        e.contains("far.toml")
-            && e.contains("terrain.origin")
-            && e.contains("[32.95, -97.45]")
-            && e.contains("outside"),
+        e.contains("far.toml") && e.contains("vehicles[0].start") && e.contains("lies off") && e.contains("origin"),
         "{e}"
     );
+    // Starts and targets on the tile, but a margin that takes the region off it.
+    let text = std::fs::read_to_string(root.join("scenarios/coordinated-arrival.toml"))
+        .unwrap()
+        .replace("margin = 3000.0", "margin = 90000.0");
+    let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("wide.toml")).unwrap();
+    let e = noe::problem::Problem::new(s, Default::default()).unwrap_err().to_string();
+    assert!(e.contains("wide.toml") && e.contains("terrain.margin = 90000") && e.contains("partly off"), "{e}");
 }
 
 /// The window a reader decodes is exactly the same samples as the whole file's decode cut
@@ -425,9 +430,10 @@ fn smoothing_lowers_slopes_and_keeps_the_mean() {
     assert!(ratio < 0.9 && ratio > 0.7, "{ratio}");
 }
 
-/// A region too large for one texture gets a coarser spacing (both backends use it).
+/// A region too large for one grid gets a coarser spacing (both backends use it), decided
+/// before anything is allocated; one that would need more than 4× the spacing is refused.
 #[test]
-fn a_region_past_the_texture_side_is_downsampled() {
+fn a_region_past_the_grid_limits_is_downsampled_or_refused() {
     let text = std::fs::read_to_string(
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/coordinated-arrival-hills.toml"),
     )
@@ -435,11 +441,24 @@ fn a_region_past_the_texture_side_is_downsampled() {
     .replace("spacing = 100.0", "spacing = 1.0");
     let s = noe::scenario::Scenario::parse(&text, std::path::Path::new("big.toml")).unwrap();
     let (x0, x1, y0, y1) = s.region();
+    // 11000 ft square at 1 ft: 1.2e8 samples, past the 2^24 cap; the spacing that fits is
+    // within 1 % of the cap.
     let (sp, nx, ny) = noe::terrain::build::grid_spacing(&s, x0, x1, y0, y1).unwrap();
-    assert!(nx.max(ny) <= noe::scenario::MAX_GRID_SIDE && nx.max(ny) >= noe::scenario::MAX_GRID_SIDE - 1, "{nx}×{ny}");
-    assert!(sp > 1.0 && sp < 1.4, "{sp}");
-    let (sp, _, _) = noe::terrain::build::grid_spacing(&s, x0, x1, y0, y1 - 9000.0).unwrap();
-    assert!(sp > 1.0);
+    let cap = noe::terrain::build::MAX_GRID_SAMPLES;
+    assert!(nx * ny <= cap && nx * ny * 102 >= cap * 100, "{nx}×{ny}");
+    assert!(nx.max(ny) <= noe::scenario::MAX_GRID_SIDE);
+    assert!(sp > 2.5 && sp < 3.0, "{sp}");
+    // A long thin region meets the side limit first.
+    let (sp, nx, _) = noe::terrain::build::grid_spacing(&s, x0, x1, y0, y1 - 10000.0).unwrap();
+    assert!(nx <= noe::scenario::MAX_GRID_SIDE && nx >= noe::scenario::MAX_GRID_SIDE - 1 && sp > 1.0, "{nx} {sp}");
+    // At 0.1 ft the grid would have to be 27× coarser: refused with the spacing that fits.
+    let fine = noe::scenario::Scenario::parse(
+        &text.replace("spacing = 1.0", "spacing = 0.1"),
+        std::path::Path::new("fine.toml"),
+    )
+    .unwrap();
+    let e = noe::terrain::build::grid_spacing(&fine, x0, x1, y0, y1).unwrap_err().to_string();
+    assert!(e.contains("terrain.spacing") && e.contains("set terrain.spacing ≥ 0.6"), "{e}");
 }
 
 /// GeoJSON over a georeferenced terrain carries [lon, lat, h m]: case 3's start 10000 ft

@@ -85,10 +85,10 @@ fn an_unwritable_out_fails_before_any_work() {
 #[test]
 fn an_infeasible_scenario_reports_exit_code_3() {
     let d = tempfile::tempdir().unwrap();
-    // 5 s cannot reach targets 1600 ft away at 80 ft/s.
+    // The starts are 300 ft apart: no path keeps 1000 ft of separation.
     let text = std::fs::read_to_string(common::scenario_path("collision-avoidance-w1000"))
         .unwrap()
-        .replace("t_max = 60.0", "t_max = 5.0");
+        .replace("min_separation = 30.0", "min_separation = 1000.0");
     let sc = d.path().join("short.toml");
     std::fs::write(&sc, text).unwrap();
     let out = d.path().join("out");

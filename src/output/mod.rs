@@ -1,5 +1,6 @@
 //! What people and tools read: `result.json`, trajectories as CSV and GeoJSON, the plan's
 //! plot ([`report`]) and terrain renderings ([`render`]).
 
+pub mod plot;
 pub mod render;
 pub mod report;

@@ -24,6 +24,8 @@ pub struct Field<'a> {
     pub metres: (f64, f64),
     /// Height in metres at (X, Y), `None` off the data.
     pub height: &'a dyn Fn(f64, f64) -> Option<f64>,
+    /// Whether heights at or below 0 are the sea (real DEMs store it as 0), drawn as water.
+    pub sea: bool,
 }
 
 /// What is drawn over the relief, in map coordinates.
@@ -46,13 +48,39 @@ pub struct Rendered {
 
 /// A "nice" contour interval (1, 2, 2.5 or 5 × 10ⁿ) giving about 12 levels over the range.
 fn interval(range: f64) -> f64 {
-    let raw = (range / 12.0).max(1e-3);
+    nice(range / 12.0)
+}
+
+/// The "nice" step (1, 2, 2.5 or 5 × 10ⁿ) at or above `raw`: contour intervals, axis ticks,
+/// scale bars.
+pub fn nice(raw: f64) -> f64 {
+    let raw = raw.max(1e-3);
     let p = 10f64.powf(raw.log10().floor());
     [1.0, 2.0, 2.5, 5.0, 10.0].into_iter().map(|m| m * p).find(|&v| v >= raw).unwrap_or(10.0 * p)
 }
 
-/// Renders the field with `longest` pixels on its longer side.
-pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Result<Rendered> {
+/// A relief image: RGBA pixels (row 0 north), the contour interval and the height range.
+pub struct Relief {
+    pub width: usize,
+    pub height: usize,
+    pub rgba: Vec<u8>,
+    pub contour_interval_m: f64,
+    pub min_m: f64,
+    pub max_m: f64,
+}
+
+impl Relief {
+    /// The image as PNG bytes.
+    pub fn png(&self) -> Result<Vec<u8>> {
+        let mut pix = Pixmap::new(self.width as u32, self.height as u32)
+            .ok_or_else(|| Error::Terrain("render: empty image".into()))?;
+        pix.data_mut().copy_from_slice(&self.rgba);
+        pix.encode_png().map_err(|e| Error::Terrain(format!("render: {e}")))
+    }
+}
+
+/// The pixel size that gives `longest` pixels on the longer side of the field.
+fn image_size(field: &Field, longest: u32) -> Result<(usize, usize)> {
     let [w0, s0, e0, n0] = field.bounds;
     let (span_x, span_y) = ((e0 - w0) * field.metres.0, (n0 - s0) * field.metres.1);
     if !(span_x > 0.0 && span_y > 0.0) {
@@ -64,7 +92,15 @@ pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Res
     } else {
         ((longest * span_x / span_y).round().max(16.0), longest)
     };
-    let (w, h) = (w as usize, h as usize);
+    Ok((w as usize, h as usize))
+}
+
+/// The relief of a field at w × h pixels: ESRI's hillshade (light from 315° at 45°) over a
+/// hypsometric tint, water at sea level, contours (every fifth darker). One relief serves
+/// `noe terrain render` and the plan's plot.
+pub fn relief(field: &Field, w: usize, h: usize) -> Result<Relief> {
+    let [w0, s0, e0, n0] = field.bounds;
+    let (span_x, span_y) = ((e0 - w0) * field.metres.0, (n0 - s0) * field.metres.1);
     let to_map = |i: usize, j: usize| {
         (w0 + (i as f64 + 0.5) / w as f64 * (e0 - w0), n0 - (j as f64 + 0.5) / h as f64 * (n0 - s0))
     };
@@ -81,8 +117,7 @@ pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Res
     let ci = interval(hi - lo);
     let (px_x, px_y) = (span_x / w as f64, span_y / h as f64);
     let at = |i: usize, j: usize| heights[j.min(h - 1) * w + i.min(w - 1)];
-    let mut pix = Pixmap::new(w as u32, h as u32).ok_or_else(|| Error::Terrain("render: empty image".into()))?;
-    let data = pix.data_mut();
+    let mut data = vec![0u8; 4 * w * h];
     for j in 0..h {
         for i in 0..w {
             let k = j * w + i;
@@ -115,7 +150,7 @@ pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Res
                         }
                     }
                     // Sea level and below (DEMs store the sea as 0) as water.
-                    if z <= 0.0 && lo <= 0.0 {
+                    if field.sea && z <= 0.0 && lo <= 0.0 {
                         c = [150.0, 185.0, 215.0];
                     }
                     let s = 0.35 + 0.65 * shade;
@@ -141,6 +176,17 @@ pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Res
             data[4 * k..4 * k + 4].copy_from_slice(&[rgb[0] as u8, rgb[1] as u8, rgb[2] as u8, 255]);
         }
     }
+    Ok(Relief { width: w, height: h, rgba: data, contour_interval_m: ci, min_m: lo, max_m: hi })
+}
+
+/// Renders the field with `longest` pixels on its longer side.
+pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Result<Rendered> {
+    let [w0, s0, e0, n0] = field.bounds;
+    let (w, h) = image_size(field, longest)?;
+    let r = relief(field, w, h)?;
+    let (ci, lo, hi) = (r.contour_interval_m, r.min_m, r.max_m);
+    let mut pix = Pixmap::new(w as u32, h as u32).ok_or_else(|| Error::Terrain("render: empty image".into()))?;
+    pix.data_mut().copy_from_slice(&r.rgba);
     let px = |p: [f64; 2]| -> (f32, f32) {
         (((p[0] - w0) / (e0 - w0) * w as f64) as f32, ((n0 - p[1]) / (n0 - s0) * h as f64) as f32)
     };
@@ -187,9 +233,7 @@ pub fn render(out: &Path, field: &Field, overlay: &Overlay, longest: u32) -> Res
         }
     }
     let png = pix.encode_png().map_err(|e| Error::Terrain(format!("render: {e}")))?;
-    let tmp = out.with_extension("png.tmp");
-    std::fs::write(&tmp, png).map_err(|source| Error::Io { path: tmp.clone(), source })?;
-    std::fs::rename(&tmp, out).map_err(|source| Error::Io { path: out.to_path_buf(), source })?;
+    crate::files::write_atomic(out, &png)?;
     Ok(Rendered { width: w as u32, height: h as u32, contour_interval_m: ci, min_m: lo, max_m: hi })
 }
 
@@ -210,7 +254,7 @@ pub fn render_file(file: &Path, out: &Path, longest: u32) -> Result<Rendered> {
     let b = d.bounds();
     let metres = dem_metres(&d.crs, 0.5 * (b[1] + b[3]));
     let f = |x: f64, y: f64| d.bilinear(x, y);
-    render(out, &Field { bounds: b, metres, height: &f }, &Overlay::default(), longest)
+    render(out, &Field { bounds: b, metres, height: &f, sea: true }, &Overlay::default(), longest)
 }
 
 /// Renders a scenario: a DEM-backed scenario shows the DEM around its region (the region's
@@ -246,7 +290,7 @@ pub fn render_scenario(scenario: &Path, out: &Path, longest: u32) -> Result<Rend
                 starts: sc.vehicles.iter().map(|v| to(v.start)).collect(),
                 targets: sc.vehicles.iter().map(|v| to(v.target)).collect(),
             };
-            render(out, &Field { bounds: view, metres, height: &f }, &overlay, longest)
+            render(out, &Field { bounds: view, metres, height: &f, sea: true }, &overlay, longest)
         }
         _ => {
             // Map X = east y, Y = north x; heights to metres.
@@ -258,7 +302,12 @@ pub fn render_scenario(scenario: &Path, out: &Path, longest: u32) -> Result<Rend
                 starts: sc.vehicles.iter().map(|v| sw(v.start)).collect(),
                 targets: sc.vehicles.iter().map(|v| sw(v.target)).collect(),
             };
-            render(out, &Field { bounds: [y0, x0, y1, x1], metres: (unit, unit), height: &f }, &overlay, longest)
+            render(
+                out,
+                &Field { bounds: [y0, x0, y1, x1], metres: (unit, unit), height: &f, sea: false },
+                &overlay,
+                longest,
+            )
         }
     }
 }

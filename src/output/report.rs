@@ -1,12 +1,15 @@
-//! Outputs of `noe plan`: result.json for machines, trajectories.csv and .geojson for tools
-//! (QGIS), plot.svg for people (in the look of the paper's Figures 2–5).
+//! Outputs of `noe plan` and `noe eval`: result.json for machines, trajectories.csv and
+//! .geojson for tools (QGIS), and the plot for people ([`super::plot`]).
 
-use std::fmt::Write as _;
 use std::path::Path;
 
+use serde_json::json;
+
 use crate::error::{Error, Result};
-use crate::kernel::{initial_state, integrate, Dynamics, Trace, TracePoint};
+use crate::files::{write_atomic, OutputSet};
+use crate::kernel::{initial_state, integrate, Dynamics, Outcome, Trace, TracePoint};
 use crate::problem::{Params, Problem};
+use crate::search::{Plan, Select};
 
 /// A sampled path: (vehicle, points), coordinated or alone.
 pub struct Path2 {
@@ -23,20 +26,26 @@ pub fn trace(pb: &Problem, p: &Params, every: u64) -> Vec<TracePoint> {
     tr.points
 }
 
-fn write(path: &Path, text: &str) -> Result<()> {
-    // Write beside, then rename: a reader never sees half a file, and a failure leaves the
-    // old file as it was.
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(|source| Error::Io { path: tmp.clone(), source })?;
-    std::fs::rename(&tmp, path).map_err(|source| Error::Io { path: path.to_path_buf(), source })
+/// One row of a trajectory CSV.
+#[derive(serde::Serialize)]
+struct Row<'a> {
+    t: f64,
+    vehicle: &'a str,
+    x: f64,
+    y: f64,
+    h: f64,
+    psi: f64,
 }
 
-pub fn write_csv(path: &Path, points: &[TracePoint]) -> Result<()> {
-    let mut s = String::from("t,vehicle,x,y,h,psi\n");
+/// A trajectory as CSV (t, vehicle name, x, y, h, psi), written whole.
+pub fn write_csv(path: &Path, pb: &Problem, points: &[TracePoint]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
     for q in points {
-        let _ = writeln!(s, "{:.6},{},{:.6},{:.6},{:.6},{:.8}", q.t, q.vehicle + 1, q.x, q.y, q.h, q.psi);
+        let row = Row { t: q.t, vehicle: &pb.scenario.vehicles[q.vehicle].name, x: q.x, y: q.y, h: q.h, psi: q.psi };
+        w.serialize(row).map_err(|e| Error::Write { path: path.to_path_buf(), err: std::io::Error::other(e) })?;
     }
-    write(path, &s)
+    let bytes = w.into_inner().map_err(|e| Error::Write { path: path.to_path_buf(), err: e.into_error() })?;
+    write_atomic(path, &bytes)
 }
 
 /// GeoJSON, one LineString per path with its properties. On georeferenced terrain the
@@ -95,197 +104,171 @@ pub fn write_geojson(path: &Path, pb: &Problem, paths: &[Path2]) -> Result<()> {
             ));
         }
     }
-    write(path, &serde_json::to_string_pretty(&doc).unwrap())
+    write_atomic(path, serde_json::to_string_pretty(&doc).unwrap_or_default().as_bytes())
 }
 
-/// An SVG plot: terrain shading with contours, coordinated paths dashed, alone paths solid,
-/// starts as circles, targets as crosses, a legend with arrival times and separation.
-pub fn write_svg(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String]) -> Result<()> {
-    // Plot region: the paths and the points, with a margin; east (y) to the right, north
-    // (x) up, as a map.
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    let mut grow = |x: f64, y: f64| {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    };
-    for v in &pb.scenario.vehicles {
-        grow(v.start[0], v.start[1]);
-        grow(v.target[0], v.target[1]);
+/// A finite number, or JSON null.
+fn finite(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        serde_json::Value::Null
     }
-    for p in paths {
-        for q in &p.points {
-            grow(q.x, q.y);
+}
+
+/// One candidate's outcome as JSON (`noe eval`'s line).
+pub fn outcome_json(
+    pb: &Problem,
+    p: &Params,
+    o: &Outcome,
+    backend: &str,
+    adapter: &str,
+    precision: &str,
+) -> serde_json::Value {
+    let n = o.n;
+    json!({
+        "params": {
+            "s": p.s(),
+            "psi1": p.psi[0],
+            "psi2": if n > 1 { json!(p.psi[1]) } else { serde_json::Value::Null },
+            "lambda_x1": pb.geom.lambda_x1(p),
+        },
+        "status": o.status.name(),
+        "arrival_s": &o.arrival[..n],
+        "arrived": &o.arrived[..n],
+        "miss": &o.miss[..n],
+        "min_separation": finite(o.min_separation),
+        "c1": o.c1,
+        "c2": o.c2,
+        "J": o.c1 + o.c2,
+        "final": &o.final_pos[..n],
+        "path_length": &o.path_length[..n],
+        "h_after_first_arrival": finite(o.h_after_first_arrival),
+        "steps": o.steps,
+        "model": pb.model.name(),
+        "form": pb.form.name(),
+        "precision": precision,
+        "backend": backend,
+        "adapter": adapter,
+    })
+}
+
+/// The files `noe plan` writes into its --out directory.
+pub const PLAN_FILES: &[&str] = &["result.json", "trajectories.csv", "trajectories.geojson", "plot.svg", "plot.png"];
+
+/// What a plan's outputs are made from.
+pub struct PlanReport<'a> {
+    pub pb: &'a Problem,
+    pub plan: &'a Plan,
+    /// Each vehicle alone: its problem and plan.
+    pub alone: &'a [(Problem, Plan)],
+    pub backend: &'a str,
+    pub adapter: String,
+    pub seed: u64,
+    pub select: Select,
+    pub seconds: f64,
+}
+
+/// What [`write_plan`] made, beside the files: the summary for stdout.
+pub struct Written {
+    pub summary: String,
+}
+
+/// Writes a plan's outputs into the output set (committed by the caller).
+pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
+    use std::fmt::Write as _;
+    let (pb, result) = (r.pb, r.plan);
+    let o = &result.outcome;
+    let n = o.n;
+    let names: Vec<&str> = pb.scenario.vehicles.iter().map(|v| v.name.as_str()).collect();
+    let mut paths = Vec::new();
+    let pts = trace(pb, &result.params, 5);
+    for i in 0..n {
+        paths.push(Path2 {
+            vehicle: i,
+            alone: false,
+            arrival: o.arrival[i],
+            points: pts.iter().filter(|q| q.vehicle == i).copied().collect(),
+        });
+    }
+    for (i, (single, a)) in r.alone.iter().enumerate() {
+        let mut p = trace(single, &a.params, 5);
+        for q in &mut p {
+            q.vehicle = i;
         }
+        paths.push(Path2 { vehicle: i, alone: true, arrival: a.outcome.arrival[0], points: p });
     }
-    let pad = 0.08 * (x1 - x0).max(y1 - y0).max(1.0);
-    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
-    let (w, h) = (760.0, 760.0 * (x1 - x0) / (y1 - y0));
-    let (ml, mt, mb, mr) = (70.0, 20.0, 50.0, 320.0);
-    let sx = |y: f64| ml + (y - y0) / (y1 - y0) * w;
-    let sy = |x: f64| mt + (x1 - x) / (x1 - x0) * h;
+    write_csv(&set.path("trajectories.csv"), pb, &pts)?;
+    write_geojson(&set.path("trajectories.geojson"), pb, &paths)?;
+    let mut legend = vec![format!("{} ({}, {})", pb.scenario.name, pb.model.name(), r.backend)];
+    if n > 1 {
+        legend.push(format!("min separation {:.1} {}", o.min_separation, pb.scenario.units));
+    }
+    legend.push(if result.feasible { "feasible".into() } else { "NOT feasible".into() });
+    super::plot::write_plot(&set.path("plot.svg"), pb, &paths, &legend)?;
+    let vehicles: Vec<serde_json::Value> = (0..n)
+        .map(|i| {
+            json!({
+                "name": names[i],
+                "arrival_s": o.arrival[i],
+                "miss": o.miss[i],
+                "arrived": o.arrived[i],
+                "alone_arrival_s": r.alone.get(i).map(|(_, a)| a.outcome.arrival[0]),
+                "path_length": o.path_length[i],
+            })
+        })
+        .collect();
+    let doc = json!({
+        "scenario": pb.scenario.name,
+        "model": pb.model.name(),
+        "form": pb.form.name(),
+        "backend": r.backend,
+        "adapter": r.adapter,
+        "seed": r.seed,
+        "params": {
+            "s": result.params.s(),
+            "psi1": result.params.psi[0],
+            "psi2": if n > 1 { json!(result.params.psi[1]) } else { serde_json::Value::Null },
+            "lambda_x1": pb.geom.lambda_x1(&result.params),
+        },
+        "cost": {
+            "K": pb.scenario.cost.k,
+            "W": pb.scenario.cost.w,
+            "h_ref": pb.scenario.cost.h_ref,
+            "h_ref_is_min": pb.scenario.cost.h_ref_is_min,
+            "h_scale": pb.scenario.cost.h_scale,
+            "least_density": crate::problem::density::least_density(&pb.scenario, &pb.terrain).density,
+        },
+        "vehicles": vehicles,
+        "min_separation": finite(o.min_separation),
+        "c1": o.c1,
+        "c2": o.c2,
+        "J": o.c1 + o.c2,
+        "h_after_first_arrival": finite(o.h_after_first_arrival),
+        "status": o.status.name(),
+        "select": r.select,
+        "evaluations": result.evaluations,
+        "seconds": r.seconds,
+        "feasible": result.feasible,
+    });
+    write_atomic(&set.path("result.json"), serde_json::to_string_pretty(&doc).unwrap_or_default().as_bytes())?;
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif" font-size="12">"#,
-        w + ml + mr,
-        h + mt + mb
-    );
-    // Shaded relief: a grid of cells coloured by height, lit from the north-west.
-    let t = &pb.terrain;
-    let (hmin, hmax) = t.min_max();
-    let cells = 60;
-    for a in 0..cells {
-        for b in 0..cells {
-            let x = x1 - (a as f64 + 0.5) / cells as f64 * (x1 - x0);
-            let y = y0 + (b as f64 + 0.5) / cells as f64 * (y1 - y0);
-            let (v, shade) = match t.sample(x, y) {
-                Some(q) => {
-                    let v = if hmax > hmin { (q.h - hmin) / (hmax - hmin) } else { 0.0 };
-                    // Lambert shading with light from the north-west, 45° up.
-                    let n = [-q.hy, -q.hx, 1.0];
-                    let l = [-0.5, 0.5, 0.7071];
-                    let d = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / (n[0] * n[0] + n[1] * n[1] + 1.0).sqrt();
-                    (v, d.clamp(0.3, 1.0))
-                }
-                None => (0.0, 0.9),
-            };
-            let (r, g, bl) =
-                ((150.0 + 90.0 * v) * shade, (190.0 + 40.0 * v) * shade, (150.0 + 60.0 * (1.0 - v)) * shade);
-            let _ = writeln!(
-                s,
-                r#"<rect x="{:.1}" y="{:.1}" width="{:.2}" height="{:.2}" fill="rgb({:.0},{:.0},{:.0})" shape-rendering="crispEdges"/>"#,
-                ml + b as f64 * w / cells as f64,
-                mt + a as f64 * h / cells as f64,
-                w / cells as f64 + 0.5,
-                h / cells as f64 + 0.5,
-                r,
-                g,
-                bl
-            );
-        }
+    let _ = writeln!(s, "{:<12} {:>10} {:>10} {:>12}", "vehicle", "arrival s", "miss", "alone s");
+    for i in 0..n {
+        let al = r.alone.get(i).map(|(_, a)| format!("{:.2}", a.outcome.arrival[0])).unwrap_or_else(|| "-".into());
+        let _ = writeln!(s, "{:<12} {:>10.3} {:>10.3} {:>12}", names[i], o.arrival[i], o.miss[i], al);
     }
-    // Contours: marching squares on the same cells.
-    if hmax > hmin {
-        let levels = 8;
-        for k in 1..levels {
-            let lv = hmin + (hmax - hmin) * k as f64 / levels as f64;
-            let hv = |a: usize, b: usize| {
-                let x = x1 - a as f64 / cells as f64 * (x1 - x0);
-                let y = y0 + b as f64 / cells as f64 * (y1 - y0);
-                t.height(x, y).unwrap_or(hmin)
-            };
-            for a in 0..cells {
-                for b in 0..cells {
-                    let c = [hv(a, b), hv(a, b + 1), hv(a + 1, b + 1), hv(a + 1, b)];
-                    let pts = [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0)];
-                    let mut cross = Vec::new();
-                    for e in 0..4 {
-                        let (p, q) = (c[e], c[(e + 1) % 4]);
-                        if (p - lv) * (q - lv) < 0.0 {
-                            let f = (lv - p) / (q - p);
-                            let (pa, pb2) = (pts[e], pts[(e + 1) % 4]);
-                            cross.push((pa.0 + f * (pb2.0 - pa.0), pa.1 + f * (pb2.1 - pa.1)));
-                        }
-                    }
-                    if cross.len() == 2 {
-                        let px = |r: (f64, f64)| {
-                            (ml + (b as f64 + r.1) * w / cells as f64, mt + (a as f64 + r.0) * h / cells as f64)
-                        };
-                        let (p, q) = (px(cross[0]), px(cross[1]));
-                        let _ = writeln!(
-                            s,
-                            r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#6b5b3e" stroke-width="0.6" opacity="0.6"/>"##,
-                            p.0, p.1, q.0, q.1
-                        );
-                    }
-                }
-            }
-        }
-    }
-    let colours = ["#1f4fd1", "#1a8a2a", "#b8420f", "#7a2ab8"];
-    for p in paths {
-        let d: Vec<String> = p.points.iter().map(|q| format!("{:.1},{:.1}", sx(q.y), sy(q.x))).collect();
-        let dash = if p.alone { "" } else { r#" stroke-dasharray="7,4""# };
+    if n > 1 {
         let _ = writeln!(
             s,
-            r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="{}"{dash}/>"#,
-            d.join(" "),
-            colours[p.vehicle % 4],
-            if p.alone { 1.2 } else { 2.2 }
+            "min separation {:.2} {}   c1 {:.4}   c2 {:.4}   J {:.4}",
+            o.min_separation,
+            pb.scenario.units,
+            o.c1,
+            o.c2,
+            o.c1 + o.c2
         );
     }
-    for v in &pb.scenario.vehicles {
-        let (cx, cy) = (sx(v.start[1]), sy(v.start[0]));
-        let _ = writeln!(s, r#"<circle cx="{cx:.1}" cy="{cy:.1}" r="6" fill="none" stroke="red" stroke-width="2"/>"#);
-        let (tx, ty) = (sx(v.target[1]), sy(v.target[0]));
-        let _ = writeln!(
-            s,
-            r#"<path d="M{:.1},{:.1}l10,10m0,-10l-10,10" stroke="red" stroke-width="2"/>"#,
-            tx - 5.0,
-            ty - 5.0
-        );
-    }
-    // Axes in scenario units.
-    let _ = writeln!(s, r#"<rect x="{ml}" y="{mt}" width="{w:.1}" height="{h:.1}" fill="none" stroke="black"/>"#);
-    for k in 0..=5 {
-        let y = y0 + (y1 - y0) * k as f64 / 5.0;
-        let x = x0 + (x1 - x0) * k as f64 / 5.0;
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{y:.0}</text>"#, sx(y), mt + h + 18.0);
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{x:.0}</text>"#, ml - 6.0, sy(x) + 4.0);
-    }
-    let u = &pb.scenario.units;
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">y, east ({u})</text>"#,
-        ml + w / 2.0,
-        mt + h + 40.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="16" y="{:.1}" transform="rotate(-90 16 {:.1})" text-anchor="middle">x, north ({u})</text>"#,
-        mt + h / 2.0,
-        mt + h / 2.0
-    );
-    for (k, line) in legend.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}">{}</text>"#,
-            ml + w + 12.0,
-            mt + 16.0 + 18.0 * k as f64,
-            line.replace('&', "&amp;").replace('<', "&lt;")
-        );
-    }
-    let _ = writeln!(s, "</svg>");
-    write(path, &s)?;
-    write_png(&path.with_extension("png"), &s)
-}
-
-/// Rasterises the SVG (resvg) to a PNG beside it; text uses the system's fonts.
-fn write_png(path: &Path, svg: &str) -> Result<()> {
-    let mut opt = resvg::usvg::Options::default();
-    let db = opt.fontdb_mut();
-    db.load_system_fonts();
-    // fontdb maps `sans-serif` to Arial, which Linux machines rarely have: take the first
-    // installed of the common free sans faces (else any face), so the PNG carries its text.
-    let families: Vec<String> = db.faces().flat_map(|f| f.families.iter().map(|(n, _)| n.clone())).collect();
-    let pick = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans", "Arial", "Helvetica"]
-        .iter()
-        .map(|s| s.to_string())
-        .find(|want| families.contains(want))
-        .or_else(|| families.first().cloned());
-    if let Some(name) = pick {
-        db.set_sans_serif_family(name);
-    }
-    let tree = resvg::usvg::Tree::from_str(svg, &opt).map_err(|e| Error::Terrain(format!("plot: {e}")))?;
-    let size = tree.size().to_int_size();
-    let mut pix = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
-        .ok_or_else(|| Error::Terrain("plot: empty image".into()))?;
-    pix.fill(resvg::tiny_skia::Color::WHITE);
-    resvg::render(&tree, resvg::tiny_skia::Transform::default(), &mut pix.as_mut());
-    let png = pix.encode_png().map_err(|e| Error::Terrain(format!("plot: {e}")))?;
-    let tmp = path.with_extension("png.tmp");
-    std::fs::write(&tmp, png).map_err(|source| Error::Io { path: tmp.clone(), source })?;
-    std::fs::rename(&tmp, path).map_err(|source| Error::Io { path: path.to_path_buf(), source })
+    let _ = writeln!(s, "{} evaluations in {:.1} s on {}", result.evaluations, r.seconds, r.adapter);
+    Ok(Written { summary: s })
 }

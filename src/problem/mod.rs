@@ -1,6 +1,7 @@
 //! A scenario made ready to integrate: its terrain built (once, shared), model and form
 //! chosen, integration settings, and the start geometry the parameters map through.
 
+pub mod density;
 pub mod params;
 pub mod population;
 
@@ -64,8 +65,19 @@ impl Problem {
         Self::on(scenario, terrain, o)
     }
 
-    /// The problem of a scenario over a terrain already built.
-    pub fn on(scenario: Scenario, terrain: Arc<Terrain>, o: Overrides) -> Result<Self> {
+    /// The problem of a scenario over a terrain already built. `h_ref = "min"` takes the
+    /// grid's lowest height; a cost density that reaches zero on the grid is refused, one
+    /// below the floor draws a warning (`density::check_density`).
+    pub fn on(mut scenario: Scenario, terrain: Arc<Terrain>, o: Overrides) -> Result<Self> {
+        if scenario.cost.h_ref_is_min {
+            scenario.cost.h_ref = terrain.min_max().0;
+        }
+        density::check_density(&scenario, &terrain)?;
+        Self::over(scenario, terrain, o)
+    }
+
+    /// The problem over a terrain whose cost density has been checked.
+    fn over(scenario: Scenario, terrain: Arc<Terrain>, o: Overrides) -> Result<Self> {
         let model = o.model.unwrap_or(scenario.model);
         let form = o.form.unwrap_or(scenario.form);
         if form == Form::Paper && (model != Model::Simplified || scenario.vehicles.len() != 2) {
@@ -87,6 +99,25 @@ impl Problem {
                     expected: "must lie in (0, 10] seconds".into(),
                 });
             }
+            if settings.t_max / dt > crate::scenario::MAX_STEPS {
+                return Err(Error::BadParameter {
+                    name: "--dt",
+                    value: dt,
+                    expected: format!(
+                        "integration.t_max = {} s would take {:.1e} steps; at most 1e8 are allowed (--dt ≥ {:.1e})",
+                        settings.t_max,
+                        settings.t_max / dt,
+                        settings.t_max / crate::scenario::MAX_STEPS
+                    ),
+                });
+            }
+            if dt > settings.t_max {
+                return Err(Error::BadParameter {
+                    name: "--dt",
+                    value: dt,
+                    expected: format!("is longer than integration.t_max = {} s: not one step fits", settings.t_max),
+                });
+            }
             settings.dt = dt;
         }
         let geom = StartGeometry::new(&scenario, &terrain, model)?;
@@ -103,7 +134,8 @@ impl Problem {
         s.requirements.arrival_gap = None;
         s.requirements.second_no_later = false;
         let o = Overrides { model: Some(self.model), form: Some(Form::Costate), dt: None };
-        let mut pb = Self::on(s, self.terrain.clone(), o)?;
+        // The same terrain and cost: checked when this problem was built.
+        let mut pb = Self::over(s, self.terrain.clone(), o)?;
         pb.settings = self.settings;
         Ok(pb)
     }
@@ -114,7 +146,8 @@ impl Problem {
     pub fn with_w(&self, w: f64) -> Self {
         let mut q = self.clone();
         q.scenario.cost.w = w;
-        q.geom = StartGeometry::new(&q.scenario, &q.terrain, q.model).expect("the starts lie on the grid (checked at load)");
+        q.geom =
+            StartGeometry::new(&q.scenario, &q.terrain, q.model).expect("the starts lie on the grid (checked at load)");
         q
     }
 }

@@ -16,7 +16,7 @@ enum Columns {
 /// Reads candidates from a CSV with header `s,psi1,psi2`, `lambda_x1,psi1,psi2` (radians), or
 /// `psi1` alone for single-vehicle scenarios. Errors name the file and line.
 pub fn read_params_csv(path: &Path, geom: &StartGeometry) -> Result<Vec<Params>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let text = crate::files::read_text(path, "parameter file")?;
     parse_params_csv(&text, path, geom)
 }
 

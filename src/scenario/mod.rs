@@ -9,6 +9,9 @@ pub use crate::constants::MAX_VEHICLES;
 use crate::error::{Error, Result};
 use crate::geo::Crs;
 
+/// Most RK4 steps a flight may take (t_max / dt), for the scenario's dt and `--dt` alike.
+pub const MAX_STEPS: f64 = 1e8;
+
 /// Most samples per side of a terrain grid (+2 padding): WebGPU's guaranteed
 /// max_texture_dimension_2d, so one grid serves the GPU and the CPU alike.
 pub const MAX_GRID_SIDE: usize = 8192 - 2;
@@ -70,8 +73,16 @@ struct RawCost {
     k: f64,
     #[serde(rename = "W")]
     w: f64,
-    h_ref: Option<f64>,
+    h_ref: Option<RawHeight>,
     h_scale: Option<f64>,
+}
+
+/// A height, or a word for one (`h_ref = "min"`).
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum RawHeight {
+    Value(f64),
+    Word(String),
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -154,13 +165,25 @@ impl Vehicle {
     }
 }
 
-/// The cost of PROBLEM.md §3: L = (1−K) + K Σ f̂ + W Σ 1/d, f̂ = (h − h_ref)/h_scale.
+/// The cost of PROBLEM.md §3: L = (1−K) + K Σ f̂ + W Σ 1/d, with f̂ = (h − h_ref)/h_scale the
+/// masking height: how far a vehicle flies above the reference height, in units of h_scale.
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct Cost {
     pub k: f64,
     pub w: f64,
+    /// The reference height (the scenario's unit); with `h_ref = "min"` the lowest height of
+    /// the terrain grid, set when the problem is built over it.
     pub h_ref: f64,
+    /// `h_ref = "min"`: the reference is the grid's lowest height.
+    pub h_ref_is_min: bool,
     pub h_scale: f64,
+}
+
+impl Cost {
+    /// The cost density of one vehicle alone at height h: (1 − K) + K (h − h_ref)/h_scale.
+    pub fn density(&self, h: f64) -> f64 {
+        (1.0 - self.k) + self.k * (h - self.h_ref) / self.h_scale
+    }
 }
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
@@ -264,7 +287,7 @@ impl Check<'_> {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let text = crate::files::read_text(path, "scenario")?;
         Self::parse(&text, path)
     }
 
@@ -284,8 +307,22 @@ impl Scenario {
         let k = c.range("cost.K", raw.cost.k, (0.0..=1.0).contains(&raw.cost.k), "must lie in [0, 1]")?;
         let w =
             c.range("cost.W", raw.cost.w, raw.cost.w >= 0.0, "must be ≥ 0 (squared length of the wanted separation)")?;
-        let h_ref = raw.cost.h_ref.unwrap_or(0.0);
-        c.range("cost.h_ref", h_ref, true, "must be finite")?;
+        let (h_ref, h_ref_is_min) = match raw.cost.h_ref {
+            None => (0.0, false),
+            Some(RawHeight::Value(v)) => {
+                (c.range("cost.h_ref", v, true, "must be finite (a height, or \"min\")")?, false)
+            }
+            Some(RawHeight::Word(w)) if w == "min" => (0.0, true),
+            Some(RawHeight::Word(w)) => {
+                return Err(Error::OutOfRange {
+                    path: path.to_path_buf(),
+                    key: "cost.h_ref".into(),
+                    value: format!("\"{w}\""),
+                    expected: "must be a height in the scenario's unit, or \"min\" for the terrain's lowest height"
+                        .into(),
+                })
+            }
+        };
         let h_scale = raw.cost.h_scale.unwrap_or(1.0);
         c.range("cost.h_scale", h_scale, h_scale > 0.0, "must be > 0")?;
 
@@ -296,9 +333,19 @@ impl Scenario {
         c.range(
             "integration.t_max",
             t_max,
-            t_max > 0.0 && t_max / dt <= 1e8,
+            t_max > 0.0 && t_max / dt <= MAX_STEPS,
             "must be > 0 and at most 1e8 steps of dt",
         )?;
+        if dt > t_max {
+            return Err(Error::OutOfRange {
+                path: path.to_path_buf(),
+                key: "integration.dt".into(),
+                value: format!("{dt}"),
+                expected: format!(
+                    "is longer than integration.t_max = {t_max} s: not one step fits; make dt smaller than t_max"
+                ),
+            });
+        }
         let capture_radius = ri.capture_radius.unwrap_or(0.0);
         c.range(
             "integration.capture_radius",
@@ -336,12 +383,37 @@ impl Scenario {
             if v.start == v.target {
                 return Err(c.msg(format!("{} equals {}: nothing to fly", key("start"), key("target"))));
             }
-            vehicles.push(Vehicle {
+            let vehicle = Vehicle {
                 name: v.name.unwrap_or_else(|| format!("{}", i + 1)),
                 start: v.start,
                 target: v.target,
                 speed: v.speed,
-            });
+            };
+            if vehicle.straight_time() > t_max {
+                return Err(c.msg(format!(
+                    "{}: the straight line to its target ({:.0} {}) takes {:.1} s at {} {}/s, more than integration.t_max = {t_max} s, so no path can arrive; raise t_max",
+                    key("target"),
+                    vehicle.straight_time() * v.speed,
+                    raw.units.as_deref().unwrap_or("ft"),
+                    vehicle.straight_time(),
+                    v.speed,
+                    raw.units.as_deref().unwrap_or("ft"),
+                )));
+            }
+            vehicles.push(vehicle);
+        }
+        // Starts closer than the collision radius (or the same) begin in a collision: the
+        // collision term W/d² is infinite there.
+        for i in 0..vehicles.len() {
+            for j in i + 1..vehicles.len() {
+                let (a, b) = (vehicles[i].start, vehicles[j].start);
+                let d = (a[0] - b[0]).hypot(a[1] - b[1]);
+                if d <= collision_radius || d == 0.0 {
+                    return Err(c.msg(format!(
+                        "vehicles[{i}].start and vehicles[{j}].start are {d} apart, not more than integration.collision_radius = {collision_radius}: the flight would begin in a collision; move them apart"
+                    )));
+                }
+            }
         }
 
         let t = &raw.terrain;
@@ -481,7 +553,7 @@ impl Scenario {
             units,
             model,
             form,
-            cost: Cost { k, w, h_ref, h_scale },
+            cost: Cost { k, w, h_ref, h_ref_is_min, h_scale },
             integration: Integration { dt, t_max, capture_radius, collision_radius },
             requirements: Requirements {
                 min_separation,

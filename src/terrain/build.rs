@@ -9,14 +9,14 @@ use crate::geo::{Crs, LocalFrame};
 use crate::scenario::{Origin, Scenario, TerrainSpec, MAX_GRID_SIDE};
 
 /// Builds the terrain grid; every start and target must lie on it. A region whose grid
-/// would pass [`MAX_GRID_SIDE`] samples a side is downsampled (coarser spacing) with a
-/// warning on stderr, for every backend alike.
+/// would pass the limits ([`grid_spacing`]) is downsampled (coarser spacing) with a warning on
+/// stderr, for every backend alike.
 pub fn build(sc: &Scenario) -> Result<Terrain> {
     let (x0, x1, y0, y1) = sc.region();
     let (s, nx, ny) = grid_spacing(sc, x0, x1, y0, y1)?;
     if s > sc.spacing {
         eprintln!(
-            "noe: warning: {}: the terrain region needs {}×{} samples at terrain.spacing = {}; downsampled to spacing {s:.4} ({nx}×{ny}) to stay within the {MAX_GRID_SIDE}-sample texture side",
+            "noe: warning: {}: the terrain region needs {}×{} samples at terrain.spacing = {}; downsampled to spacing {s:.4} ({nx}×{ny}) to stay within {MAX_GRID_SIDE} samples a side (the GPU texture's) and {MAX_GRID_SAMPLES} in all",
             sc.path.display(),
             ((x1 - x0) / sc.spacing).ceil() + 1.0,
             ((y1 - y0) / sc.spacing).ceil() + 1.0,
@@ -64,24 +64,48 @@ pub fn build(sc: &Scenario) -> Result<Terrain> {
     Ok(terrain)
 }
 
-/// The grid spacing for a region: the scenario's, or coarser when a side would pass
-/// [`MAX_GRID_SIDE`]; refuses more than 1e8 samples before anything is allocated.
+/// Most samples a terrain grid may hold: about 64 bytes each at their peak (heights,
+/// coefficients, row cubics, the build's temporaries), so 1 GB.
+pub const MAX_GRID_SAMPLES: usize = 16 << 20;
+/// How much coarser than `terrain.spacing` a grid may be made to fit the limits; past that
+/// the request is refused (a typo in the spacing or the margin, most likely).
+pub const MAX_COARSENING: f64 = 4.0;
+
+/// The grid spacing for a region: the scenario's, or coarser when the grid would pass
+/// [`MAX_GRID_SIDE`] samples a side or [`MAX_GRID_SAMPLES`] in all — decided from the numbers
+/// before anything is allocated, and refused with them when the grid would have to be more
+/// than [`MAX_COARSENING`] times coarser than asked.
 pub fn grid_spacing(sc: &Scenario, x0: f64, x1: f64, y0: f64, y1: f64) -> Result<(f64, usize, usize)> {
     let count = |s: f64| (((x1 - x0) / s).ceil() + 1.0, ((y1 - y0) / s).ceil() + 1.0);
+    let (w, h) = (x1 - x0, y1 - y0);
+    let fits = |s: f64| {
+        let (nx, ny) = count(s);
+        nx.max(ny) <= MAX_GRID_SIDE as f64 && nx * ny <= MAX_GRID_SAMPLES as f64
+    };
     let mut s = sc.spacing;
-    let (nx, ny) = count(s);
-    if nx.max(ny) > MAX_GRID_SIDE as f64 {
-        s = ((x1 - x0).max(y1 - y0) / (MAX_GRID_SIDE - 1) as f64) * (1.0 + 1e-9);
+    if !fits(s) {
+        let side = w.max(h) / (MAX_GRID_SIDE - 1) as f64;
+        let area = ((w + sc.spacing) * (h + sc.spacing) / MAX_GRID_SAMPLES as f64).sqrt();
+        s = side.max(area) * (1.0 + 1e-9);
+        while !fits(s) {
+            s *= 1.01;
+        }
     }
-    let (nx, ny) = count(s);
-    if !(nx * ny <= 1e8) {
+    if !(s <= MAX_COARSENING * sc.spacing) || !s.is_finite() {
+        let (nx, ny) = count(sc.spacing);
+        let u = &sc.units;
         return Err(Error::OutOfRange {
             path: sc.path.clone(),
             key: "terrain.spacing".into(),
             value: format!("{}", sc.spacing),
-            expected: format!("gives {nx}×{ny} samples; increase the spacing or reduce terrain.margin"),
+            expected: format!(
+                "the region (the starts and targets ± terrain.margin = {}) is {w:.0} × {h:.0} {u} and needs {nx:.0}×{ny:.0} samples at this spacing, more than the {MAX_GRID_SAMPLES} (and {MAX_GRID_SIDE} a side) a grid may hold; set terrain.spacing ≥ {:.3} {u}, or reduce terrain.margin",
+                sc.margin,
+                s / MAX_COARSENING
+            ),
         });
     }
+    let (nx, ny) = count(s);
     Ok((s, nx as usize, ny as usize))
 }
 
@@ -118,6 +142,44 @@ fn resample_dem(
             };
             return Err(Error::Scenario { path: sc.path.clone(), message: fix });
         };
+        // Each start and target on the DEM first: a point off it is that vehicle's error.
+        let [bw, bs, be, bn] = g.bounds();
+        for (i, v) in sc.vehicles.iter().enumerate() {
+            for (what, p) in [("start", v.start), ("target", v.target)] {
+                let (a, b) = f.to_dem(p[0], p[1]);
+                if !(a >= bw && a <= be && b >= bs && b <= bn) {
+                    return Err(Error::OutOfRange {
+                        path: sc.path.clone(),
+                        key: format!("vehicles[{i}].{what}"),
+                        value: format!("[{}, {}]", p[0], p[1]),
+                        expected: format!(
+                            "lies off {} (it falls at DEM x {a:.6}, y {b:.6}; the DEM spans W,S,E,N {:?}); move it, or the terrain origin",
+                            path.display(),
+                            g.bounds()
+                        ),
+                    });
+                }
+            }
+        }
+        // The DEM's pixel in the scenario's unit, near the region's middle: a spacing far
+        // below it adds samples, not detail.
+        let (xc, yc) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let (p0, q0) = f.to_dem(xc, yc);
+        let (p1, q1) = f.to_dem(xc + 1.0, yc + 1.0);
+        let pixel = (g.dy / (q1 - q0).abs()).min(g.dx / (p1 - p0).abs());
+        if pixel.is_finite() && sc.spacing < pixel / 8.0 {
+            return Err(Error::OutOfRange {
+                path: sc.path.clone(),
+                key: "terrain.spacing".into(),
+                value: format!("{}", sc.spacing),
+                expected: format!(
+                    "is 1/{:.0} of the DEM's pixel ({pixel:.2} {} here): the resampled grid would hold no more detail than the DEM; set terrain.spacing ≥ {:.2}",
+                    pixel / sc.spacing,
+                    sc.units,
+                    pixel / 8.0
+                ),
+            });
+        }
         // The region's outline in DEM coordinates (its edges, sampled: a projection
         // bends them) gives the window, padded by two samples for the bilinear taps.
         let (mut a, mut b, mut c, mut d) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
@@ -141,7 +203,8 @@ fn resample_dem(
                     Origin::Geographic([a, b]) | Origin::Projected([a, b]) => format!("[{a}, {b}]"),
                 },
                 expected: format!(
-                    "puts the scenario's region (DEM x {a:.6}…{b:.6}, y {c:.6}…{d:.6}) outside {} (bounds W,S,E,N {:?}); move the origin or shrink terrain.margin",
+                    "puts the scenario's region (DEM x {a:.6}…{b:.6}, y {c:.6}…{d:.6}: the starts and targets ± terrain.margin = {}) partly off {} (bounds W,S,E,N {:?}); shrink terrain.margin or move the origin",
+                    sc.margin,
                     path.display(),
                     g.bounds()
                 ),
@@ -151,14 +214,8 @@ fn resample_dem(
         Ok(Some(w))
     })?;
     let frame = frame.expect("the window was chosen with a frame");
-    if dem.voids > 0 {
-        eprintln!(
-            "noe: warning: {}: {} void (NoData) samples in the {}×{} window read, filled by repeated averaging of their valid neighbours",
-            path.display(),
-            dem.voids,
-            dem.cols,
-            dem.rows
-        );
+    if let Some(w) = dem.void_warning(path) {
+        eprintln!("{w}");
     }
     let mut t = Terrain::from_fn(x0, x1, y0, y1, s, path.display().to_string(), |x, y| {
         let (p, q) = frame.to_dem(x, y);

@@ -10,8 +10,10 @@ use std::path::Path;
 use crate::error::{Error, Result};
 pub use crate::geo::Crs;
 
-/// Most samples one decoded window may hold (4e8 f32 = 1.6 GB).
-pub const MAX_WINDOW_SAMPLES: u64 = 400_000_000;
+/// Most samples one decoded window may hold (1e8 f32 = 400 MB; a whole 3601² tile is 1.3e7).
+pub const MAX_WINDOW_SAMPLES: u64 = 100_000_000;
+/// Most bytes one GeoTIFF strip or tile may decode to.
+pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
 /// Most samples a file may declare (10⁵ × 10⁵); past that a header is taken as corrupt.
 pub const MAX_FILE_SAMPLES: u64 = 10_000_000_000;
 
@@ -119,11 +121,42 @@ pub fn read(path: &Path) -> Result<Dem> {
     read_window(path, |_| Ok(None))
 }
 
-/// Reads the window `choose` picks from the file's grid (`None`: the whole file).
+/// Reads the window `choose` picks from the file's grid (`None`: the whole file). The format
+/// is known from the name before the file is opened, and the file is read only when it is a
+/// regular file of at most [`MAX_DEM_BYTES`](crate::files::MAX_DEM_BYTES).
 pub fn read_window(path: &Path, choose: impl FnOnce(&Grid) -> Result<Option<Window>>) -> Result<Dem> {
-    let raw = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let name = path.file_name().map(|s| s.to_string_lossy().to_lowercase()).unwrap_or_default();
+    format_of(path, &name)?;
+    let raw = crate::files::read_input(path, "DEM", crate::files::MAX_DEM_BYTES)?;
     parse(path, &name, raw, choose)
+}
+
+/// The DEM formats by file name (lower case, `.gz` optional).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Format {
+    Hgt,
+    Asc,
+    Dted,
+    GeoTiff,
+}
+
+fn format_of(path: &Path, name: &str) -> Result<Format> {
+    let name = name.strip_suffix(".gz").unwrap_or(name);
+    let f = if name.ends_with(".hgt") {
+        Format::Hgt
+    } else if name.ends_with(".asc") {
+        Format::Asc
+    } else if name.ends_with(".dt0") || name.ends_with(".dt1") || name.ends_with(".dt2") {
+        Format::Dted
+    } else if name.ends_with(".tif") || name.ends_with(".tiff") {
+        Format::GeoTiff
+    } else {
+        return Err(Error::Unsupported {
+            what: format!("{}: the DEM format", path.display()),
+            fix: "use an SRTM .hgt, DTED .dt0/.dt1/.dt2, ESRI ASCII .asc or GeoTIFF .tif file (optionally .gz)".into(),
+        });
+    };
+    Ok(f)
 }
 
 /// Parses a DEM from its bytes; `name` (lower case) gives the format by its extension and
@@ -134,33 +167,25 @@ pub fn parse(
     raw: Vec<u8>,
     choose: impl FnOnce(&Grid) -> Result<Option<Window>>,
 ) -> Result<Dem> {
-    let (bytes, name) = match name.strip_suffix(".gz") {
-        Some(stem) => (gunzip(path, &raw)?, stem),
-        None => (raw, name),
-    };
-    if name.ends_with(".hgt") {
-        read_hgt(path, name, &bytes, choose)
-    } else if name.ends_with(".asc") {
-        read_asc(path, &bytes, choose)
-    } else if name.ends_with(".dt0") || name.ends_with(".dt1") || name.ends_with(".dt2") {
-        read_dted(path, &bytes, choose)
-    } else if name.ends_with(".tif") || name.ends_with(".tiff") {
-        read_geotiff(path, &bytes, choose)
-    } else {
-        Err(Error::Unsupported {
-            what: format!("{}: the DEM format", path.display()),
-            fix: "use an SRTM .hgt, DTED .dt0/.dt1/.dt2, ESRI ASCII .asc or GeoTIFF .tif file (optionally .gz)".into(),
-        })
+    let format = format_of(path, name)?;
+    let bytes = if name.ends_with(".gz") { gunzip(path, &raw)? } else { raw };
+    match format {
+        Format::Hgt => read_hgt(path, name.trim_end_matches(".gz"), &bytes, choose),
+        Format::Asc => read_asc(path, &bytes, choose),
+        Format::Dted => read_dted(path, &bytes, choose),
+        Format::GeoTiff => read_geotiff(path, &bytes, choose),
     }
 }
 
-/// Inflates a gzip stream, sized from its trailer, capped at 512 MiB (far past any tile: a
-/// 3601×3601 SRTM tile is 26 MB) so a gzip bomb cannot exhaust memory.
+/// Inflates a gzip file, every member of it (bgzip, `pigz -i` and concatenated `.gz` files
+/// have several), capped at 512 MiB (far past any tile: a 3601×3601 SRTM tile is 26 MB) so a
+/// gzip bomb cannot exhaust memory.
 fn gunzip(path: &Path, raw: &[u8]) -> Result<Vec<u8>> {
     const CAP: u64 = 512 << 20;
+    // The last member's trailer holds its size: a hint for the usual single-member file.
     let isize = raw.len().checked_sub(4).map(|k| u32::from_le_bytes([raw[k], raw[k + 1], raw[k + 2], raw[k + 3]]));
     let mut out = Vec::with_capacity(isize.map_or(0, |n| (n as u64).min(CAP) as usize + 1));
-    flate2::read::GzDecoder::new(raw)
+    flate2::read::MultiGzDecoder::new(raw)
         .take(CAP + 1)
         .read_to_end(&mut out)
         .map_err(|e| bad(path, format!("not a valid gzip stream: {e}")))?;
@@ -189,10 +214,22 @@ fn pick(path: &Path, g: &Grid, choose: impl FnOnce(&Grid) -> Result<Option<Windo
     Ok(w)
 }
 
-fn finish(g: &Grid, w: &Window, data: Vec<f32>, voids: usize) -> Dem {
+/// The decoded window, its voids filled; a window of voids only is an error (there is no
+/// terrain to fill them from).
+fn finish(path: &Path, g: &Grid, w: &Window, data: Vec<f32>, voids: usize) -> Result<Dem> {
+    if voids == data.len() {
+        return Err(bad(
+            path,
+            format!(
+                "every one of the {}×{} samples read is NoData (a void): there is no terrain there; move the scenario's region onto the DEM's data or use another DEM",
+                w.cols(),
+                w.rows()
+            ),
+        ));
+    }
     let mut dem = Dem { window: g.cut(w), data, voids, file: g.clone() };
     fill_voids(&mut dem);
-    dem
+    Ok(dem)
 }
 
 /// SRTM: headerless big-endian i16, 1201² (3″) or 3601² (1″), SW corner from the name.
@@ -243,7 +280,7 @@ fn read_hgt(path: &Path, name: &str, b: &[u8], choose: impl FnOnce(&Grid) -> Res
             }
         }
     }
-    Ok(finish(&g, &w, data, voids))
+    finish(path, &g, &w, data, voids)
 }
 
 /// DTED levels 0–2: UHL/DSI/ACC headers (80 + 648 + 2700 bytes), then one record per
@@ -313,7 +350,7 @@ fn read_dted(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Option<
             };
         }
     }
-    Ok(finish(&g, &w, data, voids))
+    finish(path, &g, &w, data, voids)
 }
 
 /// GeoTIFF: one band (or the first of several, interleaved); int8–int32, uint8–uint32,
@@ -326,10 +363,9 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
     use tiff::decoder::{ChunkType, Decoder, Limits};
     use tiff::tags::Tag;
     let terr = |e: tiff::TiffError| bad(path, format!("GeoTIFF: {e}"));
-    let tag = Tag::from_u16_exhaustive;
     let mut limits = Limits::default();
-    limits.decoding_buffer_size = 1 << 30;
-    limits.intermediate_buffer_size = 1 << 30;
+    limits.decoding_buffer_size = MAX_CHUNK_BYTES as usize;
+    limits.intermediate_buffer_size = MAX_CHUNK_BYTES as usize;
     let mut dec = Decoder::new(std::io::Cursor::new(b)).map_err(terr)?.with_limits(limits);
     let (width, height) = dec.dimensions().map_err(terr)?;
     let (wu, hu) = (width as usize, height as usize);
@@ -341,11 +377,11 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
         ));
     }
     let unsigned =
-        |dec: &mut Decoder<_>, t: u16| -> Result<Option<u64>> { dec.find_tag_unsigned::<u64>(tag(t)).map_err(terr) };
-    let spp = unsigned(&mut dec, 277)?.unwrap_or(1).max(1) as usize;
-    let bits = dec.find_tag_unsigned_vec::<u16>(tag(258)).map_err(terr)?.unwrap_or_else(|| vec![1]);
+        |dec: &mut Decoder<_>, t: Tag| -> Result<Option<u64>> { dec.find_tag_unsigned::<u64>(t).map_err(terr) };
+    let spp = unsigned(&mut dec, Tag::SamplesPerPixel)?.unwrap_or(1).max(1) as usize;
+    let bits = dec.find_tag_unsigned_vec::<u16>(Tag::BitsPerSample).map_err(terr)?.unwrap_or_else(|| vec![1]);
     let bytes_per = (bits.first().copied().unwrap_or(1) as u64).div_ceil(8).max(1);
-    let compression = unsigned(&mut dec, 259)?.unwrap_or(1);
+    let compression = unsigned(&mut dec, Tag::Compression)?.unwrap_or(1);
     if !matches!(compression, 1 | 5 | 8 | 32773 | 32946) {
         return Err(Error::Unsupported {
             what: format!("{}: GeoTIFF compression {compression}", path.display()),
@@ -363,9 +399,9 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
         ));
     }
     // Georeference: pixel (i, j) ↦ model (x, y).
-    let scale = dec.get_tag_f64_vec(tag(33550)).ok();
-    let tie = dec.get_tag_f64_vec(tag(33922)).ok();
-    let xform = dec.get_tag_f64_vec(tag(34264)).ok();
+    let scale = dec.get_tag_f64_vec(Tag::ModelPixelScaleTag).ok();
+    let tie = dec.get_tag_f64_vec(Tag::ModelTiepointTag).ok();
+    let xform = dec.get_tag_f64_vec(Tag::ModelTransformationTag).ok();
     let (a, b0, d, e0) = match (scale, tie, xform) {
         (Some(s), Some(t), _) if s.len() >= 2 && t.len() >= 6 => {
             if !(s[0] > 0.0 && s[1] > 0.0 && s[0].is_finite() && s[1].is_finite()) {
@@ -395,7 +431,7 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
     }
     // GeoKeys: 1024 model type (1 projected, 2 geographic), 1025 raster type (1 area, 2
     // point), 2048 geographic CRS code, 3072 projected CRS code, 3076 projected linear unit.
-    let keys: Vec<u64> = match dec.find_tag(tag(34735)).map_err(terr)? {
+    let keys: Vec<u64> = match dec.find_tag(Tag::GeoKeyDirectoryTag).map_err(terr)? {
         Some(v) => v.into_u64_vec().unwrap_or_default(),
         None => Vec::new(),
     };
@@ -421,8 +457,10 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
     };
     let unit_m = if matches!(crs, Crs::Geographic) { 1.0 } else { unit_m };
     let pixel_is_area = key(1025) != Some(2);
-    let nodata: Option<f64> =
-        dec.get_tag_ascii_string(tag(42113)).ok().and_then(|s| s.trim().trim_end_matches('\0').trim().parse().ok());
+    let nodata: Option<f64> = dec
+        .get_tag_ascii_string(Tag::GdalNodata)
+        .ok()
+        .and_then(|s| s.trim().trim_end_matches('\0').trim().parse().ok());
     // Sample centres: pixel-is-area puts the model point at the cell's corner.
     let half = if pixel_is_area { 0.5 } else { 0.0 };
     let (dx, dy) = (a * unit_m, d.abs() * unit_m);
@@ -442,18 +480,32 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
     let (fr0, fr1) = if south_up { (hu - w.r1, hu - w.r0) } else { (w.r0, w.r1) };
     let (tw, th, across) = match dec.get_chunk_type() {
         ChunkType::Tile => {
-            let tw = unsigned(&mut dec, 322)?.unwrap_or(0) as usize;
-            let th = unsigned(&mut dec, 323)?.unwrap_or(0) as usize;
+            let tw = unsigned(&mut dec, Tag::TileWidth)?.unwrap_or(0) as usize;
+            let th = unsigned(&mut dec, Tag::TileLength)?.unwrap_or(0) as usize;
             if tw == 0 || th == 0 {
                 return Err(bad(path, "GeoTIFF tiles of zero size"));
             }
             (tw, th, wu.div_ceil(tw))
         }
         ChunkType::Strip => {
-            let rps = unsigned(&mut dec, 278)?.unwrap_or(height as u64).clamp(1, height as u64) as usize;
+            let rps = unsigned(&mut dec, Tag::RowsPerStrip)?.unwrap_or(height as u64).clamp(1, height as u64) as usize;
             (wu, rps, 1)
         }
     };
+    // A strip or tile decodes whole: one larger than the cap (a whole 20000² image in one
+    // strip, say) is refused before it is decoded.
+    let chunk_bytes = tw as u64 * th as u64 * spp as u64 * bytes_per;
+    if chunk_bytes > MAX_CHUNK_BYTES {
+        return Err(bad(
+            path,
+            format!(
+                "one GeoTIFF {} of {tw}×{th} samples decodes to {}, more than the {} noe decodes at once; re-save the file tiled (gdal_translate -co TILED=YES)",
+                if across > 1 || th < hu { "tile or strip" } else { "strip (the whole image)" },
+                crate::files::human(chunk_bytes),
+                crate::files::human(MAX_CHUNK_BYTES)
+            ),
+        ));
+    }
     let mut vals = vec![f32::NAN; w.cols() * w.rows()];
     let mut voids = 0;
     for ty in fr0 / th..=(fr1 - 1) / th {
@@ -484,7 +536,7 @@ fn read_geotiff(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Opti
             }
         }
     }
-    Ok(finish(&g, &w, vals, voids))
+    finish(path, &g, &w, vals, voids)
 }
 
 /// A decoded GeoTIFF chunk as f64 samples; `None` for 64-bit integers (not exact in f64).
@@ -577,7 +629,7 @@ fn read_asc(path: &Path, b: &[u8], choose: impl FnOnce(&Grid) -> Result<Option<W
     if k != cols * rows {
         return Err(bad(path, format!("{k} samples for a {cols}×{rows} grid")));
     }
-    Ok(finish(&g, &w, data, voids))
+    finish(path, &g, &w, data, voids)
 }
 
 /// Fills voids by repeated averaging of the valid 4-neighbours, inward from each void's edge
@@ -630,6 +682,21 @@ fn fill_voids(dem: &mut Dem) {
 }
 
 impl Dem {
+    /// The warning a window with voids deserves, with their share.
+    pub fn void_warning(&self, path: &Path) -> Option<String> {
+        (self.voids > 0).then(|| {
+            format!(
+                "noe: warning: {}: {} of the {}×{} samples read ({:.1} %) are voids (NoData), filled by repeated averaging of their valid neighbours{}",
+                path.display(),
+                self.voids,
+                self.cols,
+                self.rows,
+                100.0 * self.voids as f64 / (self.cols * self.rows) as f64,
+                if 2 * self.voids > self.cols * self.rows { ": most of this terrain is invented" } else { "" }
+            )
+        })
+    }
+
     pub fn min_max(&self) -> (f32, f32) {
         self.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
     }

@@ -1,0 +1,255 @@
+//! The plan's plot for people, in the look of the paper's Figures 2–5: plot.svg and plot.png.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::report::Path2;
+use crate::error::{Error, Result};
+use crate::files::write_atomic;
+use crate::problem::Problem;
+
+/// Colours of the vehicles' paths: eight that stay apart from each other and from the
+/// relief's greens and browns.
+pub const COLOURS: [&str; 8] = ["#1f4fd1", "#d62728", "#7a2ab8", "#e67e00", "#00838f", "#c2185b", "#111111", "#6d4c41"];
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// A bold label beside a point at x, on its left when it would pass the frame's right edge.
+fn label_at(x: f64, y: f64, text: &str, right: f64) -> String {
+    let width = 7.5 * text.chars().count() as f64;
+    let (x, anchor) = if x + 9.0 + width > right { (x - 9.0, "end") } else { (x + 9.0, "start") };
+    format!(
+        r#"<text x="{x:.1}" y="{y:.1}" text-anchor="{anchor}" font-weight="bold" stroke="white" stroke-width="3" paint-order="stroke">{text}</text>"#
+    )
+}
+
+/// Ticks at multiples of a nice step inside [lo, hi].
+fn ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let step = super::render::nice((hi - lo) / 6.0);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
+}
+
+/// The plan as a map (SVG, and PNG beside it): the terrain's relief (the hillshade of
+/// `noe terrain render`) under the paths, north up, coordinated paths dashed and alone paths
+/// solid in each vehicle's colour, starts and targets labelled, round ticks, a legend of
+/// every line with the vehicle's name, a scale bar and a north arrow. Everything but the
+/// relief is vector.
+pub fn write_plot(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String]) -> Result<()> {
+    let sc = &pb.scenario;
+    let u = &sc.units;
+    // Plot region: the paths and the points, with a margin; east (y) to the right, north
+    // (x) up, as a map.
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let mut grow = |x: f64, y: f64| {
+        if x.is_finite() && y.is_finite() {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    };
+    for v in &sc.vehicles {
+        grow(v.start[0], v.start[1]);
+        grow(v.target[0], v.target[1]);
+    }
+    for p in paths {
+        for q in &p.points {
+            grow(q.x, q.y);
+        }
+    }
+    let pad = 0.08 * (x1 - x0).max(y1 - y0).max(1.0);
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    // At most 760 × 900 px of map, aspect kept.
+    let scale = (760.0 / (y1 - y0)).min(900.0 / (x1 - x0));
+    let (w, h) = ((y1 - y0) * scale, (x1 - x0) * scale);
+    let (ml, mt, mb, mr) = (70.0, 20.0, 50.0, 330.0);
+    let sx = |y: f64| ml + (y - y0) * scale;
+    let sy = |x: f64| mt + (x1 - x) * scale;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{:.0}" font-family="sans-serif" font-size="12">"#,
+        w + ml + mr,
+        (h + mt + mb).max(40.0 + 18.0 * (legend.len() + 2 * sc.vehicles.len()) as f64)
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    // The relief, as one embedded image (the rest stays vector).
+    let unit = sc.unit_m();
+    let t = &pb.terrain;
+    let height = |e: f64, n: f64| t.height(n, e).map(|v| v * unit);
+    let field = super::render::Field {
+        bounds: [y0, x0, y1, x1],
+        metres: (unit, unit),
+        height: &height,
+        sea: t.frame.is_some(),
+    };
+    let (rw, rh) = ((w.round() as usize).max(16), (h.round() as usize).max(16));
+    if let Ok(relief) = super::render::relief(&field, rw, rh) {
+        use base64::Engine as _;
+        let png = relief.png()?;
+        let _ = writeln!(
+            s,
+            r#"<image x="{ml}" y="{mt}" width="{w:.1}" height="{h:.1}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
+            base64::engine::general_purpose::STANDARD.encode(png)
+        );
+    }
+    // Paths: a white casing under each so it reads over the relief.
+    let colour = |i: usize| COLOURS[i % COLOURS.len()];
+    for p in paths {
+        let d: Vec<String> = p.points.iter().map(|q| format!("{:.1},{:.1}", sx(q.y), sy(q.x))).collect();
+        let (dash, width) = if p.alone { ("", 1.4) } else { (r#" stroke-dasharray="7,4""#, 2.4) };
+        let pts = d.join(" ");
+        let _ = writeln!(
+            s,
+            r#"<polyline points="{pts}" fill="none" stroke="white" stroke-opacity="0.7" stroke-width="{:.1}"/>"#,
+            width + 2.0
+        );
+        let _ = writeln!(
+            s,
+            r#"<polyline points="{pts}" fill="none" stroke="{}" stroke-width="{width}"{dash}/>"#,
+            colour(p.vehicle)
+        );
+    }
+    // Starts (circles) and targets (crosses), labelled; a shared target is labelled once.
+    let mut targets: Vec<([f64; 2], Vec<&str>)> = Vec::new();
+    for (i, v) in sc.vehicles.iter().enumerate() {
+        let (cx, cy) = (sx(v.start[1]), sy(v.start[0]));
+        let _ = writeln!(
+            s,
+            r#"<circle cx="{cx:.1}" cy="{cy:.1}" r="6" fill="white" stroke="{}" stroke-width="2.5"/>"#,
+            colour(i)
+        );
+        let label = format!("{} start", esc(&v.name));
+        let _ = writeln!(s, "{}", label_at(cx, cy - 7.0, &label, ml + w));
+        match targets.iter_mut().find(|(p, _)| (p[0] - v.target[0]).hypot(p[1] - v.target[1]) < 1e-6 * pad) {
+            Some((_, names)) => names.push(&v.name),
+            None => targets.push((v.target, vec![&v.name])),
+        }
+    }
+    for (p, names) in &targets {
+        let (tx, ty) = (sx(p[1]), sy(p[0]));
+        let _ = writeln!(
+            s,
+            r#"<path d="M{:.1},{:.1}l12,12m0,-12l-12,12" stroke="white" stroke-width="5"/>"#,
+            tx - 6.0,
+            ty - 6.0
+        );
+        let _ = writeln!(
+            s,
+            r#"<path d="M{:.1},{:.1}l12,12m0,-12l-12,12" stroke="black" stroke-width="2.5"/>"#,
+            tx - 6.0,
+            ty - 6.0
+        );
+        let label = format!("{} target", esc(&names.join(", ")));
+        let _ = writeln!(s, "{}", label_at(tx, ty + 16.0, &label, ml + w));
+    }
+    // Frame and round ticks in the scenario's unit.
+    let _ = writeln!(s, r#"<rect x="{ml}" y="{mt}" width="{w:.1}" height="{h:.1}" fill="none" stroke="black"/>"#);
+    for y in ticks(y0, y1) {
+        let _ = writeln!(
+            s,
+            r#"<line x1="{0:.1}" y1="{1:.1}" x2="{0:.1}" y2="{2:.1}" stroke="black"/>"#,
+            sx(y),
+            mt + h,
+            mt + h + 5.0
+        );
+        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{y}</text>"#, sx(y), mt + h + 18.0);
+    }
+    for x in ticks(x0, x1) {
+        let _ = writeln!(
+            s,
+            r#"<line x1="{0:.1}" y1="{1:.1}" x2="{2:.1}" y2="{1:.1}" stroke="black"/>"#,
+            ml - 5.0,
+            sy(x),
+            ml
+        );
+        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{x}</text>"#, ml - 8.0, sy(x) + 4.0);
+    }
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">y, east ({u})</text>"#,
+        ml + w / 2.0,
+        mt + h + 40.0
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="16" y="{0:.1}" transform="rotate(-90 16 {0:.1})" text-anchor="middle">x, north ({u})</text>"#,
+        mt + h / 2.0
+    );
+    // North arrow (north is up) and a scale bar of a round length, about a fifth of the width.
+    let (nx, ny) = (ml + 24.0, mt + 18.0);
+    let _ = writeln!(
+        s,
+        r#"<path d="M{nx:.1},{ny:.1} l-8,22 l8,-6 l8,6 z" fill="black" stroke="white" stroke-width="1.5"/><text x="{nx:.1}" y="{:.1}" text-anchor="middle" font-weight="bold" stroke="white" stroke-width="3" paint-order="stroke">N</text>"#,
+        ny + 36.0
+    );
+    let bar = super::render::nice((y1 - y0) / 6.0);
+    let (bx, by, bw) = (ml + 16.0, mt + h - 18.0, bar * scale);
+    let _ = writeln!(
+        s,
+        r#"<rect x="{bx:.1}" y="{by:.1}" width="{bw:.1}" height="6" fill="white" stroke="black"/><rect x="{bx:.1}" y="{by:.1}" width="{:.1}" height="6" fill="black"/><text x="{:.1}" y="{:.1}" text-anchor="middle" stroke="white" stroke-width="3" paint-order="stroke">{bar} {u}</text>"#,
+        bw / 2.0,
+        bx + bw / 2.0,
+        by - 6.0
+    );
+    // Legend: each line's colour and style with the vehicle's name, then the notes.
+    let lx = ml + w + 16.0;
+    let mut ly = mt + 14.0;
+    let mut item = |s: &mut String, text: &str, line: Option<(usize, bool)>| {
+        if let Some((i, alone)) = line {
+            let dash = if alone { "" } else { r#" stroke-dasharray="7,4""# };
+            let _ = writeln!(
+                s,
+                r#"<line x1="{lx:.1}" y1="{0:.1}" x2="{1:.1}" y2="{0:.1}" stroke="{2}" stroke-width="{3}"{dash}/>"#,
+                ly - 4.0,
+                lx + 30.0,
+                colour(i),
+                if alone { 1.4 } else { 2.4 }
+            );
+        }
+        let x = if line.is_some() { lx + 38.0 } else { lx };
+        let _ = writeln!(s, r#"<text x="{x:.1}" y="{ly:.1}">{}</text>"#, esc(text));
+        ly += 18.0;
+    };
+    for p in paths {
+        let name = &sc.vehicles[p.vehicle].name;
+        let kind = if p.alone { "alone" } else { "coordinated" };
+        item(&mut s, &format!("{name} {kind}: {:.2} s", p.arrival), Some((p.vehicle, p.alone)));
+    }
+    for line in legend {
+        item(&mut s, line, None);
+    }
+    let _ = writeln!(s, "</svg>");
+    write_atomic(path, s.as_bytes())?;
+    write_png(&path.with_extension("png"), &s)
+}
+
+/// Rasterises the SVG (resvg) to a PNG beside it; text uses the system's fonts.
+fn write_png(path: &Path, svg: &str) -> Result<()> {
+    let mut opt = resvg::usvg::Options::default();
+    let db = opt.fontdb_mut();
+    db.load_system_fonts();
+    // fontdb maps `sans-serif` to Arial, which Linux machines rarely have: take the first
+    // installed of the common free sans faces (else any face), so the PNG carries its text.
+    let families: Vec<String> = db.faces().flat_map(|f| f.families.iter().map(|(n, _)| n.clone())).collect();
+    let pick = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans", "Arial", "Helvetica"]
+        .iter()
+        .map(|s| s.to_string())
+        .find(|want| families.contains(want))
+        .or_else(|| families.first().cloned());
+    if let Some(name) = pick {
+        db.set_sans_serif_family(name);
+    }
+    let tree = resvg::usvg::Tree::from_str(svg, &opt).map_err(|e| Error::Terrain(format!("plot: {e}")))?;
+    let size = tree.size().to_int_size();
+    let mut pix = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| Error::Terrain("plot: empty image".into()))?;
+    pix.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(&tree, resvg::tiny_skia::Transform::default(), &mut pix.as_mut());
+    let png = pix.encode_png().map_err(|e| Error::Terrain(format!("plot: {e}")))?;
+    crate::files::write_atomic(path, &png)
+}
