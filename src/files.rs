@@ -22,7 +22,7 @@ pub fn read_input(path: &Path, what: &str, max: u64) -> Result<Vec<u8>> {
         let kind = if meta.is_dir() { "a directory" } else { "not a regular file (a device, pipe or socket)" };
         return Err(Error::Input {
             path: path.to_path_buf(),
-            message: format!("the {what} is {kind}; give the path of a {what} file"),
+            message: format!("the {what} is {kind}; give the path of a regular file"),
         });
     }
     if meta.len() > max {
@@ -40,7 +40,7 @@ pub fn read_input(path: &Path, what: &str, max: u64) -> Result<Vec<u8>> {
 fn too_large(path: &Path, what: &str, len: u64, max: u64) -> Error {
     Error::Input {
         path: path.to_path_buf(),
-        message: format!("the {what} has {} bytes, more than the {} a {what} may have", human(len), human(max)),
+        message: format!("the {what} has {}, more than the {} a {what} may have", human(len), human(max)),
     }
 }
 

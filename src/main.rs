@@ -26,15 +26,16 @@ fn overrides(m: &ModelArgs) -> Overrides {
 /// The most memory a population may take, in bytes.
 const MEMORY_LIMIT: u64 = 2_000_000_000;
 
-/// A message cut for people: every line at most ~200 characters (an input may hold a
-/// 100 MB line, which a parser's error would echo).
+/// A message cut for people: a line longer than any message of noe's own (an input may hold
+/// a 100 MB line, which a parser's error echoes) keeps its first 200 characters.
 fn cut(message: &str) -> String {
-    const MAX: usize = 200;
+    const LONG: usize = 600;
+    const KEEP: usize = 200;
     message
         .lines()
-        .map(|l| match l.char_indices().nth(MAX) {
-            Some((i, _)) => format!("{}… ({} more characters)", &l[..i], l[i..].chars().count()),
-            None => l.to_string(),
+        .map(|l| match (l.char_indices().nth(LONG), l.char_indices().nth(KEEP)) {
+            (Some(_), Some((i, _))) => format!("{}… ({} more characters)", &l[..i], l[i..].chars().count()),
+            _ => l.to_string(),
         })
         .collect::<Vec<_>>()
         .join("\n")

@@ -47,7 +47,13 @@ impl Evaluator {
     pub fn open(kind: BackendKind, precision: Precision) -> Result<Self> {
         match kind {
             BackendKind::Cpu => Ok(Evaluator::Cpu(precision)),
+            BackendKind::Gpu if precision == Precision::F64 => Err(crate::Error::Unsupported {
+                what: "--precision f64 with --backend gpu".into(),
+                fix: "the GPU kernels integrate in f32; use --backend cpu for f64".into(),
+            }),
             BackendKind::Gpu => Ok(Evaluator::Gpu(Box::new(GpuContext::new()?))),
+            // The GPU kernels are f32: f64 is the CPU's.
+            BackendKind::Auto if precision == Precision::F64 => Ok(Evaluator::Cpu(precision)),
             BackendKind::Auto => match GpuContext::new() {
                 // A software adapter (lavapipe) runs the kernels on these same CPU cores,
                 // slower than the CPU kernels themselves (see the benchmarks): take those.

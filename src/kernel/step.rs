@@ -2,9 +2,9 @@
 //! RK4 step ([`rk4`]), whether it holds an event ([`has_event`]), and taking it ([`accept`]).
 //! Mirrored by `rk4`, `has_event` and `accept` in shaders/shared/step.wgsl.
 
-use super::dynamics::{rhs, Dynamics, Fault, Shape};
+use super::dynamics::{first_fault, rhs, Dynamics, Fault, Shape};
 use super::state::{one_lane, slots, Active, Slots, State, NS};
-use crate::constants::NO_FAULT;
+use crate::constants::{NO_FAULT, STATUS_SINGULAR};
 use crate::problem::Settings;
 use crate::real::Real;
 use crate::scenario::MAX_VEHICLES;
@@ -135,6 +135,17 @@ pub fn rk4<T: Real, const L: usize>(
     for j in slots(shape.n) {
         for l in 0..L {
             out[j][l] = y[j][l] + sixth * (s.acc[j][l] + s.e[j][l]);
+        }
+    }
+    if shape.paper {
+        // The 7-ODE form is singular where cos ψ1 = 0 (PROBLEM.md §5). The stage points can
+        // all miss the band around it where a step crosses it, so a change of the sign of
+        // cos ψ1 over the step is the singularity too.
+        for l in 0..L {
+            let crossed = !(y[2][l].cos() * out[2][l].cos() > T::zero());
+            if act[0][l] & crossed {
+                fault[l] = first_fault(fault[l], STATUS_SINGULAR);
+            }
         }
     }
 }

@@ -84,20 +84,15 @@ pub fn parse_params_csv(text: &str, path: &Path, geom: &StartGeometry) -> Result
     Ok(out)
 }
 
-/// A reproducible population spread over the GA box (s ∈ (0, 1), headings in [−π, π)),
-/// from a small counter-based generator (SplitMix64) so that it needs no RNG state.
+/// A reproducible population spread over the GA box (s ∈ (0.02, 0.98), headings in
+/// [−π, π)), from the same generator family as the GA (ChaCha8).
 pub fn random_population(geom: &StartGeometry, n: usize, seed: u64) -> Vec<Params> {
-    let unit = |k: u64| -> f64 {
-        let mut z = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(k.wrapping_mul(0xBF58_476D_1CE4_E5B9));
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    };
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let pi = std::f64::consts::PI;
-    (0..n as u64)
-        .map(|k| {
-            let (u0, u1, u2) = (unit(3 * k), unit(3 * k + 1), unit(3 * k + 2));
+    (0..n)
+        .map(|_| {
+            let (u0, u1, u2): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
             if geom.n == 1 {
                 Params::alone(-pi + 2.0 * pi * u1)
             } else {
