@@ -49,7 +49,7 @@ fn start(idx: u32) {
     {
         #for j in i+1..NV
         {
-            let d = P.offs[4u * i + j].xy + pos(F.y, i) - pos(F.y, j);
+            let d = P.offs[MAXV * i + j].xy + pos(F.y, i) - pos(F.y, j);
             R.min_sep = min(R.min_sep, sqrt(dot(d, d)));
         }
         #endfor
@@ -69,7 +69,7 @@ fn resume(idx: u32) -> bool {
         F.y.v[i] = vec4<f32>(st.y[4u * i], st.y[4u * i + 1u], st.y[4u * i + 2u], st.y[4u * i + 3u]);
     }
     #endfor
-    F.y.c = vec2<f32>(st.y[C1], st.y[C2]);
+    F.y.c = vec2<f32>(st.y[C1V], st.y[C2V]);
     F.t_base = st.t;
     F.since = st.since;
     F.alive = st.alive;
@@ -94,8 +94,8 @@ fn store(idx: u32) {
         st.y[4u * i + 3u] = F.y.v[i].w;
     }
     #endfor
-    st.y[C1] = F.y.c.x;
-    st.y[C2] = F.y.c.y;
+    st.y[C1V] = F.y.c.x;
+    st.y[C2V] = F.y.c.y;
     st.t = F.t_base;
     st.since = F.since;
     st.alive = F.alive;

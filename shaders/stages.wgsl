@@ -163,8 +163,16 @@ fn test_event_step(@builtin(global_invocation_id) gid: vec3<u32>) {
     outf(b + 11u, R.h_after);
     outf(b + 12u, R.h_set);
     for (var i = 0u; i < MAXV; i = i + 1u) {
-        outf(b + 13u + i, R.arrival[i]);
-        outf(b + 13u + MAXV + i, R.miss[i]);
-        outf(b + 13u + 2u * MAXV + i, R.path[i]);
+        var a = 0.0;
+        var m = 0.0;
+        var p = 0.0;
+        if (i < NV) {
+            a = R.arrival[i];
+            m = R.miss[i];
+            p = R.path[i];
+        }
+        outf(b + 13u + i, a);
+        outf(b + 13u + MAXV + i, m);
+        outf(b + 13u + 2u * MAXV + i, p);
     }
 }

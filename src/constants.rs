@@ -5,7 +5,7 @@
 //! Self-contained (no `use`), because the build script compiles it on its own.
 
 /// Most vehicles a scenario may have (the kernels keep per-vehicle state in fixed arrays).
-pub const MAX_VEHICLES: usize = 4;
+pub const MAX_VEHICLES: usize = 8;
 
 /// Status codes of a finished candidate, in the order of `kernel::Status`.
 pub const STATUS_OK: u32 = 0;

@@ -23,7 +23,7 @@ pub enum Error {
     #[error("{path}, line {line}: {message}")]
     Params { path: PathBuf, line: usize, message: String },
     #[error("parameter {name} = {value}: {expected}")]
-    BadParameter { name: &'static str, value: f64, expected: String },
+    BadParameter { name: String, value: f64, expected: String },
     /// A request that would need more memory than noe allows itself.
     #[error("{what} needs about {need} of memory, more than the {limit} noe allows itself: {fix}")]
     Memory { what: String, need: String, limit: String, fix: String },

@@ -267,26 +267,3 @@ impl LocalFrame {
         }
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn utm_round_trip_and_the_central_meridian() {
-        let tm = TransverseMercator::utm(31, true);
-        // On the equator at the central meridian: the false origin.
-        let (e, n) = tm.forward(0.0, 3.0);
-        assert!((e - 500_000.0).abs() < 1e-6 && n.abs() < 1e-6, "{e} {n}");
-        // At 45° N on the central meridian: k0 × the WGS 84 meridian arc 4 984 944.378 m.
-        let (_, n) = tm.forward(45.0, 3.0);
-        assert!((n - 0.9996 * 4_984_944.378).abs() < 0.01, "{n}");
-        for (lat, lon) in [(46.8f64, 9.8f64), (-45.5, -65.5), (32.6, -97.4), (0.1, 5.9)] {
-            let zone = ((lon + 180.0) / 6.0).floor() as u8 + 1;
-            let tm = TransverseMercator::utm(zone, lat >= 0.0);
-            let (e, n) = tm.forward(lat, lon);
-            let (la, lo) = tm.inverse(e, n);
-            assert!((la - lat).abs() < 1e-9 && (lo - lon).abs() < 1e-9, "{lat},{lon} → {la},{lo}");
-        }
-    }
-}

@@ -42,7 +42,6 @@ fn cut(message: &str) -> String {
 }
 
 fn main() -> ExitCode {
-    quiet_display_servers();
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Eval(a) => eval(a),
@@ -56,19 +55,6 @@ fn main() -> ExitCode {
         Err(err) => {
             eprintln!("noe: error: {}", cut(&format!("{err:#}")));
             ExitCode::from(1)
-        }
-    }
-}
-
-/// The Vulkan loader and Mesa's drivers look for a display server when an instance is
-/// created, and libwayland prints `error: XDG_RUNTIME_DIR is invalid or not set` when there
-/// is no session; noe draws nothing, so an empty runtime directory of its own silences them.
-fn quiet_display_servers() {
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        let dir = std::env::temp_dir().join(format!("noe-runtime-{}", std::process::id()));
-        if std::fs::create_dir_all(&dir).is_ok() {
-            // Single-threaded here: nothing else reads the environment yet.
-            std::env::set_var("XDG_RUNTIME_DIR", &dir);
         }
     }
 }

@@ -188,7 +188,13 @@ fn asc(n: usize, void: f64) -> String {
     let mut s = format!("ncols {n}\nnrows {n}\nxllcorner -97.5\nyllcorner 32.5\ncellsize 0.001\nNODATA_value -9999\n");
     for r in 0..n {
         let row: Vec<String> = (0..n)
-            .map(|c| if ((r * n + c) as f64) < void * (n * n) as f64 { "-9999".into() } else { format!("{}", 200 + (r + c) % 7) })
+            .map(|c| {
+                if ((r * n + c) as f64) < void * (n * n) as f64 {
+                    "-9999".into()
+                } else {
+                    format!("{}", 200 + (r + c) % 7)
+                }
+            })
             .collect();
         s.push_str(&row.join(" "));
         s.push('\n');
@@ -214,12 +220,22 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
 
     // Flags: counts, threads, memory, steps.
     let plan = |extra: &[&str]| -> Vec<String> {
-        let mut v = vec!["plan".to_string(), c1.clone(), "--out".into(), out.clone(), "--backend".into(), "cpu".into(), "--quiet".into()];
+        let mut v = vec![
+            "plan".to_string(),
+            c1.clone(),
+            "--out".into(),
+            out.clone(),
+            "--backend".into(),
+            "cpu".into(),
+            "--quiet".into(),
+        ];
         v.extend(extra.iter().map(|s| s.to_string()));
         v
     };
     let args = |v: Vec<String>| v;
-    for (flag, value) in [("--population", "0"), ("--generations", "0"), ("--polish", "0"), ("--screen", "0"), ("--threads", "0")] {
+    for (flag, value) in
+        [("--population", "0"), ("--generations", "0"), ("--polish", "0"), ("--screen", "0"), ("--threads", "0")]
+    {
         let mut c = case(&format!("plan {flag} {value}"), &[], 2, &[flag]);
         c.args = args(plan(&[flag, value]));
         cases.push(c);
@@ -246,16 +262,36 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
     cases.push(case("unknown flag", &["plan", &c1, "--populaton", "8"], 2, &["--populaton"]));
 
     // Files that are not what they claim.
-    cases.push(case("scenario /dev/zero", &["eval", "/dev/zero", "--params", &csv], 1, &["/dev/zero", "not a regular file"]));
+    cases.push(case(
+        "scenario /dev/zero",
+        &["eval", "/dev/zero", "--params", &csv],
+        1,
+        &["/dev/zero", "not a regular file"],
+    ));
     cases.push(case("scenario is a directory", &["eval", dp.to_str().unwrap(), "--params", &csv], 1, &["a directory"]));
-    cases.push(case("params /dev/zero", &["eval", &c1, "--params", "/dev/zero"], 1, &["/dev/zero", "not a regular file"]));
+    cases.push(case(
+        "params /dev/zero",
+        &["eval", &c1, "--params", "/dev/zero"],
+        1,
+        &["/dev/zero", "not a regular file"],
+    ));
     cases.push(case("terrain info /dev/urandom", &["terrain", "info", "/dev/urandom"], 1, &["not supported"]));
     let zero_hgt = dp.join("N44W072.hgt");
     std::os::unix::fs::symlink("/dev/zero", &zero_hgt).unwrap();
-    cases.push(case("DEM symlink to /dev/zero", &["terrain", "info", zero_hgt.to_str().unwrap()], 1, &["not a regular file"]));
+    cases.push(case(
+        "DEM symlink to /dev/zero",
+        &["terrain", "info", zero_hgt.to_str().unwrap()],
+        1,
+        &["not a regular file"],
+    ));
     let big_txt = dp.join("huge.txt");
     std::fs::File::create(&big_txt).unwrap().set_len(3_000_000_000).unwrap();
-    cases.push(case("3 GB .txt DEM", &["terrain", "info", big_txt.to_str().unwrap()], 1, &["DEM format", "not supported"]));
+    cases.push(case(
+        "3 GB .txt DEM",
+        &["terrain", "info", big_txt.to_str().unwrap()],
+        1,
+        &["DEM format", "not supported"],
+    ));
     let big_hgt = dp.join("N10E010.hgt");
     std::fs::File::create(&big_hgt).unwrap().set_len(3_000_000_000).unwrap();
     cases.push(case("3 GB .hgt", &["terrain", "info", big_hgt.to_str().unwrap()], 1, &["3.0 GB", "more than the"]));
@@ -266,11 +302,21 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
     let mut c = case("a 20 MB line is cut", &["eval", &long_line, "--params", &csv], 1, &["more characters"]);
     c.limit = 60.0;
     cases.push(c);
-    let mut c = case("missing scenario: the OS error once", &["eval", "/nonexistent/x.toml", "--params", &csv], 1, &["cannot read", "No such file"]);
+    let mut c = case(
+        "missing scenario: the OS error once",
+        &["eval", "/nonexistent/x.toml", "--params", &csv],
+        1,
+        &["cannot read", "No such file"],
+    );
     c.absent = vec!["No such file or directory (os error 2): No such file".into()];
     cases.push(c);
     let ro = "/proc/noe-cannot-write.png".to_string();
-    cases.push(case("render to /proc", &["terrain", "render", &sc("coordinated-arrival-hills"), "--out", &ro, "--size", "64"], 1, &["cannot write"]));
+    cases.push(case(
+        "render to /proc",
+        &["terrain", "render", &sc("coordinated-arrival-hills"), "--out", &ro, "--size", "64"],
+        1,
+        &["cannot write"],
+    ));
     let file = write(dp, "a-file", "x");
     cases.push(case(
         "--out under a file",
@@ -297,15 +343,30 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
     let bomb = dp.join("bomb.tif");
     std::fs::write(&bomb, geotiff(20000, 20000, 8, &strip)).unwrap();
     assert!(std::fs::metadata(&bomb).unwrap().len() < 20_000, "the bomb is small");
-    cases.push(case("Deflate TIFF declaring 20000² (whole)", &["terrain", "info", bomb.to_str().unwrap()], 1, &["20000×20000", "samples"]));
+    cases.push(case(
+        "Deflate TIFF declaring 20000² (whole)",
+        &["terrain", "info", bomb.to_str().unwrap()],
+        1,
+        &["20000×20000", "samples"],
+    ));
     let bomb_sc = write(dp, "bomb.toml", &over(bomb.to_str().unwrap(), ""));
-    cases.push(case("Deflate TIFF declaring 20000² (a window)", &["terrain", "info", &bomb_sc], 1, &["decodes to", "re-save the file tiled"]));
+    cases.push(case(
+        "Deflate TIFF declaring 20000² (a window)",
+        &["terrain", "info", &bomb_sc],
+        1,
+        &["decodes to", "re-save the file tiled"],
+    ));
     let voids = write(dp, "voids.asc", &asc(60, 1.0));
     cases.push(case("all-NoData DEM", &["terrain", "info", &voids], 1, &["NoData", "no terrain there"]));
     let void_sc = write(dp, "voids.toml", &over(&voids, ""));
     cases.push(case("all-NoData scenario window", &["terrain", "info", &void_sc], 1, &["NoData"]));
     let mostly = write(dp, "mostly.asc", &asc(60, 0.62));
-    cases.push(case("mostly voids warns with the share", &["terrain", "info", &mostly], 0, &["62.0 %", "most of this terrain is invented"]));
+    cases.push(case(
+        "mostly voids warns with the share",
+        &["terrain", "info", &mostly],
+        0,
+        &["62.0 %", "most of this terrain is invented"],
+    ));
     let multi = dp.join("multi.asc.gz");
     {
         let text = asc(60, 0.0);
@@ -320,66 +381,154 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
     }
     cases.push(case("multi-member gzip", &["terrain", "info", multi.to_str().unwrap()], 0, &["\"cols\": 60"]));
     if shared("srtm/N44W072.hgt").exists() {
-        let fine = write(dp, "fine.toml", &common::variant("coordinated-arrival", &[("spacing = 100.0", "spacing = 10.0")]));
-        cases.push(case("spacing far below the DEM pixel", &["terrain", "info", &fine], 1, &["of the DEM's pixel", "terrain.spacing ≥"]));
-        let typo = write(dp, "typo.toml", &common::variant("coordinated-arrival", &[("spacing = 100.0", "spacing = 0.001")]));
-        cases.push(case("spacing 0.001", &["terrain", "info", &typo], 1, &["terrain.spacing", "set terrain.spacing ≥"]));
-        let wide = write(dp, "wide.toml", &common::variant("coordinated-arrival", &[("margin = 3000.0", "margin = 1e12")]));
+        let fine =
+            write(dp, "fine.toml", &common::variant("coordinated-arrival", &[("spacing = 100.0", "spacing = 10.0")]));
+        cases.push(case(
+            "spacing far below the DEM pixel",
+            &["terrain", "info", &fine],
+            1,
+            &["of the DEM's pixel", "terrain.spacing ≥"],
+        ));
+        let typo =
+            write(dp, "typo.toml", &common::variant("coordinated-arrival", &[("spacing = 100.0", "spacing = 0.001")]));
+        cases.push(case(
+            "spacing 0.001",
+            &["terrain", "info", &typo],
+            1,
+            &["terrain.spacing", "set terrain.spacing ≥"],
+        ));
+        let wide =
+            write(dp, "wide.toml", &common::variant("coordinated-arrival", &[("margin = 3000.0", "margin = 1e12")]));
         cases.push(case("margin 1e12 over a DEM", &["terrain", "info", &wide], 1, &["terrain.margin = 1000000000000"]));
     }
     let flat_wide = write(dp, "flatwide.toml", &case1(&[("margin = 1500.0", "margin = 1e12")]));
-    cases.push(case("margin 1e12 over flat ground", &["terrain", "info", &flat_wide], 1, &["terrain.margin = 1000000000000", "set terrain.spacing ≥"]));
+    cases.push(case(
+        "margin 1e12 over flat ground",
+        &["terrain", "info", &flat_wide],
+        1,
+        &["terrain.margin = 1000000000000", "set terrain.spacing ≥"],
+    ));
     let flat_fine = write(dp, "flatfine.toml", &case1(&[("spacing = 50.0", "spacing = 0.001")]));
     cases.push(case("spacing 0.001 over flat ground", &["terrain", "info", &flat_fine], 1, &["set terrain.spacing ≥"]));
 
     // Scenarios: steps, starts, cost densities.
     let dt_big = write(dp, "dt.toml", &case1(&[("dt = 0.005", "dt = 9.0"), ("t_max = 60.0", "t_max = 8.0")]));
-    cases.push(case("dt longer than t_max", &["eval", &dt_big, "--params", &csv], 1, &["integration.dt", "longer than integration.t_max"]));
+    cases.push(case(
+        "dt longer than t_max",
+        &["eval", &dt_big, "--params", &csv],
+        1,
+        &["integration.dt", "longer than integration.t_max"],
+    ));
     let close = write(dp, "close.toml", &case1(&[("start = [500.0, 1700.0]", "start = [800.5, 1700.0]")]));
-    cases.push(case("starts closer than the collision radius", &["eval", &close, "--params", &csv], 1, &["collision_radius", "move them apart"]));
+    cases.push(case(
+        "starts closer than the collision radius",
+        &["eval", &close, "--params", &csv],
+        1,
+        &["collision_radius", "move them apart"],
+    ));
     let same = write(dp, "same.toml", &case1(&[("start = [500.0, 1700.0]", "start = [800.0, 1700.0]")]));
     cases.push(case("coincident starts", &["eval", &same, "--params", &csv], 1, &["are 0 apart"]));
     let short = write(dp, "short.toml", &case1(&[("t_max = 60.0", "t_max = 5.0")]));
-    cases.push(case("an alone path that cannot arrive, before any search", &["plan", &short, "--out", &out, "--quiet"], 1, &["straight line", "raise t_max"]));
+    cases.push(case(
+        "an alone path that cannot arrive, before any search",
+        &["plan", &short, "--out", &out, "--quiet"],
+        1,
+        &["straight line", "raise t_max"],
+    ));
     let far = write(
         dp,
         "far.toml",
-        &case1(&[("target = [800.0, 100.0]", "target = [8.0e7, 100.0]"), ("dt = 0.005", "dt = 1.0"), ("t_max = 60.0", "t_max = 2.0e6")]),
+        &case1(&[
+            ("target = [800.0, 100.0]", "target = [8.0e7, 100.0]"),
+            ("dt = 0.005", "dt = 1.0"),
+            ("t_max = 60.0", "t_max = 2.0e6"),
+        ]),
     );
     let mut c = case("a far target", &["terrain", "info", &far], 1, &["terrain.spacing"]);
     c.absent = vec!["spacing smaller".into()];
     cases.push(c);
     let hills = |edits: &[(&str, &str)]| common::variant("coordinated-arrival-hills", edits);
-    let negative = write(dp, "negative.toml", &hills(&[("K = 0.1", "K = 0.5"), ("h_ref = 0.0", "h_ref = 1500.0"), ("h_scale = 100.0", "h_scale = 300.0")]));
-    cases.push(case("cost density below zero", &["terrain", "info", &negative], 1, &["no minimum", "set cost.h_ref ≤", "lower cost.K", "raise cost.h_scale"]));
+    let negative = write(
+        dp,
+        "negative.toml",
+        &hills(&[("K = 0.1", "K = 0.5"), ("h_ref = 0.0", "h_ref = 1500.0"), ("h_scale = 100.0", "h_scale = 300.0")]),
+    );
+    cases.push(case(
+        "cost density below zero",
+        &["terrain", "info", &negative],
+        1,
+        &["no minimum", "set cost.h_ref ≤", "lower cost.K", "raise cost.h_scale"],
+    ));
     let k1 = write(dp, "k1.toml", &hills(&[("K = 0.1", "K = 1.0"), ("h_ref = 0.0", "h_ref = \"min\"")]));
-    cases.push(case("K = 1 with f̂ = 0 on the grid", &["terrain", "info", &k1], 1, &["L = (1 − K) + K (h − h_ref)/h_scale is 0.0000", "no minimum"]));
+    cases.push(case(
+        "K = 1 with f̂ = 0 on the grid",
+        &["terrain", "info", &k1],
+        1,
+        &["L = (1 − K) + K (h − h_ref)/h_scale is 0.0000", "no minimum"],
+    ));
     let min = write(dp, "min.toml", &hills(&[("h_ref = 0.0", "h_ref = \"min\"")]));
-    cases.push(case("h_ref = \"min\" is accepted", &["terrain", "info", &min], 0, &["h_ref = \"min\"", "lowest height"]));
+    cases.push(case(
+        "h_ref = \"min\" is accepted",
+        &["terrain", "info", &min],
+        0,
+        &["h_ref = \"min\"", "lowest height"],
+    ));
     let word = write(dp, "word.toml", &hills(&[("h_ref = 0.0", "h_ref = \"max\"")]));
     cases.push(case("h_ref = \"max\"", &["terrain", "info", &word], 1, &["cost.h_ref", "\"min\""]));
-    let small = write(dp, "small.toml", &hills(&[("K = 0.1", "K = 0.995"), ("h_ref = 0.0", "h_ref = -1.0"), ("h_scale = 100.0", "h_scale = 1000.0")]));
-    cases.push(case("a small positive cost density warns", &["terrain", "info", &small], 0, &["warning", "below the floor"]));
+    let small = write(
+        dp,
+        "small.toml",
+        &hills(&[("K = 0.1", "K = 0.995"), ("h_ref = 0.0", "h_ref = -1.0"), ("h_scale = 100.0", "h_scale = 1000.0")]),
+    );
+    cases.push(case(
+        "a small positive cost density warns",
+        &["terrain", "info", &small],
+        0,
+        &["warning", "below the floor"],
+    ));
 
     // The paper's 7-ODE form across its singularity inside a step (issue: at dt = 0.005 this
     // candidate's ψ1 jumps over −90° between step ends).
     let paper = write(dp, "paper.csv", "s,psi1,psi2\n0.0790,-1.2916,-1.3701\n");
-    cases.push(case("the 7-ODE form across cos ψ1 = 0", &["eval", &c1, "--params", &paper, "--form", "paper"], 0, &["\"status\":\"singular\""]));
+    cases.push(case(
+        "the 7-ODE form across cos ψ1 = 0",
+        &["eval", &c1, "--params", &paper, "--form", "paper"],
+        0,
+        &["\"status\":\"singular\""],
+    ));
 
     // The GPU path: no display-server noise, f64 is not silently f32.
-    cases.push(case("--precision f64 --backend gpu", &["eval", &c1, "--params", &csv, "--precision", "f64", "--backend", "gpu"], 1, &["f64", "--backend cpu"]));
-    let mut c = case("--backend auto without XDG_RUNTIME_DIR", &["bench", &c1, "--population", "64", "--steps", "10", "--repeat", "1", "--backend", "auto"], 0, &[]);
+    cases.push(case(
+        "--precision f64 --backend gpu",
+        &["eval", &c1, "--params", &csv, "--precision", "f64", "--backend", "gpu"],
+        1,
+        &["f64", "--backend cpu"],
+    ));
+    let mut c = case(
+        "--backend auto without XDG_RUNTIME_DIR",
+        &["bench", &c1, "--population", "64", "--steps", "10", "--repeat", "1", "--backend", "auto"],
+        0,
+        &[],
+    );
     c.absent = vec!["XDG_RUNTIME_DIR".into()];
     c.env_remove = vec!["XDG_RUNTIME_DIR"];
     cases.push(c);
 
-    let mut table = String::from("| input | exit | peak RSS (MB) | seconds | first line of the message |\n|---|---|---|---|---|\n");
+    let mut table =
+        String::from("| input | exit | peak RSS (MB) | seconds | first line of the message |\n|---|---|---|---|---|\n");
     let mut failures = Vec::new();
     for c in &cases {
         let r = run(&c.args, c.limit, &c.env_remove);
         let msg = if r.stderr.trim().is_empty() { &r.stdout } else { &r.stderr };
         let first = msg.lines().find(|l| !l.trim().is_empty()).unwrap_or("").chars().take(160).collect::<String>();
-        table.push_str(&format!("| {} | {} | {:.0} | {:.2} | {} |\n", c.name, r.code, r.rss_kb as f64 / 1024.0, r.seconds, first.replace('|', "\\|")));
+        table.push_str(&format!(
+            "| {} | {} | {:.0} | {:.2} | {} |\n",
+            c.name,
+            r.code,
+            r.rss_kb as f64 / 1024.0,
+            r.seconds,
+            first.replace('|', "\\|")
+        ));
         let mut why = Vec::new();
         if r.code != c.code {
             why.push(format!("exit {} (want {})", r.code, c.code));
@@ -404,7 +553,12 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
             why.push(format!("{} bytes of stderr", r.stderr.len()));
         }
         if !why.is_empty() {
-            failures.push(format!("{}: {} — stderr: {}", c.name, why.join(", "), r.stderr.chars().take(400).collect::<String>()));
+            failures.push(format!(
+                "{}: {} — stderr: {}",
+                c.name,
+                why.join(", "),
+                r.stderr.chars().take(400).collect::<String>()
+            ));
         }
     }
     if let Ok(path) = std::env::var("NOE_HOSTILE_TABLE") {
@@ -412,5 +566,11 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
     }
     eprintln!("{table}");
     assert!(cases.len() >= 40, "the suite holds {} inputs", cases.len());
-    assert!(failures.is_empty(), "{} of {} hostile inputs misbehaved:\n{}", failures.len(), cases.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} hostile inputs misbehaved:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n")
+    );
 }

@@ -130,7 +130,8 @@ proptest! {
         let d = Dynamics::<f64>::of(&pb);
         let mut y: State<f64> = initial_state(&pb.geom, &Params::pair(s, psi1, psi2), Form::Costate);
         y[0] += dx; y[1] += dy; // move vehicle 1 off its start
-        let active = [true, true, false, false];
+        let mut active = [false; MAX_VEHICLES];
+        active[..2].fill(true);
         let e = d.eval(&y, &active).unwrap();
         // H at fixed headings, as a function of the positions.
         let h_fixed = |yy: &State<f64>| -> f64 {
@@ -428,7 +429,8 @@ fn compact_and_paper_parameters_convert_both_ways() {
             // The initial state satisfies H(0) = 0 and the minimum principle.
             let d = Dynamics::<f64>::of(&pb);
             let y = initial_state::<f64>(&pb.geom, &p, Form::Costate);
-            let active = [true, true, false, false];
+            let mut active = [false; MAX_VEHICLES];
+            active[..2].fill(true);
             let h = d.hamiltonian(&y, &active).unwrap();
             assert!(h.abs() < 1e-12 * pb.geom.l0, "H(0) = {h}");
             let e = d.eval(&y, &active).unwrap();

@@ -3,14 +3,7 @@
 // src/kernel/apply.rs (and `Flight::finish`, src/kernel/flight.rs).
 
 fn set_final(i: u32, p: vec2<f32>) {
-    // Relative to the start; the host adds the start in f64.
-    if (i < 2u) {
-        R.final_xy[0][2u * i] = p.x;
-        R.final_xy[0][2u * i + 1u] = p.y;
-    } else {
-        R.final_xy[1][2u * (i - 2u)] = p.x;
-        R.final_xy[1][2u * (i - 2u) + 1u] = p.y;
-    }
+    R.final_xy[i] = p;
 }
 
 // The result of a flight that has not begun.
@@ -23,11 +16,14 @@ fn clear_result() {
     R.c2 = 0.0;
     R.h_after = 0.0;
     R.h_set = 0.0;
-    R.arrival = vec4<f32>(0.0);
-    R.miss = vec4<f32>(0.0);
-    R.final_xy[0] = vec4<f32>(0.0);
-    R.final_xy[1] = vec4<f32>(0.0);
-    R.path = vec4<f32>(0.0);
+    #for i in 0..NV
+    {
+        R.arrival[i] = 0.0;
+        R.miss[i] = 0.0;
+        R.path[i] = 0.0;
+        R.final_xy[i] = vec2<f32>(0.0);
+    }
+    #endfor
 }
 
 // Ends the flight at state y and time t: vehicles still flying get the time, range and

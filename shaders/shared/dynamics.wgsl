@@ -6,7 +6,6 @@
 // shader's outer loop at 65535 per invocation, and unrolled loops do not count. The model
 // LTP and whether the terrain is sampled are pipeline-overridable constants.
 
-override NV: u32 = 2u;
 override LTP: bool = false;
 // Whether the terrain enters the right-hand side (`Dynamics::needs_slope`). An override, not
 // the uniform's flag: llvmpipe executes both sides of a branch on a uniform value, so with
@@ -96,7 +95,7 @@ fn eval(y: St, alive: u32) -> Ev {
             let inv_m = 1.0 / sqrt(m2);
             let c = -a * inv_m;
             let s = -b * inv_m;
-            let v = P.speed[i];
+            let v = P.speed[i / 4u][i % 4u];
             var dl = vec2<f32>(-P.k * p * P.inv_h_scale, -P.k * q * P.inv_h_scale);
             if (LTP) {
                 let g = ltp_basis_gradients(lx, ly, ts, roots);
@@ -120,8 +119,8 @@ fn eval(y: St, alive: u32) -> Ev {
         #for j in i+1..NV
         {
             if (is_active(alive, i) && is_active(alive, j)) {
-                let dx = P.offs[4u * i + j].x + (y.v[i].x - y.v[j].x);
-                let dy = P.offs[4u * i + j].y + (y.v[i].y - y.v[j].y);
+                let dx = P.offs[MAXV * i + j].x + (y.v[i].x - y.v[j].x);
+                let dy = P.offs[MAXV * i + j].y + (y.v[i].y - y.v[j].y);
                 let dd = dx * dx + dy * dy;
                 let inv = 1.0 / dd;
                 sum = sum + inv;

@@ -13,7 +13,7 @@ fn separation(st: StepEnds, alive: u32, lim: f32) -> f32 {
             #for j in i+1..NV
             {
                 if (is_active(alive, j)) {
-                    let off = P.offs[4u * i + j].xy;
+                    let off = P.offs[MAXV * i + j].xy;
                     let d0 = off + pos(st.y, i) - pos(st.y, j);
                     let d1 = off + pos(st.y1, i) - pos(st.y1, j);
                     let w0 = vel(st.k, i) - vel(st.k, j);

@@ -56,7 +56,7 @@ fn has_event(y: St, k0: St, y1: St, k1: St, alive: u32) -> bool {
             #for j in i+1..NV
             {
                 if (is_active(alive, j)) {
-                    let off = P.offs[4u * i + j].xy;
+                    let off = P.offs[MAXV * i + j].xy;
                     let d0 = off + pos(y, i) - pos(y, j);
                     let d1 = off + pos(y1, i) - pos(y1, j);
                     let w0 = vel(k0, i) - vel(k0, j);
@@ -83,7 +83,7 @@ fn accept(y1: St, k1: St, min_d2: f32) -> f32 {
         R.path[i] = select(R.path[i], R.path[i] + 0.5 * P.dt * (speed_of(F.k, i) + speed_of(k1, i)), is_active(F.alive, i));
         #for j in i+1..NV
         {
-            let d1 = P.offs[4u * i + j].xy + pos(y1, i) - pos(y1, j);
+            let d1 = P.offs[MAXV * i + j].xy + pos(y1, i) - pos(y1, j);
             m = select(m, min(m, dot(d1, d1)), is_active(F.alive, i) && is_active(F.alive, j));
         }
         #endfor

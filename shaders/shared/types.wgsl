@@ -2,6 +2,16 @@
 // `CandResult` are in src/backend/gpu/types.rs (kept in sync; a test checks the sizes and
 // offsets against naga's layout). `St` mirrors src/kernel/state.rs.
 
+// The vehicle count: a constant of each kernel variant, set by the preprocessor
+// (src/backend/gpu/preprocess.rs), so every per-vehicle array below is NV long and every
+// per-vehicle loop unrolled.
+override NV: u32 = 2u;
+// The GPU's own state vector (`CandState`): 4 slots per vehicle, then c1 and c2. (The stage
+// tests' records use the host's MAXV-long layout, NS/C1/C2.)
+const NSV: u32 = 4u * NV + 2u;
+const C1V: u32 = 4u * NV;
+const C2V: u32 = 4u * NV + 1u;
+
 const MODEL_SIMPLIFIED: u32 = 0u;
 const MODEL_LTP: u32 = 1u;
 // No vehicle (an index that no #for reaches).
@@ -29,11 +39,12 @@ struct Problem {
     budget: u32,
     first_pass: u32,
     init_stride: u32,
-    speed: vec4<f32>,
+    // Vehicle i's speed in speed[i / 4][i % 4].
+    speed: array<vec4<f32>, 2>,
     // Per vehicle: (target.x − start.x, target.y − start.y, start u, start v).
-    veh: array<vec4<f32>, 4>,
-    // start_i − start_j in .xy at index 4 i + j.
-    offs: array<vec4<f32>, 16>,
+    veh: array<vec4<f32>, MAXV>,
+    // start_i − start_j in .xy at index MAXV i + j.
+    offs: array<vec4<f32>, 64>,
 }
 
 struct Chunk {
@@ -43,9 +54,9 @@ struct Chunk {
     pad1: u32,
 }
 
-// Integration state carried between passes (GPU only).
+// Integration state carried between passes (GPU only; its size depends on NV).
 struct CandState {
-    y: array<f32, 18>,
+    y: array<f32, NSV>,
     t: f32,
     alive: u32,
     status: u32,
@@ -54,7 +65,7 @@ struct CandState {
     since: u32,
 }
 
-// What is read back.
+// What is read back (its layout depends on NV: src/backend/gpu/types.rs `ResultLayout`).
 struct CandResult {
     status: u32,
     steps: u32,
@@ -65,15 +76,16 @@ struct CandResult {
     h_after: f32,
     // 1 once h_after holds the Hamiltonian after the first arrival.
     h_set: f32,
-    arrival: vec4<f32>,
-    miss: vec4<f32>,
-    final_xy: array<vec4<f32>, 2>,
-    path: vec4<f32>,
+    arrival: array<f32, NV>,
+    miss: array<f32, NV>,
+    path: array<f32, NV>,
+    // Relative to each start; the host adds the start in f64.
+    final_xy: array<vec2<f32>, NV>,
 }
 
 // The state: one vec4 (x, y, λx, λy) per vehicle (the CPU's slots 4i..4i+4) and (c1, c2).
 struct St {
-    v: array<vec4<f32>, 4>,
+    v: array<vec4<f32>, NV>,
     c: vec2<f32>,
 }
 

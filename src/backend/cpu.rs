@@ -9,7 +9,7 @@ use crate::problem::{Params, Problem};
 use crate::real::Real;
 
 /// Evaluates a population in precision T.
-pub fn evaluate<T: Real>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
+pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
     let dy = Dynamics::<T>::of(pb);
     // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
     // at the end (rayon concatenates per-chunk vectors).

@@ -97,10 +97,14 @@ pub fn apply_arrival<T: Real, R: Recorder<T>>(
         let v = vel(&e.d, i);
         f.ln.speed[i] = [dot(v, v).sqrt()];
     }
+    if dy.form == Form::Costate {
+        let k = f.out.arrived[..dy.n].iter().filter(|&&a| a).count() - 1;
+        f.out.h_after[k] = dy.hamiltonian(&ye, &active).map(|v| v.to_f64()).unwrap_or(f64::NAN);
+    }
     if !f.first_arrival_seen {
         f.first_arrival_seen = true;
         f.out.h_after_first_arrival = if dy.form == Form::Costate {
-            dy.hamiltonian(&ye, &active).map(|v| v.to_f64()).unwrap_or(f64::NAN)
+            f.out.h_after[0]
         } else if active[1] {
             ye[PAPER_H].to_f64()
         } else {

@@ -5,6 +5,8 @@
 //! One flat state vector serves both forms so that the integrator, the events and the
 //! accumulators are shared (see [`super::state`] for the slots).
 
+use std::mem::MaybeUninit;
+
 use super::state::{one_lane, Active, Slots, State, C1, C2, NS, PAPER_H, PAPER_LX1};
 use crate::constants::{NO_FAULT, PAPER_COS_TOL, STATUS_LEFT_TERRAIN, STATUS_SINGULAR};
 use crate::problem::Problem;
@@ -288,8 +290,9 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
         (u, w, inside)
     };
     // The terrain under every lane (a lane off the grid at its nearest grid point): a
-    // gather, lane by lane, before the vector loop.
-    let mut tl: [Samples<T, L>; MAX_VEHICLES] = [Samples::flat(flat.h); MAX_VEHICLES];
+    // gather, lane by lane, before the vector loop. Only the first n entries are written and
+    // read (initialising all MAX_VEHICLES of them measurably slowed the lane kernel).
+    let mut tl: [MaybeUninit<Samples<T, L>>; MAX_VEHICLES] = [const { MaybeUninit::uninit() }; MAX_VEHICLES];
     if shape.terrain {
         for i in 0..n {
             let (mut uc, mut wc) = ([zero; L], [zero; L]);
@@ -298,11 +301,11 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
                 uc[l] = if inside { u } else { u.max(zero).min(dy.umax) };
                 wc[l] = if inside { w } else { w.max(zero).min(dy.vmax) };
             }
-            tl[i] = if shape.ltp {
+            tl[i].write(if shape.ltp {
                 sample_lanes::<T, L, true>(&dy.grid, &uc, &wc)
             } else {
                 sample_lanes::<T, L, false>(&dy.grid, &uc, &wc)
-            };
+            });
         }
     }
     let two_w = T::c(2.0) * dy.w;
@@ -317,7 +320,8 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
         for i in 0..n {
             let v = dy.speed[i];
             let (_, _, inside) = grid(i, l);
-            let ts = if shape.terrain { tl[i].at(l) } else { flat };
+            // SAFETY: with the terrain sampled, tl[i] was written above for every i < n.
+            let ts = if shape.terrain { unsafe { tl[i].assume_init_ref() }.at(l) } else { flat };
             let on = act[i][l];
             let m = mask + (ts.h - dy.h_ref) * dy.inv_h_scale;
             mask = if on { m } else { mask };

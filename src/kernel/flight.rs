@@ -27,6 +27,7 @@ pub struct Flight<T: Real> {
 
 impl<T: Real> Flight<T> {
     /// The flight at t = 0 (already done when the right-hand side is undefined there).
+    #[inline(never)]
     pub fn start<R: Recorder<T>>(dy: &Dynamics<T>, set: &Settings, y0: State<T>, rec: &mut R) -> Self {
         let n = dy.n;
         let mut active = [false; MAX_VEHICLES];

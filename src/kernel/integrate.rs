@@ -18,8 +18,9 @@ use crate::problem::Settings;
 use crate::real::Real;
 
 impl<T: Real> Flight<T> {
-    /// Advances one plain step, or else one event step.
-    #[inline]
+    /// Advances one plain step, or else one event step. Not inlined: the lane kernel calls it
+    /// for events only, and one copy serves every shape it is compiled for.
+    #[inline(never)]
     pub fn step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
         if self.until.is_some_and(|u| self.ln.since[0] <= u) {
             let shape = dy.shape();
@@ -43,6 +44,7 @@ impl<T: Real> Flight<T> {
     /// The event step, in stages: t_max; the RK4 step (a fault ends the flight, leaving the
     /// grid located inside the step); the earliest arrival located and refined; the
     /// separation up to it; then the collision, the arrival or the whole step applied.
+    #[inline(never)]
     pub fn event_step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
         self.merge_separation();
         let (y, k, act) = (self.y(), self.k(), self.active());

@@ -6,8 +6,8 @@
 //! step and reloaded after it, so every lane's numbers are the scalar kernel's bit for bit.
 //!
 //! The kernel is compiled once per shape (vehicle count, model, whether the terrain is
-//! sampled, form), so every loop over vehicles and slots has constant bounds and the
-//! branches on the shape vanish.
+//! sampled, form; [`LaneKernel`] lists them), so every loop over vehicles and slots has
+//! constant bounds and the branches on the shape vanish.
 
 use super::dynamics::{Dynamics, Shape};
 use super::flight::Flight;
@@ -23,7 +23,7 @@ use crate::scenario::MAX_VEHICLES;
 pub const L: usize = 16;
 
 /// Integrates candidates through the lane kernel; results in input order.
-pub fn integrate<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+pub fn integrate<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
@@ -34,39 +34,76 @@ pub fn integrate<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) ->
             // SAFETY: as above.
             return unsafe { integrate_avx2(dy, y0s, set) };
         }
+        // Without AVX2 (CPUs before 2013): the kernel compiled for any shape.
+        run_any(dy, y0s, set)
     }
-    by_shape(dy, y0s, set)
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        T::by_shape(dy, y0s, set)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,avx")]
-unsafe fn integrate_avx512<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
-    by_shape(dy, y0s, set)
+unsafe fn integrate_avx512<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    T::by_shape(dy, y0s, set)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx")]
-unsafe fn integrate_avx2<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
-    by_shape(dy, y0s, set)
+unsafe fn integrate_avx2<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    T::by_shape(dy, y0s, set)
 }
 
-/// The kernel compiled for the problem's shape.
-#[inline(always)]
-fn by_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
-    let s = dy.shape();
-    if s.paper {
-        // The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
-        return match s.terrain {
-            false => run::<T, 2, false, false, true>(dy, y0s, set),
-            true => run::<T, 2, false, true, true>(dy, y0s, set),
-        };
+/// The precisions the lane kernel is compiled for, and for which shapes: every vehicle count
+/// in f32 (the GA's precision), up to four in f64; other shapes take [`run_any`], the same
+/// code with the shape a run-time value (correct and bit for bit the same, not vectorised).
+/// Each compiled shape is a large function (its vehicle and pair loops unrolled), so the
+/// list is what the build can afford.
+pub trait LaneKernel: Real {
+    fn by_shape(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
+}
+
+impl LaneKernel for f32 {
+    #[inline(always)]
+    fn by_shape(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
+        let s = dy.shape();
+        match s.n {
+            _ if s.paper => by_form(dy, y0s, set),
+            1 => by_model::<f32, 1>(dy, y0s, set),
+            2 => by_model::<f32, 2>(dy, y0s, set),
+            3 => by_model::<f32, 3>(dy, y0s, set),
+            4 => by_model::<f32, 4>(dy, y0s, set),
+            5 => by_model::<f32, 5>(dy, y0s, set),
+            6 => by_model::<f32, 6>(dy, y0s, set),
+            7 => by_model::<f32, 7>(dy, y0s, set),
+            8 => by_model::<f32, 8>(dy, y0s, set),
+            _ => run_any(dy, y0s, set),
+        }
     }
-    match s.n {
-        1 => by_model::<T, 1>(dy, y0s, set),
-        2 => by_model::<T, 2>(dy, y0s, set),
-        3 => by_model::<T, 3>(dy, y0s, set),
-        4 => by_model::<T, 4>(dy, y0s, set),
-        n => unreachable!("{n} vehicles: the scenario loader caps them at {MAX_VEHICLES}"),
+}
+
+impl LaneKernel for f64 {
+    #[inline(always)]
+    fn by_shape(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
+        let s = dy.shape();
+        match s.n {
+            _ if s.paper => by_form(dy, y0s, set),
+            1 => by_model::<f64, 1>(dy, y0s, set),
+            2 => by_model::<f64, 2>(dy, y0s, set),
+            3 => by_model::<f64, 3>(dy, y0s, set),
+            4 => by_model::<f64, 4>(dy, y0s, set),
+            _ => run_any(dy, y0s, set),
+        }
+    }
+}
+
+/// The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
+#[inline(always)]
+fn by_form<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    match dy.shape().terrain {
+        false => run::<T, 2, false, false, true>(dy, y0s, set),
+        true => run::<T, 2, false, true, true>(dy, y0s, set),
     }
 }
 
@@ -79,6 +116,24 @@ fn by_model<T: Real, const N: usize>(dy: &Dynamics<T>, y0s: &[State<T>], set: &S
         (true, false) => run::<T, N, true, false, false>(dy, y0s, set),
         (true, true) => run::<T, N, true, true, false>(dy, y0s, set),
     }
+}
+
+/// The kernel for one shape, every branch on it resolved at compile time.
+#[inline(always)]
+fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+    dy: &Dynamics<T>,
+    y0s: &[State<T>],
+    set: &Settings,
+) -> Vec<Outcome> {
+    let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER };
+    debug_assert_eq!(shape, dy.shape());
+    run_shape(dy, y0s, set, shape)
+}
+
+/// The kernel with the shape a run-time value.
+#[inline(never)]
+fn run_any<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    run_shape(dy, y0s, set, dy.shape())
 }
 
 /// Copies lane 0 of a flight into lane l of the block.
@@ -115,14 +170,10 @@ fn store<T: Real>(ln: &Lanes<T, L>, l: usize, f: &mut Lanes<T, 1>) {
     f.steps[0] = ln.steps[l];
 }
 
+/// The driver: blocks of lanes take plain steps together, a lane with an event hands its
+/// candidate to the flight's event step, a finished lane takes the next candidate.
 #[inline(always)]
-fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
-    dy: &Dynamics<T>,
-    y0s: &[State<T>],
-    set: &Settings,
-) -> Vec<Outcome> {
-    let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER };
-    debug_assert_eq!(shape, dy.shape());
+fn run_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings, shape: Shape) -> Vec<Outcome> {
     let mut out: Vec<Option<Outcome>> = vec![None; y0s.len()];
     let mut next = 0usize;
     let mut ln = Box::new(Lanes::<T, L>::empty());
@@ -136,7 +187,7 @@ fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPE
     // their arithmetic stays ordinary numbers.
     let benign = {
         let mut b = [T::zero(); NS];
-        for i in 0..N {
+        for i in 0..shape.n {
             b[4 * i + 2] = -T::one();
         }
         b

@@ -85,6 +85,9 @@ pub struct Outcome {
     /// Hamiltonian of the vehicles still flying just after the first arrival (costate form;
     /// NaN when there was none). Zero here is the transversality condition for J.
     pub h_after_first_arrival: f64,
+    /// The same after each arrival in turn (entry k: after the (k+1)-th, while some still fly;
+    /// costate form; NaN elsewhere): each free arrival time's transversality condition.
+    pub h_after: [f64; MAX_VEHICLES],
 }
 
 impl Outcome {
@@ -105,6 +108,7 @@ impl Outcome {
             arrival_rate: [f64::NAN; MAX_VEHICLES],
             cross_track: [f64::NAN; MAX_VEHICLES],
             h_after_first_arrival: f64::NAN,
+            h_after: [f64::NAN; MAX_VEHICLES],
         }
     }
     /// Equality with NaN equal to NaN (bit for bit), for determinism checks.
@@ -123,6 +127,7 @@ impl Outcome {
                 &[self.min_separation, self.c1, self.c2, self.h_after_first_arrival],
                 &[o.min_separation, o.c1, o.c2, o.h_after_first_arrival],
             )
+            && f(&self.h_after, &o.h_after)
             && self.final_pos.iter().zip(&o.final_pos).all(|(a, b)| f(a, b))
     }
 }

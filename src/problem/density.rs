@@ -89,39 +89,3 @@ pub fn check_density(s: &Scenario, t: &Terrain) -> Result<LeastDensity> {
     );
     Ok(d)
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn scenario(k: f64, h_ref: f64, h_scale: f64) -> (Scenario, Terrain) {
-        let text = format!(
-            "[cost]\nK = {k}\nW = 0.0\nh_ref = {h_ref}\nh_scale = {h_scale}\n[terrain]\nkind = \"plane\"\nh0 = 990.0\ngx = 0.01\nspacing = 50.0\nmargin = 100.0\n[[vehicles]]\nstart = [0.0, 0.0]\ntarget = [1000.0, 0.0]\nspeed = 80.0\n"
-        );
-        let s = Scenario::parse(&text, std::path::Path::new("t.toml")).unwrap();
-        let t = crate::terrain::build::build(&s).unwrap();
-        (s, t)
-    }
-
-    #[test]
-    fn each_fix_brings_the_least_density_to_the_floor() {
-        let (s, t) = scenario(0.5, 1500.0, 300.0);
-        let e = check_density(&s, &t).unwrap_err().to_string();
-        let d = least_density(&s, &t);
-        assert!(d.density < 0.0 && (d.height - 989.0).abs() < 1e-9, "{d:?}");
-        // The numbers the message gives, applied one at a time.
-        let num = |after: &str| -> f64 {
-            let i = e.find(after).unwrap_or_else(|| panic!("{after} not in {e}")) + after.len();
-            e[i..].split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-')).next().unwrap().parse().unwrap()
-        };
-        let mut c = s.cost;
-        c.h_ref = num("h_ref ≤ ");
-        assert!((c.density(d.height) - d.floor).abs() < 1e-3, "{}", c.density(d.height));
-        let mut c = s.cost;
-        c.k = num("K to ≤ ");
-        assert!((c.density(d.height) - d.floor).abs() < 1e-3);
-        let mut c = s.cost;
-        c.h_scale = num("h_scale to ≥ ");
-        assert!((c.density(d.height) - d.floor).abs() < 1e-3);
-    }
-}

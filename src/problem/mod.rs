@@ -94,14 +94,14 @@ impl Problem {
         if let Some(dt) = o.dt {
             if !(dt > 0.0 && dt <= 10.0) {
                 return Err(Error::BadParameter {
-                    name: "--dt",
+                    name: "--dt".into(),
                     value: dt,
                     expected: "must lie in (0, 10] seconds".into(),
                 });
             }
             if settings.t_max / dt > crate::scenario::MAX_STEPS {
                 return Err(Error::BadParameter {
-                    name: "--dt",
+                    name: "--dt".into(),
                     value: dt,
                     expected: format!(
                         "integration.t_max = {} s would take {:.1e} steps; at most 1e8 are allowed (--dt ≥ {:.1e})",
@@ -113,7 +113,7 @@ impl Problem {
             }
             if dt > settings.t_max {
                 return Err(Error::BadParameter {
-                    name: "--dt",
+                    name: "--dt".into(),
                     value: dt,
                     expected: format!("is longer than integration.t_max = {} s: not one step fits", settings.t_max),
                 });
@@ -131,8 +131,8 @@ impl Problem {
         let mut s = self.scenario.clone();
         let v: Vehicle = s.vehicles[i].clone();
         s.vehicles = vec![v];
-        s.requirements.arrival_gap = None;
-        s.requirements.second_no_later = false;
+        s.requirements.gaps.clear();
+        s.requirements.orders.clear();
         let o = Overrides { model: Some(self.model), form: Some(Form::Costate), dt: None };
         // The same terrain and cost: checked when this problem was built.
         let mut pb = Self::over(s, self.terrain.clone(), o)?;

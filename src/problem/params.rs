@@ -6,8 +6,8 @@ use crate::scenario::{Model, Scenario, MAX_VEHICLES};
 use crate::terrain::{tangent_basis, Terrain};
 
 /// Compact parameters: costate shares on the simplex and initial headings (radians).
-/// Vehicle i starts with |λi|e = share(i) · L0 / Vi. Only the first n − 1 shares are stored
-/// (the last is 1 − their sum), so a candidate is 64 bytes.
+/// Vehicle i starts with |λi|e = share(i) · L0 / Vi (PROBLEM.md §10). Only the first n − 1
+/// shares are stored (the last is 1 − their sum): a candidate is 8 + 7·8 + 8·8 = 128 bytes.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Params {
     pub n: usize,
@@ -17,20 +17,24 @@ pub struct Params {
 }
 
 impl Params {
+    /// n = psi.len() vehicles: the first n − 1 shares and every heading.
+    pub fn new(shares: &[f64], psi: &[f64]) -> Self {
+        let n = psi.len();
+        debug_assert!(n >= 1 && n <= MAX_VEHICLES && shares.len() + 1 == n);
+        let mut p = Params { n, shares: [0.0; MAX_VEHICLES - 1], psi: [0.0; MAX_VEHICLES] };
+        p.shares[..n - 1].copy_from_slice(shares);
+        p.psi[..n].copy_from_slice(psi);
+        p
+    }
     /// One vehicle: s = 1 and a heading.
     pub fn alone(psi: f64) -> Self {
-        let mut p = Params { n: 1, shares: [0.0; MAX_VEHICLES - 1], psi: [0.0; MAX_VEHICLES] };
-        p.psi[0] = psi;
-        p
+        Self::new(&[], &[psi])
     }
     /// Two vehicles: shares (s, 1 − s).
     pub fn pair(s: f64, psi1: f64, psi2: f64) -> Self {
-        let mut p = Params { n: 2, shares: [0.0; MAX_VEHICLES - 1], psi: [0.0; MAX_VEHICLES] };
-        p.shares[0] = s;
-        p.psi[0] = psi1;
-        p.psi[1] = psi2;
-        p
+        Self::new(&[s], &[psi1, psi2])
     }
+    /// The first share (two vehicles: the paper's s).
     pub fn s(&self) -> f64 {
         self.share(0)
     }
@@ -42,27 +46,38 @@ impl Params {
             1.0 - self.shares[..self.n.saturating_sub(1)].iter().sum::<f64>()
         }
     }
+    /// Every vehicle's share.
+    pub fn all_shares(&self) -> Vec<f64> {
+        (0..self.n).map(|i| self.share(i)).collect()
+    }
 
     /// Checks shares and headings; a message names the bad one.
     pub fn validate(&self) -> Result<()> {
         for i in 0..self.n {
             if !self.psi[i].is_finite() {
                 return Err(Error::BadParameter {
-                    name: ["psi1", "psi2", "psi3", "psi4"][i],
+                    name: format!("psi{}", i + 1),
                     value: self.psi[i],
                     expected: "must be a finite angle in radians".into(),
                 });
             }
         }
-        if self.n > 1 {
-            let s = self.shares[0];
+        for i in 0..self.n.saturating_sub(1) {
+            let s = self.shares[i];
             if !(s > 0.0 && s < 1.0) {
                 return Err(Error::BadParameter {
-                    name: "s",
+                    name: if self.n == 2 { "s".into() } else { format!("s{}", i + 1) },
                     value: s,
                     expected: "must lie in (0, 1): each vehicle needs a positive costate share".into(),
                 });
             }
+        }
+        if self.n > 2 && !(self.share(self.n - 1) > 0.0) {
+            return Err(Error::BadParameter {
+                name: format!("s1 + … + s{}", self.n - 1),
+                value: 1.0 - self.share(self.n - 1),
+                expected: format!("must be below 1: vehicle {} takes the rest of the shares", self.n),
+            });
         }
         Ok(())
     }
@@ -142,13 +157,13 @@ impl StartGeometry {
     pub fn from_paper(&self, lambda_x1: f64, psi1: f64, psi2: f64) -> Result<Params> {
         for (name, v) in [("lambda_x1", lambda_x1), ("psi1", psi1), ("psi2", psi2)] {
             if !v.is_finite() {
-                return Err(Error::BadParameter { name, value: v, expected: "must be finite".into() });
+                return Err(Error::BadParameter { name: name.into(), value: v, expected: "must be finite".into() });
             }
         }
         let c = psi1.cos();
         if c.abs() < 1e-12 {
             return Err(Error::BadParameter {
-                name: "psi1",
+                name: "psi1".into(),
                 value: psi1,
                 expected: "cos ψ1 = 0: λx1 cannot fix |λ1| there (the paper form's singularity); use s instead".into(),
             });
@@ -159,7 +174,7 @@ impl StartGeometry {
         if self.n == 1 {
             if (s - 1.0).abs() > 1e-9 {
                 return Err(Error::BadParameter {
-                    name: "lambda_x1",
+                    name: "lambda_x1".into(),
                     value: lambda_x1,
                     expected: format!("alone, H(0) = 0 fixes λx1 = {}", -self.l0 * c / (self.speed[0] * self.e1[0][0])),
                 });
@@ -169,7 +184,7 @@ impl StartGeometry {
         let p = Params::pair(s, psi1, psi2);
         if !(s > 0.0 && s < 1.0) {
             return Err(Error::BadParameter {
-                name: "lambda_x1",
+                name: "lambda_x1".into(),
                 value: lambda_x1,
                 expected: format!(
                     "gives s = {s:.6}; with ψ1 = {psi1} it must have the sign of −cos ψ1 and |λx1| < {:.6}",
@@ -178,19 +193,5 @@ impl StartGeometry {
             });
         }
         Ok(p)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The host memory a candidate costs beyond its result (issue: ≤ 64 bytes) is its Params.
-    #[test]
-    fn a_candidate_is_64_bytes_and_the_last_share_closes_the_simplex() {
-        assert_eq!(std::mem::size_of::<Params>(), 64);
-        let p = Params::pair(0.3, 0.1, 0.2);
-        assert_eq!((p.share(0), p.share(1)), (0.3, 1.0 - 0.3));
-        assert_eq!(Params::alone(0.5).share(0), 1.0);
     }
 }

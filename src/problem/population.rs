@@ -8,13 +8,20 @@ use crate::error::{Error, Result};
 /// Which columns a parameter file uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Columns {
+    /// `s1..s{n-1},psi1..psin` (`s,psi1,psi2` for two vehicles; `psi1` for one).
     Compact,
+    /// The paper's `lambda_x1,psi1,psi2` (two vehicles).
     Paper,
-    Alone,
 }
 
-/// Reads candidates from a CSV with header `s,psi1,psi2`, `lambda_x1,psi1,psi2` (radians), or
-/// `psi1` alone for single-vehicle scenarios. Errors name the file and line.
+/// The compact header for n vehicles.
+fn compact_header(n: usize) -> Vec<String> {
+    (1..n).map(|i| format!("s{i}")).chain((1..=n).map(|i| format!("psi{i}"))).collect()
+}
+
+/// Reads candidates from a CSV with header `s1..s{N-1},psi1..psiN` (radians; shares on the
+/// simplex, the last vehicle's share 1 − the others'), or for two vehicles `s,psi1,psi2` or
+/// the paper's `lambda_x1,psi1,psi2`, or `psi1` for one vehicle. Errors name the file and line.
 pub fn read_params_csv(path: &Path, geom: &StartGeometry) -> Result<Vec<Params>> {
     let text = crate::files::read_text(path, "parameter file")?;
     parse_params_csv(&text, path, geom)
@@ -22,6 +29,7 @@ pub fn read_params_csv(path: &Path, geom: &StartGeometry) -> Result<Vec<Params>>
 
 pub fn parse_params_csv(text: &str, path: &Path, geom: &StartGeometry) -> Result<Vec<Params>> {
     let bad = |line: usize, message: String| Error::Params { path: path.to_path_buf(), line, message };
+    let n = geom.n;
     let mut rdr =
         csv::ReaderBuilder::new().trim(csv::Trim::All).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
     let header: Vec<String> = rdr
@@ -30,27 +38,22 @@ pub fn parse_params_csv(text: &str, path: &Path, geom: &StartGeometry) -> Result
         .iter()
         .map(|h| h.to_ascii_lowercase())
         .collect();
-    let cols = match header.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
-        ["s", "psi1", "psi2"] => Columns::Compact,
-        ["lambda_x1", "psi1", "psi2"] => Columns::Paper,
-        ["psi1"] => Columns::Alone,
-        other => {
-            return Err(bad(
-                1,
-                format!(
-                "header {:?}: expected `s,psi1,psi2` or `lambda_x1,psi1,psi2` (two vehicles) or `psi1` (one vehicle)",
-                other.join(",")
-            ),
-            ))
-        }
-    };
-    let want_n = if cols == Columns::Alone { 1 } else { 2 };
-    if want_n != geom.n {
+    let compact = compact_header(n);
+    let cols = if header == compact || (n == 2 && header == ["s", "psi1", "psi2"]) {
+        Columns::Compact
+    } else if n == 2 && header == ["lambda_x1", "psi1", "psi2"] {
+        Columns::Paper
+    } else {
+        let other = if n == 2 { " (or `s,psi1,psi2`, or the paper's `lambda_x1,psi1,psi2`)" } else { "" };
         return Err(bad(
             1,
-            format!("header {:?} is for {want_n} vehicle(s) but the scenario has {}", header.join(","), geom.n),
+            format!(
+                "header `{}`: the scenario has {n} vehicle(s), so the header is `{}`{other}",
+                header.join(","),
+                compact.join(",")
+            ),
         ));
-    }
+    };
     let mut out = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| {
@@ -61,19 +64,19 @@ pub fn parse_params_csv(text: &str, path: &Path, geom: &StartGeometry) -> Result
         if rec.len() != header.len() {
             return Err(bad(line, format!("{} fields, expected {} ({})", rec.len(), header.len(), header.join(","))));
         }
-        let mut v = [0.0; 3];
+        let mut v = Vec::with_capacity(header.len());
         for (k, field) in rec.iter().enumerate() {
-            v[k] = field
+            let x = field
                 .parse::<f64>()
                 .map_err(|_| bad(line, format!("column `{}`: `{field}` is not a number", header[k])))?;
-            if !v[k].is_finite() {
-                return Err(bad(line, format!("column `{}` is {}; parameters must be finite", header[k], v[k])));
+            if !x.is_finite() {
+                return Err(bad(line, format!("column `{}` is {x}; parameters must be finite", header[k])));
             }
+            v.push(x);
         }
         let p = match cols {
-            Columns::Compact => Params::pair(v[0], v[1], v[2]),
+            Columns::Compact => Params::new(&v[..n - 1], &v[n - 1..]),
             Columns::Paper => geom.from_paper(v[0], v[1], v[2]).map_err(|e| bad(line, e.to_string()))?,
-            Columns::Alone => Params::alone(v[0]),
         };
         p.validate().map_err(|e| bad(line, e.to_string()))?;
         out.push(p);
@@ -90,13 +93,24 @@ pub fn random_population(geom: &StartGeometry, n: usize, seed: u64) -> Vec<Param
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let pi = std::f64::consts::PI;
+    let nv = geom.n;
     (0..n)
-        .map(|_| {
-            let (u0, u1, u2): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
-            if geom.n == 1 {
+        .map(|_| match nv {
+            1 => {
+                let (_, u1, _): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
                 Params::alone(-pi + 2.0 * pi * u1)
-            } else {
+            }
+            2 => {
+                let (u0, u1, u2): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
                 Params::pair(0.02 + 0.96 * u0, -pi + 2.0 * pi * u1, -pi + 2.0 * pi * u2)
+            }
+            _ => {
+                // Shares uniform on the simplex (normalised exponentials), kept off its faces.
+                let e: Vec<f64> = (0..nv).map(|_| 0.02 - (1.0 - rng.gen::<f64>()).ln()).collect();
+                let sum: f64 = e.iter().sum();
+                let shares: Vec<f64> = e[..nv - 1].iter().map(|v| v / sum).collect();
+                let psi: Vec<f64> = (0..nv).map(|_| -pi + 2.0 * pi * rng.gen::<f64>()).collect();
+                Params::new(&shares, &psi)
             }
         })
         .collect()

@@ -101,6 +101,10 @@ struct RawRequirements {
     miss: Option<f64>,
     arrival_gap: Option<f64>,
     second_no_later: Option<bool>,
+    /// [[i, j, g], …]: vehicle j arrives g seconds after vehicle i (1-based).
+    arrival_gaps: Option<Vec<(i64, i64, f64)>>,
+    /// [[i, j], …]: vehicle i arrives no later than vehicle j (1-based).
+    no_later_than: Option<Vec<(i64, i64)>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -194,17 +198,36 @@ pub struct Integration {
     pub collision_radius: f64,
 }
 
-#[derive(Clone, Copy, Debug, serde::Serialize)]
+/// A coordinated arrival: vehicle `then` arrives `seconds` after vehicle `first` (0-based).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Gap {
+    pub first: usize,
+    pub then: usize,
+    pub seconds: f64,
+}
+
+/// An arrival order: vehicle `early` arrives no later than vehicle `late` (0-based).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Order {
+    pub early: usize,
+    pub late: usize,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct Requirements {
-    /// Required minimum separation for a feasible answer.
+    /// Required minimum separation of every pair for a feasible answer.
     pub min_separation: f64,
     /// Largest miss distance that counts as reaching a target.
     pub miss: f64,
-    /// Coordinated arrival: vehicle 2 arrives this long after vehicle 1.
-    pub arrival_gap: Option<f64>,
-    /// Vehicle 2 must arrive no later than vehicle 1 (overtaking).
-    pub second_no_later: bool,
+    /// Coordinated arrivals (`arrival_gaps`; `arrival_gap = g` is [[1, 2, g]]), each met to
+    /// within [`GAP_TOLERANCE`].
+    pub gaps: Vec<Gap>,
+    /// Arrival orders (`no_later_than`; `second_no_later = true` is [[2, 1]]).
+    pub orders: Vec<Order>,
 }
+
+/// How closely a coordinated arrival's gap must be met (seconds).
+pub const GAP_TOLERANCE: f64 = 0.02;
 
 #[derive(Clone, Debug)]
 pub enum TerrainSpec {
@@ -361,16 +384,60 @@ impl Scenario {
         c.range("requirements.min_separation", min_separation, min_separation >= 0.0, "must be ≥ 0")?;
         let miss = rr.miss.unwrap_or(1.0);
         c.range("requirements.miss", miss, miss > 0.0, "must be > 0")?;
-        if let Some(g) = rr.arrival_gap {
-            c.range("requirements.arrival_gap", g, g.abs() < t_max, "must be smaller in size than integration.t_max")?;
-        }
-
         let nveh = raw.vehicles.len();
         if nveh == 0 || nveh > MAX_VEHICLES {
-            return Err(c.msg(format!("{nveh} [[vehicles]] tables; between 1 and {MAX_VEHICLES} are supported")));
+            return Err(c.msg(format!(
+                "{nveh} [[vehicles]] tables; between 1 and {MAX_VEHICLES} are supported (the kernels hold {MAX_VEHICLES} vehicles)"
+            )));
         }
+        // Arrival gaps and orders, the shorthands for two vehicles first.
         if (rr.arrival_gap.is_some() || rr.second_no_later == Some(true)) && nveh < 2 {
             return Err(c.msg("requirements.arrival_gap and second_no_later need two vehicles"));
+        }
+        let vehicle = |key: &str, v: i64| -> Result<usize> {
+            if v >= 1 && v as usize <= nveh {
+                Ok(v as usize - 1)
+            } else {
+                Err(Error::OutOfRange {
+                    path: path.to_path_buf(),
+                    key: key.into(),
+                    value: format!("{v}"),
+                    expected: format!("names no vehicle: the scenario has vehicles 1 to {nveh} (in the order of its [[vehicles]] tables)"),
+                })
+            }
+        };
+        let mut gaps: Vec<Gap> = Vec::new();
+        if let Some(g) = rr.arrival_gap {
+            gaps.push(Gap { first: 0, then: 1, seconds: g });
+        }
+        for (k, &(a, b, g)) in rr.arrival_gaps.iter().flatten().enumerate() {
+            let key = format!("requirements.arrival_gaps[{k}]");
+            gaps.push(Gap { first: vehicle(&key, a)?, then: vehicle(&key, b)?, seconds: g });
+        }
+        let mut orders: Vec<Order> = Vec::new();
+        if rr.second_no_later == Some(true) {
+            orders.push(Order { early: 1, late: 0 });
+        }
+        for (k, &(a, b)) in rr.no_later_than.iter().flatten().enumerate() {
+            let key = format!("requirements.no_later_than[{k}]");
+            orders.push(Order { early: vehicle(&key, a)?, late: vehicle(&key, b)? });
+        }
+        for (k, g) in gaps.iter().enumerate() {
+            let key = format!("requirements.arrival_gaps[{k}]");
+            c.range(
+                &key,
+                g.seconds,
+                g.seconds.abs() < t_max,
+                "the gap must be smaller in size than integration.t_max",
+            )?;
+            if g.first == g.then {
+                return Err(c.msg(format!("{key}: a gap between vehicle {} and itself", g.first + 1)));
+            }
+        }
+        for (k, o) in orders.iter().enumerate() {
+            if o.early == o.late {
+                return Err(c.msg(format!("requirements.no_later_than[{k}]: vehicle {} and itself", o.early + 1)));
+            }
         }
         let mut vehicles = Vec::with_capacity(nveh);
         for (i, v) in raw.vehicles.into_iter().enumerate() {
@@ -555,12 +622,7 @@ impl Scenario {
             form,
             cost: Cost { k, w, h_ref, h_ref_is_min, h_scale },
             integration: Integration { dt, t_max, capture_radius, collision_radius },
-            requirements: Requirements {
-                min_separation,
-                miss,
-                arrival_gap: rr.arrival_gap,
-                second_no_later: rr.second_no_later.unwrap_or(false),
-            },
+            requirements: Requirements { min_separation, miss, gaps, orders },
             terrain_spec,
             spacing,
             smoothing,

@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::genes::{from_genes, wrap};
+use super::genes::{from_genes, is_share, wrap};
 use super::objective::objective;
 use super::{Options, Progress};
 use crate::backend::Evaluator;
@@ -30,18 +30,10 @@ pub fn evolve(
 ) -> Result<Islands> {
     let pb = coarse;
     let n = pb.scenario.vehicles.len();
-    let dims = if n == 1 { 1 } else { 3 };
+    let dims = 2 * n - 1;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let size = opts.population.max(8);
-    let mut pop: Vec<Vec<f64>> = (0..size)
-        .map(|_| {
-            if dims == 1 {
-                vec![rng.gen_range(-PI..PI)]
-            } else {
-                vec![rng.gen_range(0.01..0.99), rng.gen_range(-PI..PI), rng.gen_range(-PI..PI)]
-            }
-        })
-        .collect();
+    let mut pop: Vec<Vec<f64>> = (0..size).map(|_| random_genes(n, &mut rng)).collect();
     let mut evaluations = 0u64;
     let mut history = Vec::new();
     // Islands: the population is split into groups that evolve apart (selection and
@@ -93,25 +85,54 @@ pub fn evolve(
                 let (pa, pb_) = (&r[pick(&mut rng)].1, &r[pick(&mut rng)].1);
                 let mut child = pa.clone();
                 for k in 0..dims {
-                    let d = if dims > 1 && k == 0 { pb_[k] - pa[k] } else { wrap(pb_[k] - pa[k]) };
+                    let share = is_share(pa, k);
+                    let d = if share { pb_[k] - pa[k] } else { wrap(pb_[k] - pa[k]) };
                     let u: f64 = rng.gen_range(-0.3..1.3);
                     child[k] = pa[k] + u * d;
                     if rng.gen_bool(0.25) {
-                        let sig = if dims > 1 && k == 0 { sig_s } else { sig_a };
+                        let sig = if share { sig_s } else { sig_a };
                         let z: f64 = rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0);
                         child[k] += sig * z;
                     }
                 }
-                if dims > 1 {
-                    child[0] = child[0].clamp(0.001, 0.999);
-                }
-                for k in (if dims > 1 { 1 } else { 0 })..dims {
-                    child[k] = wrap(child[k]);
-                }
+                onto_box(&mut child);
                 next.push(child);
             }
         }
         pop = next;
     }
     Ok(Islands { ranked, evaluations, history })
+}
+
+/// Random genes over the box: shares uniform on the simplex, headings uniform on the circle.
+pub fn random_genes(n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    match n {
+        1 => vec![rng.gen_range(-PI..PI)],
+        2 => vec![rng.gen_range(0.01..0.99), rng.gen_range(-PI..PI), rng.gen_range(-PI..PI)],
+        _ => {
+            // Dirichlet(1, …, 1): normalised exponentials, the last one dropped.
+            let e: Vec<f64> = (0..n).map(|_| -(1.0 - rng.gen::<f64>()).ln()).collect();
+            let sum: f64 = e.iter().sum();
+            let mut g: Vec<f64> = e[..n - 1].iter().map(|v| (v / sum).clamp(0.001, 0.999)).collect();
+            g.extend((0..n).map(|_| rng.gen_range(-PI..PI)));
+            onto_box(&mut g);
+            g
+        }
+    }
+}
+
+/// Puts a child back into the box: shares in [0.001, 0.999] (and, for three or more
+/// vehicles, summing to at most 0.999), headings wrapped.
+pub fn onto_box(g: &mut [f64]) {
+    let n = super::genes::vehicles(g);
+    for k in 0..n - 1 {
+        g[k] = g[k].clamp(0.001, 0.999);
+    }
+    let sum: f64 = g[..n - 1].iter().sum();
+    if n > 2 && sum > 0.999 {
+        g[..n - 1].iter_mut().for_each(|s| *s *= 0.999 / sum);
+    }
+    for k in n - 1..g.len() {
+        g[k] = wrap(g[k]);
+    }
 }

@@ -5,6 +5,7 @@
 
 use crate::kernel::{Outcome, Status};
 use crate::problem::Problem;
+use crate::scenario::GAP_TOLERANCE;
 
 /// How the answer is chosen among feasible hitting extremals.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -16,17 +17,23 @@ pub enum Select {
     Cost,
 }
 
-/// How far an outcome falls short of the inequalities (PROBLEM.md §8 and the scenario's
-/// order): (separation below the required minimum, length units; vehicle 2's arrival after
-/// vehicle 1's, seconds). Both 0 when met, and for one vehicle.
-pub fn shortfalls(pb: &Problem, o: &Outcome) -> (f64, f64) {
-    let rq = &pb.scenario.requirements;
+/// How far an outcome falls short of the required minimum separation (length units; 0 when
+/// met, and for one vehicle).
+pub fn separation_shortfall(pb: &Problem, o: &Outcome) -> f64 {
     if o.n < 2 {
-        return (0.0, 0.0);
+        return 0.0;
     }
-    let short = (rq.min_separation - o.min_separation).max(0.0);
-    let late = if rq.second_no_later { (o.arrival[1] - o.arrival[0]).max(0.0) } else { 0.0 };
-    (short, late)
+    (pb.scenario.requirements.min_separation - o.min_separation).max(0.0)
+}
+
+/// How late each required arrival order is (seconds, 0 when met), in the scenario's order.
+pub fn lateness<'a>(pb: &'a Problem, o: &'a Outcome) -> impl Iterator<Item = f64> + 'a {
+    pb.scenario.requirements.orders.iter().map(|r| (o.arrival[r.early] - o.arrival[r.late]).max(0.0))
+}
+
+/// How far each coordinated arrival's gap is off (seconds, signed).
+pub fn gap_errors<'a>(pb: &'a Problem, o: &'a Outcome) -> impl Iterator<Item = f64> + 'a {
+    pb.scenario.requirements.gaps.iter().map(|g| o.arrival[g.then] - o.arrival[g.first] - g.seconds)
 }
 
 /// The objective the GA ranks by: misses (linear plus a small quadratic part), the
@@ -34,7 +41,6 @@ pub fn shortfalls(pb: &Problem, o: &Outcome) -> (f64, f64) {
 /// Outcomes that did not arrive get a large constant plus their misses, so the GA still sees
 /// a slope.
 pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
-    let rq = &pb.scenario.requirements;
     let n = o.n;
     let misses: f64 = o.miss[..n].iter().sum();
     if o.status != Status::Ok {
@@ -46,13 +52,14 @@ pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
     // misses, which cut the flight short and so carry a small cost, ranked last.
     let mut f: f64 = o.miss[..n].iter().map(|m| m + 0.01 * m * m).sum();
     if n > 1 {
-        let (short, late) = shortfalls(pb, o);
+        let short = separation_shortfall(pb, o);
         f += 100.0 * short * short;
-        if let Some(gap) = rq.arrival_gap {
-            let g = o.arrival[1] - o.arrival[0] - gap;
+        for g in gap_errors(pb, o) {
             f += 1e4 * g * g;
         }
-        f += 1e4 * late * late;
+        for late in lateness(pb, o) {
+            f += 1e4 * late * late;
+        }
     }
     f + selected_cost(o, select)
 }
@@ -64,8 +71,8 @@ pub fn feasible(pb: &Problem, o: &Outcome) -> bool {
     o.status == Status::Ok
         && o.miss[..n].iter().all(|&m| m <= rq.miss)
         && (n < 2 || o.min_separation >= rq.min_separation)
-        && rq.arrival_gap.is_none_or(|g| (o.arrival[1] - o.arrival[0] - g).abs() <= 0.02)
-        && (!rq.second_no_later || o.arrival[1] <= o.arrival[0])
+        && gap_errors(pb, o).all(|g| g.abs() <= GAP_TOLERANCE)
+        && lateness(pb, o).all(|l| l <= 0.0)
 }
 
 /// The cost `--select` minimises, as §8 defines it (no penalties).
@@ -78,6 +85,7 @@ pub fn selected_cost(o: &Outcome, select: Select) -> f64 {
 
 /// The selected cost with inactive inequalities charged quadratically (1e4 per ft² or s²).
 pub fn charged_cost(pb: &Problem, o: &Outcome, select: Select) -> f64 {
-    let (short, late) = shortfalls(pb, o);
-    selected_cost(o, select) + 1e4 * (short * short + late * late)
+    let short = separation_shortfall(pb, o);
+    let late: f64 = lateness(pb, o).map(|l| l * l).sum();
+    selected_cost(o, select) + 1e4 * (short * short + late)
 }

@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::genes::{from_genes, genes, in_box};
-use super::objective::{charged_cost, shortfalls, Select};
+use super::objective::{charged_cost, lateness, separation_shortfall, Select};
 use crate::backend::cpu::evaluate_f64;
 use crate::kernel::{Outcome, Status};
 use crate::problem::{Params, Problem};
@@ -28,31 +28,34 @@ pub fn screen(pb: &Problem, x: &[f64], select: Select) -> (Option<(f64, Vec<f64>
     (hit.map(|h| (charged_cost(pb, &h.outcome, select), h.x)), evals)
 }
 
-/// The inequalities held as equations.
+/// The inequalities held as equations: the separation, and the arrival orders by their
+/// index in the scenario's list (a bit each).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Active {
     pub separation: bool,
-    pub order: bool,
+    pub orders: u32,
 }
 
-/// The equations of the hitting extremals: signed misses (ft), the coordinated-arrival gap
-/// and the active inequalities, all in length units (times × the speed of vehicle 2).
+/// The equations of the hitting extremals: signed misses (ft), the coordinated-arrival gaps
+/// and the active inequalities, all in length units (times × the later vehicle's speed).
 pub fn residuals(pb: &Problem, o: &Outcome, active: Active) -> Option<Vec<f64>> {
     if o.status != Status::Ok {
         return None;
     }
     let rq = &pb.scenario.requirements;
+    let speed = |i: usize| pb.scenario.vehicles[i].speed;
     let mut r: Vec<f64> = o.cross_track[..o.n].to_vec();
     if o.n > 1 {
-        let v2 = pb.scenario.vehicles[1].speed;
-        if let Some(gap) = rq.arrival_gap {
-            r.push((o.arrival[1] - o.arrival[0] - gap) * v2);
+        for g in &rq.gaps {
+            r.push((o.arrival[g.then] - o.arrival[g.first] - g.seconds) * speed(g.then));
         }
         if active.separation {
             r.push(o.min_separation - (rq.min_separation + SEPARATION_MARGIN));
         }
-        if active.order {
-            r.push((o.arrival[1] - o.arrival[0] + ORDER_MARGIN) * v2);
+        for (k, ord) in rq.orders.iter().enumerate() {
+            if active.orders & (1 << k) != 0 {
+                r.push((o.arrival[ord.early] - o.arrival[ord.late] + ORDER_MARGIN) * speed(ord.early));
+            }
         }
     }
     r.iter().all(|v| v.is_finite()).then_some(r)
@@ -60,12 +63,13 @@ pub fn residuals(pb: &Problem, o: &Outcome, active: Active) -> Option<Vec<f64>> 
 
 /// An inequality the outcome breaks that is not yet active.
 pub fn violated(pb: &Problem, o: &Outcome, active: Active) -> Option<Active> {
-    let (short, late) = shortfalls(pb, o);
-    if !active.separation && short > 0.0 {
+    if !active.separation && separation_shortfall(pb, o) > 0.0 {
         return Some(Active { separation: true, ..active });
     }
-    if !active.order && late > 0.0 {
-        return Some(Active { order: true, ..active });
+    for (k, late) in lateness(pb, o).enumerate() {
+        if active.orders & (1 << k) == 0 && late > 0.0 {
+            return Some(Active { orders: active.orders | (1 << k), ..active });
+        }
     }
     None
 }

@@ -26,15 +26,27 @@ use crate::kernel::{initial_state, Dynamics, Outcome, Status};
 use crate::problem::{Params, Problem};
 use crate::scenario::{Form, Model, MAX_VEHICLES};
 
-/// The kernel for n vehicles after `#import` expansion and unrolling (done and validated by
-/// build.rs).
+/// A kernel's variant for n vehicles after `#import` expansion and unrolling (done and
+/// validated by build.rs).
+macro_rules! kernel_variant {
+    ($stem:literal, $n:expr) => {
+        match $n {
+            1 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv1.wgsl")),
+            2 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv2.wgsl")),
+            3 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv3.wgsl")),
+            4 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv4.wgsl")),
+            5 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv5.wgsl")),
+            6 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv6.wgsl")),
+            7 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv7.wgsl")),
+            _ => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv8.wgsl")),
+        }
+    };
+}
+pub(crate) use kernel_variant;
+
+/// The population kernel for n vehicles.
 pub fn integrate_wgsl(n: usize) -> &'static str {
-    match n {
-        1 => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv1.wgsl")),
-        2 => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv2.wgsl")),
-        3 => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv3.wgsl")),
-        _ => include_str!(concat!(env!("OUT_DIR"), "/integrate.nv4.wgsl")),
-    }
+    kernel_variant!("integrate", n)
 }
 
 /// How the work is split into dispatches.
@@ -61,6 +73,7 @@ impl Default for Split {
 
 struct Buffers {
     capacity: usize,
+    nv: usize,
     /// Candidates still flying after a pass (an atomic counter) and its read-back copy.
     running: wgpu::Buffer,
     running_read: wgpu::Buffer,
@@ -143,6 +156,22 @@ pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLay
     }
 }
 
+/// The Vulkan loader and Mesa's drivers look for a display server when an instance is
+/// created, and libwayland prints `error: XDG_RUNTIME_DIR is invalid or not set` when there
+/// is no session; noe draws nothing, so an empty runtime directory of its own (once per
+/// process, before the first instance) silences them.
+fn quiet_display_servers() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+            let dir = std::env::temp_dir().join(format!("noe-runtime-{}", std::process::id()));
+            if std::fs::create_dir_all(&dir).is_ok() {
+                std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            }
+        }
+    });
+}
+
 /// The adapter's name and backend, for every output.
 pub fn adapter_label(info: &wgpu::AdapterInfo) -> String {
     format!("{} ({:?}, {})", info.name, info.backend, info.driver)
@@ -156,6 +185,7 @@ impl GpuContext {
     }
 
     async fn new_async() -> Result<Self> {
+        quiet_display_servers();
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         if std::env::var_os("WGPU_BACKEND").is_none() {
             desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
@@ -303,7 +333,7 @@ impl GpuContext {
     pub fn max_batch(&self) -> usize {
         let bind = self.limits.max_storage_buffer_binding_size as u64;
         let buf = self.limits.max_buffer_size;
-        let per = std::mem::size_of::<GpuState>().max(std::mem::size_of::<GpuResult>()) as u64;
+        let per = state_size(MAX_VEHICLES).max(ResultLayout::for_nv(MAX_VEHICLES).bytes()) as u64;
         (bind.min(buf) / per) as usize
     }
 
@@ -358,13 +388,15 @@ impl GpuContext {
         Ok(())
     }
 
-    fn ensure_buffers(&mut self, n: usize, init_stride: u32, chunks: usize) {
+    /// Buffers for `count` candidates of `nv` vehicles (the state and result layouts depend
+    /// on the vehicle count).
+    fn ensure_buffers(&mut self, count: usize, nv: usize, init_stride: u32, chunks: usize) {
         if let Some(b) = &self.buffers {
-            if b.capacity >= n && b.init_stride == init_stride && b.chunk_capacity >= chunks {
+            if b.capacity >= count && b.nv == nv && b.init_stride == init_stride && b.chunk_capacity >= chunks {
                 return;
             }
         }
-        let cap = n.next_power_of_two().max(256).min(self.max_batch().max(n));
+        let cap = count.next_power_of_two().max(256).min(self.max_batch().max(count));
         let chunk_capacity = chunks.max(1).next_power_of_two();
         let d = &self.device;
         let mk = |label, size: u64, usage| {
@@ -372,14 +404,14 @@ impl GpuContext {
         };
         use wgpu::BufferUsages as U;
         let init = mk("init", (cap * init_stride as usize * 16) as u64, U::STORAGE | U::COPY_DST);
-        let states = mk("states", (cap * std::mem::size_of::<GpuState>()) as u64, U::STORAGE);
-        let rsize = (cap * std::mem::size_of::<GpuResult>()) as u64;
+        let states = mk("states", (cap * state_size(nv)) as u64, U::STORAGE);
+        let rsize = (cap * ResultLayout::for_nv(nv).bytes()) as u64;
         let results = mk("results", rsize, U::STORAGE | U::COPY_SRC);
         // The read-back goes through a staging buffer of at most PIECE results, piece by
         // piece, straight into the outcomes: host memory stays at the outcomes themselves,
         // not two more copies of every result (staging + a Vec<GpuResult>: 224 B/candidate).
         let staging =
-            mk("staging", (cap.min(PIECE) * std::mem::size_of::<GpuResult>()) as u64, U::MAP_READ | U::COPY_DST);
+            mk("staging", (cap.min(PIECE) * ResultLayout::for_nv(nv).bytes()) as u64, U::MAP_READ | U::COPY_DST);
         let chunk_buf = mk("chunks", chunk_capacity as u64 * CHUNK_STRIDE, U::UNIFORM | U::COPY_DST);
         let running = mk("running", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let running_read = mk("running read-back", 4, U::MAP_READ | U::COPY_DST);
@@ -412,6 +444,7 @@ impl GpuContext {
             running,
             running_read,
             capacity: cap,
+            nv,
             init_stride,
             init,
             _states: states,
@@ -457,7 +490,7 @@ impl GpuContext {
         let wg = self.workgroup();
         let chunk = self.split.chunk.clamp(wg, max_groups.saturating_mul(wg)) as usize;
         let nchunks = pop.len().div_ceil(chunk);
-        self.ensure_buffers(pop.len(), init_stride, nchunks);
+        self.ensure_buffers(pop.len(), n, init_stride, nchunks);
         // llvmpipe (lavapipe) counts the iterations of loops nested in a shader's outermost
         // loop against one limit of 65535 and silently breaks out when it is reached (seen,
         // before the per-vehicle loops were unrolled and the event code moved out of the
@@ -543,7 +576,8 @@ impl GpuContext {
                 )));
             }
         }
-        let size = std::mem::size_of::<GpuResult>() as u64;
+        let layout = ResultLayout::for_nv(n);
+        let size = layout.bytes() as u64;
         for start in (0..pop.len()).step_by(PIECE) {
             let bytes = (pop.len() - start).min(PIECE) as u64 * size;
             let mut enc = self.device.create_command_encoder(&Default::default());
@@ -554,9 +588,9 @@ impl GpuContext {
             self.wait()?;
             // Unmapped on every path: a staging buffer left mapped would fail the next batch.
             let converted = match slice.get_mapped_range() {
-                Ok(view) => bytemuck::cast_slice::<u8, GpuResult>(&view)
-                    .iter()
-                    .try_for_each(|r| outcome(&dy, r).map(|o| out.push(o))),
+                Ok(view) => bytemuck::cast_slice::<u8, u32>(&view)
+                    .chunks_exact(layout.words)
+                    .try_for_each(|r| outcome(&dy, &layout, r).map(|o| out.push(o))),
                 Err(e) => Err(Error::Gpu(format!("reading results back: {e}"))),
             };
             b.staging.unmap();
@@ -604,46 +638,38 @@ pub fn problem_uniform(pb: &Problem, dy: &Dynamics<f32>, budget: u32, init_strid
     p.budget = budget;
     p.init_stride = init_stride;
     for i in 0..dy.n {
-        p.speed[i] = dy.speed[i];
+        p.speed[i / 4][i % 4] = dy.speed[i];
         p.veh[i] = [dy.target[i][0], dy.target[i][1], dy.start_grid[i][0], dy.start_grid[i][1]];
         for j in 0..dy.n {
-            p.offs[4 * i + j] = [dy.start_offset[i][j][0], dy.start_offset[i][j][1], 0.0, 0.0];
+            p.offs[MAX_VEHICLES * i + j] = [dy.start_offset[i][j][0], dy.start_offset[i][j][1], 0.0, 0.0];
         }
     }
     p
 }
 
-fn outcome(dy: &Dynamics<f32>, r: &GpuResult) -> Result<Outcome> {
-    let status = Status::from_code(r.status).ok_or_else(|| {
+fn outcome(dy: &Dynamics<f32>, layout: &ResultLayout, r: &[u32]) -> Result<Outcome> {
+    let f = |k: usize| f32::from_bits(r[k]) as f64;
+    let (status, steps) = (r[0], r[1]);
+    let status = Status::from_code(status).ok_or_else(|| {
         Error::Gpu(format!(
-            "a candidate ended with status code {:#x} after {} steps: the passes ran out (internal error) c2={} c1={}",
-            r.status, r.steps, r.c2, r.c1
+            "a candidate ended with status code {status:#x} after {steps} steps: the passes ran out (internal error)"
         ))
     })?;
     let n = dy.n;
-    let mut o = Outcome {
-        status,
-        n,
-        arrival: [0.0; MAX_VEHICLES],
-        arrived: [false; MAX_VEHICLES],
-        miss: [0.0; MAX_VEHICLES],
-        min_separation: if n > 1 { r.min_sep as f64 } else { f64::INFINITY },
-        c1: r.c1 as f64,
-        c2: r.c2 as f64,
-        final_pos: [[0.0; 2]; MAX_VEHICLES],
-        path_length: [0.0; MAX_VEHICLES],
-        steps: r.steps as u64,
-        arrival_rate: [f64::NAN; MAX_VEHICLES],
-        cross_track: [f64::NAN; MAX_VEHICLES],
-        h_after_first_arrival: if r.h_set == 1.0 { r.h_after as f64 } else { f64::NAN },
-    };
+    let mut o = Outcome::new(n);
+    o.status = status;
+    o.steps = steps as u64;
+    o.min_separation = if n > 1 { f(3) } else { f64::INFINITY };
+    o.c1 = f(4);
+    o.c2 = f(5);
+    o.h_after_first_arrival = if f(7) == 1.0 { f(6) } else { f64::NAN };
     for i in 0..n {
-        o.arrival[i] = r.arrival[i] as f64;
-        o.arrived[i] = (r.arrived >> i) & 1 == 1;
-        o.miss[i] = r.miss[i] as f64;
-        o.path_length[i] = r.path[i] as f64;
-        let rel = [r.final_xy[i / 2][2 * (i % 2)], r.final_xy[i / 2][2 * (i % 2) + 1]];
-        o.final_pos[i] = [dy.starts[i][0] + rel[0] as f64, dy.starts[i][1] + rel[1] as f64];
+        o.arrival[i] = f(layout.arrival + i);
+        o.arrived[i] = (r[2] >> i) & 1 == 1;
+        o.miss[i] = f(layout.miss + i);
+        o.path_length[i] = f(layout.path + i);
+        let rel = [f(layout.final_xy + 2 * i), f(layout.final_xy + 2 * i + 1)];
+        o.final_pos[i] = [dy.starts[i][0] + rel[0], dy.starts[i][1] + rel[1]];
     }
     Ok(o)
 }

@@ -22,12 +22,7 @@ pub const EVENT_STEP: (usize, usize) = (2 * NS + 5, 2 * NS + 6 + 7 + 3 * MAX_VEH
 
 /// The stage kernel for n vehicles (expanded and validated by build.rs).
 pub fn stages_wgsl(n: usize) -> &'static str {
-    match n {
-        1 => include_str!(concat!(env!("OUT_DIR"), "/stages.nv1.wgsl")),
-        2 => include_str!(concat!(env!("OUT_DIR"), "/stages.nv2.wgsl")),
-        3 => include_str!(concat!(env!("OUT_DIR"), "/stages.nv3.wgsl")),
-        _ => include_str!(concat!(env!("OUT_DIR"), "/stages.nv4.wgsl")),
-    }
+    super::kernel_variant!("stages", n)
 }
 
 impl GpuContext {
