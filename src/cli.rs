@@ -40,8 +40,9 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Plan: genetic algorithm over (s, psi1, psi2), CG polish in f64, the answer chosen as
-    /// --select says; writes result.json, trajectories.csv/.geojson and plot.svg/.png.
+    /// Plan: each vehicle's value function by fast marching seeds a genetic algorithm over the
+    /// N − 1 costate shares and N headings, CG polish in f64, the answer chosen as --select
+    /// says; writes result.json, trajectories.csv/.geojson, plot.svg/.png and value-N.png.
     #[command(after_help = AFTER_HELP)]
     Plan(PlanArgs),
     /// Integrate given candidates and print one JSON object per candidate.
@@ -125,12 +126,35 @@ pub struct PlanArgs {
     /// and find basins; the polish runs at the scenario's dt). 1: the scenario's dt throughout.
     #[arg(long, default_value_t = 8, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
     pub ga_coarsen: u32,
+    /// The GA stops when its best cost has not improved for N generations (0: runs all
+    /// --generations).
+    #[arg(long, default_value_t = 4, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000))]
+    pub patience: u64,
+    /// Answer with the best found so far after S seconds of search (the GA stops at its next
+    /// generation, the screen and the polish at their next round); the summary and
+    /// result.json's `stopped` say so.
+    #[arg(long, value_name = "S", value_parser = positive_seconds)]
+    pub time_limit: Option<f64>,
+    /// Leave the value-function seeds out of the GA's first generation (the blind search,
+    /// for comparison).
+    #[arg(long)]
+    pub no_value_seeds: bool,
     /// CPU threads (default: all cores).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
     pub threads: Option<u64>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// A time limit: finite, positive, at most a day.
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 && v <= 86_400.0 {
+        Ok(v)
+    } else {
+        Err(format!("{s}: must be a number of seconds in (0, 86400]"))
+    }
 }
 
 #[derive(Args, Debug, Clone)]

@@ -257,8 +257,19 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         ga_coarsen: a.ga_coarsen,
         islands: a.islands as usize,
         screen: a.screen as usize,
+        patience: a.patience as usize,
+        deadline: a.time_limit.map(|s| t0 + std::time::Duration::from_secs_f64(s)),
     };
-    let result = optimize::plan(&pb, &mut ev, &opts, |p| match p {
+    // Each vehicle's value function (fast marching): its decoupled optimum seeds the GA.
+    let t_fmm = Instant::now();
+    let fields = noe::problem::value::fields(&pb);
+    let fmm_seconds = t_fmm.elapsed().as_secs_f64();
+    let seeds: Vec<Vec<f64>> = if a.no_value_seeds {
+        Vec::new()
+    } else {
+        noe::problem::value::decoupled_genes(&pb, &fields).into_iter().collect()
+    };
+    let result = optimize::plan(&pb, &mut ev, &opts, &seeds, |p| match p {
         Progress::Generation(g, _, best) => {
             bar.set_position(g as u64);
             bar.set_message(format!("best {best:.4}"));
@@ -272,13 +283,20 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             bar.set_position(k as u64);
         }
     })?;
-    // Alone paths: each vehicle on its own (one unknown, ψ), over the pair's grid.
+    // Alone paths: each vehicle on its own (one unknown, ψ), over the same grid, from the
+    // heading down its value function's gradient (a small GA beside it, as before).
     let mut alone = Vec::new();
     if pb.scenario.vehicles.len() > 1 {
         for i in 0..pb.scenario.vehicles.len() {
             let single = pb.alone(i)?;
             let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
-            let r = optimize::plan(&single, &mut ev, &o, |_| {})?;
+            let v = &pb.scenario.vehicles[i];
+            let seed: Vec<Vec<f64>> = if a.no_value_seeds {
+                Vec::new()
+            } else {
+                fields[i].heading(&pb.terrain, pb.model, v.start).map(|psi| vec![psi]).into_iter().collect()
+            };
+            let r = optimize::plan(&single, &mut ev, &o, &seed, |_| {})?;
             alone.push((single, r));
         }
     }
@@ -290,6 +308,9 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             pb: &pb,
             plan: &result,
             alone: &alone,
+            fields: &fields,
+            fmm_seconds,
+            value_seeded: !seeds.is_empty(),
             backend: ev.backend(),
             adapter: ev.adapter(),
             seed: a.seed,

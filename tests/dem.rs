@@ -592,8 +592,12 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
             ga_coarsen: 8,
             islands: 8,
             screen: 16,
+            patience: 4,
+            deadline: None,
         };
-        let r = plan(&pb, &mut ev, &opts, |_| {}).unwrap();
+        let seeds: Vec<Vec<f64>> =
+            noe::problem::value::decoupled_genes(&pb, &noe::problem::value::fields(&pb)).into_iter().collect();
+        let r = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();
         let o = &r.outcome;
         assert!(r.feasible, "{model:?}: {o:?}");
         assert!((o.arrival[1] - o.arrival[0] - 2.0).abs() <= 0.02, "{model:?}: {:?}", o.arrival);

@@ -197,3 +197,42 @@ fn a_terrain_larger_than_the_texture_limit_is_refused() {
     let err = g.evaluate(&pb, &random_population(&pb.geom, 4, 1)).unwrap_err().to_string();
     assert!(err.contains("texture") && err.contains("terrain.spacing"), "{err}");
 }
+
+/// One to eight vehicles over hills, both models: the GPU's NV-sized kernel variant against
+/// the CPU kernels at the same bounds as the two-vehicle cases above (the GPU is compared
+/// with CPU f32 where f32 itself reaches the f64 bound, as there).
+#[test]
+fn gpu_matches_cpu_for_one_to_eight_vehicles() {
+    let Some(mut g) = gpu() else { return };
+    let tol = Tol { arrival: 0.01, miss_abs: 0.1, miss_rel_path: 2e-5, sep: 0.1 };
+    for n in 1..=noe::scenario::MAX_VEHICLES {
+        for model in [Model::Simplified, Model::Ltp] {
+            let mut pb = from_text(&hills_with(n), Overrides { model: Some(model), ..Default::default() });
+            // 15 s of flight (the circle's diameter takes ~13 s) keeps lavapipe quick.
+            pb.settings.t_max = 15.0;
+            let pop = random_population(&pb.geom, 256, 31 + n as u64);
+            let gpu = g.evaluate(&pb, &pop).unwrap();
+            let c64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
+            let c32 = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
+            let f32_ok: Vec<bool> = c32.iter().zip(&c64).map(|(a, b)| differences(a, b, &tol).is_empty()).collect();
+            let keep = |v: &[Outcome]| -> Vec<Outcome> {
+                v.iter()
+                    .zip(&f32_ok)
+                    .map(|(o, ok)| {
+                        let mut o = *o;
+                        if !ok {
+                            o.min_separation = 0.0;
+                        }
+                        o
+                    })
+                    .collect()
+            };
+            let name = format!("n{n}-{model:?}");
+            let compared = compare(&format!("{name}-f32"), &pop, &keep(&gpu), &keep(&c32), &c64, &tol);
+            let same_status = gpu.iter().zip(&c32).filter(|(a, b)| a.status == b.status).count();
+            eprintln!("{name}: {compared} compared, {same_status}/256 same status");
+            assert!(compared >= 32, "{name}: only {compared} candidates kept 10 ft and a well-conditioned arrival");
+            assert!(same_status * 100 >= 256 * 97, "{name}: statuses differ on {} of 256", 256 - same_status);
+        }
+    }
+}

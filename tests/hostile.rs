@@ -428,6 +428,26 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
     ));
     let same = write(dp, "same.toml", &case1(&[("start = [500.0, 1700.0]", "start = [800.0, 1700.0]")]));
     cases.push(case("coincident starts", &["eval", &same, "--params", &csv], 1, &["are 0 apart"]));
+    // N vehicles: too many, requirements naming vehicles that do not exist, a fourth start on the first.
+    let eight = std::fs::read_to_string(common::scenario_path("crossing-eight")).unwrap();
+    let ninth = "[[vehicles]]\nname = \"X\"\nstart = [0.0, 0.0]\ntarget = [100.0, 1400.0]\nspeed = 100.0\n";
+    let nine = write(dp, "nine.toml", &format!("{eight}\n{ninth}"));
+    cases.push(case("nine vehicles", &["terrain", "info", &nine], 1, &["9 [[vehicles]] tables", "between 1 and 8"]));
+    let four = |edits: &[(&str, &str)]| common::variant("crossing-four", edits);
+    let gap5 = write(dp, "gap5.toml", &four(&[("[requirements]", "[requirements]\narrival_gaps = [[1, 5, 2.0]]")]));
+    cases.push(case(
+        "a gap naming vehicle 5 of 4",
+        &["terrain", "info", &gap5],
+        1,
+        &["requirements.arrival_gaps[0]` = 5", "names no vehicle", "vehicles 1 to 4"],
+    ));
+    let self_gap = write(dp, "gapself.toml", &four(&[("[requirements]", "[requirements]\narrival_gaps = [[2, 2, 2.0]]")]));
+    cases.push(case("a gap between a vehicle and itself", &["terrain", "info", &self_gap], 1, &["vehicle 2 and itself"]));
+    let order0 = write(dp, "order0.toml", &four(&[("[requirements]", "[requirements]\nno_later_than = [[1, 0]]")]));
+    cases.push(case("an order naming vehicle 0", &["terrain", "info", &order0], 1, &["no_later_than[0]` = 0", "names no vehicle"]));
+    // Vehicle 4 starts on vehicle 1.
+    let third = write(dp, "third.toml", &four(&[("start = [-0.0, -1500.0]", "start = [1500.0, 0.0]")]));
+    cases.push(case("a fourth start on the first", &["terrain", "info", &third], 1, &["are 0 apart"]));
     let short = write(dp, "short.toml", &case1(&[("t_max = 60.0", "t_max = 5.0")]));
     cases.push(case(
         "an alone path that cannot arrive, before any search",

@@ -467,20 +467,22 @@ fn leaving_the_grid_is_reported() {
 
 /// The lane-interleaved CPU kernel (the batch path) gives the scalar kernel's results bit for
 /// bit, in both precisions, on case 1 (arrivals, close passes, collisions), LTP over hills
-/// (terrain, leaving the grid), the paper form (singular candidates), and one, three and four
-/// vehicles (the kernel is compiled once per vehicle count).
+/// (terrain, leaving the grid), the paper form (singular candidates), and one to eight
+/// vehicles over hills in both models (the kernel is compiled once per vehicle count for
+/// N ≤ 8 in f32 and N ≤ 4 in f64; the rest take the run-time-shape kernel).
 #[test]
 fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
-    let three = format!("{HILLS_LTP}[[vehicles]]\nstart = [1100.0, 1700.0]\ntarget = [600.0, 300.0]\nspeed = 85.0\n");
-    let four = format!("{three}[[vehicles]]\nstart = [300.0, 1600.0]\ntarget = [1200.0, 500.0]\nspeed = 95.0\n");
-    let cases = [
+    let mut cases = vec![
         common::load("collision-avoidance", Default::default()),
         hills(),
         common::load("collision-avoidance", Overrides { form: Some(noe::scenario::Form::Paper), ..Default::default() }),
         from_text(ONE_FLAT, Overrides::default()),
-        from_text(&three, Overrides::default()),
-        from_text(&four, Overrides::default()),
     ];
+    for n in 1..=noe::constants::MAX_VEHICLES {
+        for model in [Model::Simplified, Model::Ltp] {
+            cases.push(from_text(&common::hills_with(n), Overrides { model: Some(model), ..Default::default() }));
+        }
+    }
     for pb in &cases {
         // 203 candidates: not a multiple of the lane count, so lanes run empty at the end.
         let pop = noe::problem::population::random_population(&pb.geom, 203, 11);

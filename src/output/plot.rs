@@ -253,3 +253,129 @@ fn write_png(path: &Path, svg: &str) -> Result<()> {
     let png = pix.encode_png().map_err(|e| Error::Terrain(format!("plot: {e}")))?;
     crate::files::write_atomic(path, &png)
 }
+
+/// A vehicle's value function as a map (value-N.png): the cost-to-go T tinted over the
+/// relief with iso-T contours, the path of steepest descent of T from the start (white,
+/// dotted: what the seed heading follows), the vehicle's alone and coordinated paths, its
+/// start and target; north up. It shows why a route goes where it goes: it crosses the
+/// contours where they lie far apart (cheap ground) and bends around bunched ones.
+pub fn write_value_plot(
+    path: &Path,
+    pb: &Problem,
+    field: &crate::problem::value::ValueField,
+    vehicle: usize,
+    paths: &[Path2],
+) -> Result<()> {
+    let sc = &pb.scenario;
+    let v = &sc.vehicles[vehicle];
+    let t_start = field.at(v.start[0], v.start[1]);
+    // Region: the vehicle's start, target and paths with a margin, inside the grid.
+    let (mut x0, mut x1, mut y0, mut y1) = (v.start[0].min(v.target[0]), v.start[0].max(v.target[0]), v.start[1].min(v.target[1]), v.start[1].max(v.target[1]));
+    for p in paths.iter().filter(|p| p.vehicle == vehicle) {
+        for q in &p.points {
+            (x0, x1, y0, y1) = (x0.min(q.x), x1.max(q.x), y0.min(q.y), y1.max(q.y));
+        }
+    }
+    let pad = 0.25 * (x1 - x0).max(y1 - y0).max(1.0);
+    let gx1 = field.x0 + (field.nx - 1) as f64 * field.dx;
+    let gy1 = field.y0 + (field.ny - 1) as f64 * field.dy;
+    let (x0, x1, y0, y1) = ((x0 - pad).max(field.x0), (x1 + pad).min(gx1), (y0 - pad).max(field.y0), (y1 + pad).min(gy1));
+    let scale = (700.0 / (y1 - y0)).min(760.0 / (x1 - x0));
+    let (w, h) = (((y1 - y0) * scale).round().max(16.0), ((x1 - x0) * scale).round().max(16.0));
+    let (ml, mt, mr, mb) = (20.0, 46.0, 20.0, 20.0);
+    let sx = |y: f64| ml + (y - y0) * scale;
+    let sy = |x: f64| mt + (x1 - x) * scale;
+    let unit = sc.unit_m();
+    let t = &pb.terrain;
+    let height = |e: f64, n: f64| t.height(n, e).map(|z| z * unit);
+    let relief_field = super::render::Field { bounds: [y0, x0, y1, x1], metres: (unit, unit), height: &height, sea: t.frame.is_some() };
+    let (rw, rh) = (w as usize, h as usize);
+    let mut relief = super::render::relief(&relief_field, rw, rh)?;
+    // Tint: T relative to T(start), light (cheap to go) to dark blue (dear); contours of T
+    // at a nice interval (~10 over [0, T(start)]).
+    let top = if t_start.is_finite() && t_start > 0.0 { 1.5 * t_start } else { field.t.iter().copied().filter(|v| v.is_finite()).fold(1.0, f64::max) };
+    let ci = super::render::nice(top / 15.0);
+    let tv: Vec<f64> = (0..rw * rh)
+        .map(|k| {
+            let (i, j) = (k % rw, k / rw);
+            let y = y0 + (i as f64 + 0.5) / rw as f64 * (y1 - y0);
+            let x = x1 - (j as f64 + 0.5) / rh as f64 * (x1 - x0);
+            field.at(x, y)
+        })
+        .collect();
+    let band = |v: f64| if v.is_finite() { (v / ci).floor() as i64 } else { i64::MAX };
+    for j in 0..rh {
+        for i in 0..rw {
+            let k = j * rw + i;
+            let u = (tv[k] / top).clamp(0.0, 1.0);
+            let tint = [255.0 - 200.0 * u, 250.0 - 160.0 * u, 200.0 + 30.0 * u];
+            let edge = (i + 1 < rw && band(tv[k]) != band(tv[k + 1])) || (j + 1 < rh && band(tv[k]) != band(tv[k + rw]));
+            let px = &mut relief.rgba[4 * k..4 * k + 3];
+            for c in 0..3 {
+                let base = px[c] as f64;
+                let mixed = 0.45 * base + 0.55 * tint[c] * (base / 255.0 * 0.6 + 0.4);
+                px[c] = if edge { (mixed * 0.35) as u8 } else { mixed.clamp(0.0, 255.0) as u8 };
+            }
+        }
+    }
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{:.0}" font-family="sans-serif" font-size="13">"#,
+        w + ml + mr,
+        h + mt + mb
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    {
+        use base64::Engine as _;
+        let png = relief.png()?;
+        let _ = writeln!(
+            s,
+            r#"<image x="{ml}" y="{mt}" width="{w:.1}" height="{h:.1}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
+            base64::engine::general_purpose::STANDARD.encode(png)
+        );
+    }
+    let colour = COLOURS[vehicle % COLOURS.len()];
+    let line = |pts: &[[f64; 2]], stroke: &str, width: f64, dash: &str| -> String {
+        let d: Vec<String> = pts.iter().map(|q| format!("{:.1},{:.1}", sx(q[1]), sy(q[0]))).collect();
+        format!(r#"<polyline points="{}" fill="none" stroke="{stroke}" stroke-width="{width}"{dash}/>"#, d.join(" "))
+    };
+    let descent = field.descent(v.start);
+    let _ = writeln!(s, "{}", line(&descent, "white", 2.5, r#" stroke-dasharray="2,3""#));
+    for p in paths.iter().filter(|p| p.vehicle == vehicle) {
+        let pts: Vec<[f64; 2]> = p.points.iter().map(|q| [q.x, q.y]).collect();
+        let dash = if p.alone { "" } else { r#" stroke-dasharray="7,4""# };
+        let _ = writeln!(s, "{}", line(&pts, "white", 4.0, ""));
+        let _ = writeln!(s, "{}", line(&pts, colour, 2.0, dash));
+    }
+    let _ = writeln!(
+        s,
+        r#"<circle cx="{:.1}" cy="{:.1}" r="6" fill="white" stroke="{colour}" stroke-width="2.5"/>"#,
+        sx(v.start[1]),
+        sy(v.start[0])
+    );
+    let (tx, ty) = (sx(v.target[1]), sy(v.target[0]));
+    let _ = writeln!(
+        s,
+        r#"<path d="M{:.1},{:.1} l12,12 M{:.1},{:.1} l-12,12" stroke="{colour}" stroke-width="3"/>"#,
+        tx - 6.0,
+        ty - 6.0,
+        tx + 6.0,
+        ty - 6.0
+    );
+    let title = format!(
+        "{}: cost-to-go T to its target (fast marching), T(start) = {:.2}; contours every {}; dotted: steepest descent of T; solid: alone; dashed: coordinated",
+        esc(&v.name),
+        t_start,
+        ci
+    );
+    let _ = writeln!(s, r#"<text x="{ml}" y="18" font-size="12">{}</text>"#, &title[..title.len().min(200)]);
+    let _ = writeln!(
+        s,
+        r##"<text x="{ml}" y="36" font-size="11" fill="#444">light: cheap to go from, dark: dear · north up · {} {}</text>"##,
+        sc.name,
+        pb.model.name()
+    );
+    let _ = writeln!(s, "</svg>");
+    write_png(path, &s)
+}

@@ -71,6 +71,7 @@ pub fn write_geojson(path: &Path, pb: &Problem, paths: &[Path2]) -> Result<()> {
                 "type": "Feature",
                 "properties": {
                     "vehicle": p.vehicle + 1,
+                    "name": pb.scenario.vehicles[p.vehicle].name,
                     "kind": if p.alone { "alone" } else { "coordinated" },
                     "arrival_s": p.arrival,
                     "units": if frame.is_some() { "m" } else { pb.scenario.units.as_str() },
@@ -116,6 +117,28 @@ fn finite(x: f64) -> serde_json::Value {
     }
 }
 
+/// A candidate's parameters as JSON: every vehicle's share and heading (radians), and for
+/// one or two vehicles also the paper's names (s, psi1, psi2, lambda_x1).
+pub fn params_json(pb: &Problem, p: &Params) -> serde_json::Value {
+    let n = p.n;
+    let mut v = json!({
+        "shares": p.all_shares(),
+        "psi": &p.psi[..n],
+    });
+    if n <= 2 {
+        v["s"] = json!(p.s());
+        v["psi1"] = json!(p.psi[0]);
+        v["psi2"] = if n > 1 { json!(p.psi[1]) } else { serde_json::Value::Null };
+        v["lambda_x1"] = json!(pb.geom.lambda_x1(p));
+    }
+    v
+}
+
+/// The Hamiltonian of the vehicles still flying after each arrival (n − 1 values).
+fn h_after_json(o: &Outcome) -> Vec<serde_json::Value> {
+    o.h_after[..o.n.saturating_sub(1)].iter().map(|&h| finite(h)).collect()
+}
+
 /// One candidate's outcome as JSON (`noe eval`'s line).
 pub fn outcome_json(
     pb: &Problem,
@@ -127,12 +150,8 @@ pub fn outcome_json(
 ) -> serde_json::Value {
     let n = o.n;
     json!({
-        "params": {
-            "s": p.s(),
-            "psi1": p.psi[0],
-            "psi2": if n > 1 { json!(p.psi[1]) } else { serde_json::Value::Null },
-            "lambda_x1": pb.geom.lambda_x1(p),
-        },
+        "params": params_json(pb, p),
+        "h_after_arrivals": h_after_json(o),
         "status": o.status.name(),
         "arrival_s": &o.arrival[..n],
         "arrived": &o.arrived[..n],
@@ -154,7 +173,21 @@ pub fn outcome_json(
 }
 
 /// The files `noe plan` writes into its --out directory.
-pub const PLAN_FILES: &[&str] = &["result.json", "trajectories.csv", "trajectories.geojson", "plot.svg", "plot.png"];
+pub const PLAN_FILES: &[&str] = &[
+    "result.json",
+    "trajectories.csv",
+    "trajectories.geojson",
+    "plot.svg",
+    "plot.png",
+    "value-1.png",
+    "value-2.png",
+    "value-3.png",
+    "value-4.png",
+    "value-5.png",
+    "value-6.png",
+    "value-7.png",
+    "value-8.png",
+];
 
 /// What a plan's outputs are made from.
 pub struct PlanReport<'a> {
@@ -162,6 +195,11 @@ pub struct PlanReport<'a> {
     pub plan: &'a Plan,
     /// Each vehicle alone: its problem and plan.
     pub alone: &'a [(Problem, Plan)],
+    /// Each vehicle's value function, and the seconds fast marching took for all.
+    pub fields: &'a [crate::problem::value::ValueField],
+    pub fmm_seconds: f64,
+    /// Whether the GA started from the value functions' seed.
+    pub value_seeded: bool,
     pub backend: &'a str,
     pub adapter: String,
     pub seed: u64,
@@ -206,14 +244,27 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
     }
     legend.push(if result.feasible { "feasible".into() } else { "NOT feasible".into() });
     super::plot::write_plot(&set.path("plot.svg"), pb, &paths, &legend)?;
+    for (i, f) in r.fields.iter().enumerate() {
+        super::plot::write_value_plot(&set.path(&format!("value-{}.png", i + 1)), pb, f, i, &paths)?;
+    }
+    let miss_ok = pb.scenario.requirements.miss;
+    // An alone path counts as arrived only when it reached its target (miss within the
+    // requirement); else it has no arrival time.
+    let alone_arrived = |a: &Plan| a.outcome.arrived[0] && a.outcome.miss[0] <= miss_ok;
     let vehicles: Vec<serde_json::Value> = (0..n)
         .map(|i| {
+            let v = &pb.scenario.vehicles[i];
+            let alone = r.alone.get(i).map(|(_, a)| a);
             json!({
                 "name": names[i],
                 "arrival_s": o.arrival[i],
                 "miss": o.miss[i],
                 "arrived": o.arrived[i],
-                "alone_arrival_s": r.alone.get(i).map(|(_, a)| a.outcome.arrival[0]),
+                "alone_arrived": alone.map(alone_arrived),
+                "alone_arrival_s": alone.filter(|a| alone_arrived(a)).map(|a| a.outcome.arrival[0]),
+                "alone_miss": alone.map(|a| a.outcome.miss[0]),
+                "alone_c1": alone.map(|a| a.outcome.c1),
+                "value_at_start": r.fields.get(i).map(|f| finite(f.at(v.start[0], v.start[1]))),
                 "path_length": o.path_length[i],
             })
         })
@@ -225,12 +276,9 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "backend": r.backend,
         "adapter": r.adapter,
         "seed": r.seed,
-        "params": {
-            "s": result.params.s(),
-            "psi1": result.params.psi[0],
-            "psi2": if n > 1 { json!(result.params.psi[1]) } else { serde_json::Value::Null },
-            "lambda_x1": pb.geom.lambda_x1(&result.params),
-        },
+        "params": params_json(pb, &result.params),
+        "requirements": &pb.scenario.requirements,
+        "h_after_arrivals": h_after_json(o),
         "cost": {
             "K": pb.scenario.cost.k,
             "W": pb.scenario.cost.w,
@@ -248,6 +296,9 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "status": o.status.name(),
         "select": r.select,
         "evaluations": result.evaluations,
+        "value_seeded": r.value_seeded,
+        "fast_marching_seconds": r.fmm_seconds,
+        "stopped": &result.stopped,
         "seconds": r.seconds,
         "feasible": result.feasible,
     });
@@ -255,8 +306,15 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
     let mut s = String::new();
     let _ = writeln!(s, "{:<12} {:>10} {:>10} {:>12}", "vehicle", "arrival s", "miss", "alone s");
     for i in 0..n {
-        let al = r.alone.get(i).map(|(_, a)| format!("{:.2}", a.outcome.arrival[0])).unwrap_or_else(|| "-".into());
+        let al = match r.alone.get(i) {
+            Some((_, a)) if alone_arrived(a) => format!("{:.2}", a.outcome.arrival[0]),
+            Some((_, a)) => format!("miss {:.0}", a.outcome.miss[0]),
+            None => "-".into(),
+        };
         let _ = writeln!(s, "{:<12} {:>10.3} {:>10.3} {:>12}", names[i], o.arrival[i], o.miss[i], al);
+    }
+    for why in &result.stopped {
+        let _ = writeln!(s, "note: {why}");
     }
     if n > 1 {
         let _ = writeln!(

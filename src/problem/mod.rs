@@ -4,6 +4,7 @@
 pub mod density;
 pub mod params;
 pub mod population;
+pub mod value;
 
 use std::path::Path;
 use std::sync::Arc;

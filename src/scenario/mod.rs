@@ -434,6 +434,22 @@ impl Scenario {
                 return Err(c.msg(format!("{key}: a gap between vehicle {} and itself", g.first + 1)));
             }
         }
+        // The hitting set has dimension n − 1 (PROBLEM.md §10); each gap is one more equation.
+        if gaps.len() >= nveh.max(1) {
+            return Err(c.msg(format!(
+                "requirements.arrival_gaps: {} gaps for {nveh} vehicles; at most {} can hold at once (each gap is an equation on the {}-dimensional set of hitting extremals); drop the redundant ones",
+                gaps.len(),
+                nveh.saturating_sub(1),
+                nveh.saturating_sub(1)
+            )));
+        }
+        // The search holds each order as a bit of a 32-bit mask.
+        if orders.len() > 32 {
+            return Err(c.msg(format!(
+                "requirements.no_later_than: {} orders; at most 32 are supported (drop duplicates and those implied by others)",
+                orders.len()
+            )));
+        }
         for (k, o) in orders.iter().enumerate() {
             if o.early == o.late {
                 return Err(c.msg(format!("requirements.no_later_than[{k}]: vehicle {} and itself", o.early + 1)));

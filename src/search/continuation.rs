@@ -21,14 +21,19 @@ pub const W_START: f64 = 1000.0;
 /// wide: solve there (the same GA and polish), then raise W geometrically, shooting onto the
 /// targets from the previous answer at every step (the step grows after a success, halves
 /// after a failure), and polish at the scenario's W.
-pub fn continue_in_w(pb: &Problem, ev: &mut Evaluator, opts: &Options) -> Result<Option<(Params, Outcome, u64)>> {
+pub fn continue_in_w(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    seeds: &[Vec<f64>],
+) -> Result<Option<(Params, Outcome, u64)>> {
     let w_final = pb.scenario.cost.w;
     if pb.scenario.vehicles.len() < 2 || w_final <= W_START {
         return Ok(None);
     }
     let at_w = |w: f64| pb.with_w(w);
     let weak = at_w(W_START);
-    let start = plan(&weak, ev, &Options { polish: opts.polish.min(4), ..*opts }, |_| {})?;
+    let start = plan(&weak, ev, &Options { polish: opts.polish.min(4), ..*opts }, seeds, |_| {})?;
     let mut evaluations = start.evaluations;
     if !start.feasible {
         return Ok(None);
@@ -51,6 +56,6 @@ pub fn continue_in_w(pb: &Problem, ev: &mut Evaluator, opts: &Options) -> Result
             step *= 0.5;
         }
     }
-    let r = polish(pb, &p, opts.select, ROUNDS);
+    let r = polish(pb, &p, opts.select, ROUNDS, opts.deadline);
     Ok(feasible(pb, &r.outcome).then_some((r.params, r.outcome, evaluations + r.evaluations)))
 }

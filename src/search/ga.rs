@@ -19,13 +19,23 @@ pub struct Islands {
     pub ranked: Vec<Vec<(f64, Vec<f64>)>>,
     pub evaluations: u64,
     pub history: Vec<f64>,
+    /// Why the GA stopped before its last generation, if it did.
+    pub stopped: Option<String>,
 }
 
-/// Runs the GA on `coarse` (the problem at the GA's step); deterministic for a seed.
+/// Heading spread (radians) and relative share spread of the perturbed copies of a seed.
+const SEED_SPREAD_PSI: f64 = 0.15;
+const SEED_SPREAD_SHARE: f64 = 0.2;
+
+/// Runs the GA on `coarse` (the problem at the GA's step); deterministic for a seed. The
+/// first island starts from `seeds` (the value functions' candidates), each once as given
+/// and then in perturbed copies filling half the island; the other islands start at random,
+/// so that basins the seeds miss are still searched.
 pub fn evolve(
     coarse: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
+    seeds: &[Vec<f64>],
     progress: &mut impl FnMut(Progress),
 ) -> Result<Islands> {
     let pb = coarse;
@@ -36,6 +46,7 @@ pub fn evolve(
     let mut pop: Vec<Vec<f64>> = (0..size).map(|_| random_genes(n, &mut rng)).collect();
     let mut evaluations = 0u64;
     let mut history = Vec::new();
+    let mut stopped = None;
     // Islands: the population is split into groups that evolve apart (selection and
     // crossover within a group, no migration), so each group settles in its own basin and a
     // minority basin holding the optimum is not swept away by a larger one (case 1 has two,
@@ -44,6 +55,22 @@ pub fn evolve(
     // Island i holds candidates ⌈i·size/islands⌉ .. ⌈(i+1)·size/islands⌉.
     let start = |i: usize| (i * size).div_ceil(islands);
     let bounds: Vec<(usize, usize)> = (0..islands).map(|i| (start(i), start(i + 1))).collect();
+    let seeds: Vec<&Vec<f64>> = seeds.iter().filter(|g| g.len() == dims).collect();
+    if !seeds.is_empty() {
+        let (lo, hi) = bounds[0];
+        let copies = ((hi - lo) / 2).max(seeds.len());
+        for k in 0..copies.min(hi - lo) {
+            let mut g = seeds[k % seeds.len()].clone();
+            if k >= seeds.len() {
+                for (j, v) in g.iter_mut().enumerate() {
+                    let z: f64 = rng.gen_range(-1.0..1.0) + rng.gen_range(-1.0..1.0);
+                    *v += if j + 1 < n { *v * SEED_SPREAD_SHARE * z } else { SEED_SPREAD_PSI * z };
+                }
+            }
+            onto_box(&mut g);
+            pop[lo + k] = g;
+        }
+    }
     // Each island's members, scored and sorted best first.
     let mut ranked: Vec<Vec<(f64, Vec<f64>)>> = Vec::new();
     for gen in 0..opts.generations.max(1) {
@@ -63,6 +90,18 @@ pub fn evolve(
         history.push(best);
         progress(Progress::Generation(gen + 1, opts.generations, best));
         if gen + 1 == opts.generations {
+            break;
+        }
+        // Stagnation: the best has not moved (relative 1e-9) for `patience` generations.
+        if opts.patience > 0 && history.len() > opts.patience {
+            let before = history[history.len() - 1 - opts.patience];
+            if !(best < before - 1e-9 * before.abs().max(1.0)) {
+                stopped = Some(format!("GA stopped after {} generations: no gain in the last {}", gen + 1, opts.patience));
+                break;
+            }
+        }
+        if opts.deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            stopped = Some(format!("GA stopped by --time-limit after {} generations", gen + 1));
             break;
         }
         // Next generation, island by island: elites, then tournament selection, blend
@@ -101,7 +140,7 @@ pub fn evolve(
         }
         pop = next;
     }
-    Ok(Islands { ranked, evaluations, history })
+    Ok(Islands { ranked, evaluations, history, stopped })
 }
 
 /// Random genes over the box: shares uniform on the simplex, headings uniform on the circle.

@@ -40,6 +40,17 @@ pub struct Options {
     pub islands: usize,
     /// GA candidates shot onto the hitting manifold to choose the `polish` seeds from.
     pub screen: usize,
+    /// Generations without a gain in the best cost after which the GA stops (0: never).
+    pub patience: usize,
+    /// When the search answers with the best found so far (`--time-limit`): the GA stops
+    /// at the next generation, the screen and the polish at their next round.
+    pub deadline: Option<std::time::Instant>,
+}
+
+impl Options {
+    fn past_deadline(&self) -> bool {
+        self.deadline.is_some_and(|d| std::time::Instant::now() >= d)
+    }
 }
 
 /// Where the work stands, for a progress bar.
@@ -57,23 +68,31 @@ pub struct Plan {
     pub evaluations: u64,
     /// Best shooting cost after each generation.
     pub history: Vec<f64>,
+    /// Where the search stopped short of its full budget, and why.
+    pub stopped: Vec<String>,
 }
 
-/// Runs the GA and the polish; deterministic for a seed on a backend.
+/// Runs the GA (its first island started from `seeds`, genes such as
+/// [`crate::problem::value::decoupled_genes`]) and the polish; deterministic for a seed on a
+/// backend.
 pub fn plan(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
+    seeds: &[Vec<f64>],
     mut progress: impl FnMut(Progress) + Send,
 ) -> Result<Plan> {
     let mut coarse = pb.clone();
     coarse.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
-    let ga::Islands { ranked, mut evaluations, history } = ga::evolve(&coarse, ev, opts, &mut progress)?;
+    let ga::Islands { ranked, mut evaluations, history, stopped } = ga::evolve(&coarse, ev, opts, seeds, &mut progress)?;
+    let mut stopped: Vec<String> = stopped.into_iter().collect();
+    // The seeds themselves are screened first, whatever the GA made of them.
+    let seeds_in: Vec<Vec<f64>> = seeds.iter().filter(|g| g.len() == 2 * pb.scenario.vehicles.len() - 1).cloned().collect();
     // Screening: up to `screen` distinct candidates (each island's best, then the next best of
     // the islands in turn, none within 0.05 of another) are shot onto the hitting manifold at
     // the GA's dt and ranked by the selected cost there, the measure the answer is chosen by;
     // near the hitting set the GA's ranking still mixes misses with cost.
-    let mut picked: Vec<Vec<f64>> = Vec::new();
+    let mut picked: Vec<Vec<f64>> = seeds_in;
     let mut cursor = vec![0usize; ranked.len()];
     let want = opts.screen.max(opts.polish).max(1);
     while picked.len() < want && cursor.iter().zip(&ranked).any(|(&c, r)| c < r.len()) {
@@ -91,7 +110,10 @@ pub fn plan(
             }
         }
     }
-    let screened: Vec<(Option<(f64, Vec<f64>)>, u64)> = {
+    let screened: Vec<(Option<(f64, Vec<f64>)>, u64)> = if opts.past_deadline() {
+        stopped.push("screen skipped by --time-limit".into());
+        Vec::new()
+    } else {
         use rayon::prelude::*;
         picked.par_iter().map(|g| screen(&coarse, g, opts.select)).collect()
     };
@@ -102,30 +124,34 @@ pub fn plan(
     }
     on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
     // The polished: the best distinct shot points, then (when shots failed) the GA's picks.
-    let mut seeds: Vec<Vec<f64>> = Vec::new();
+    let mut starts: Vec<Vec<f64>> = Vec::new();
+    // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
+    // two vehicles, fewer seeds are polished (16/n, at least 2).
+    let n = pb.scenario.vehicles.len();
+    let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
     for g in on_manifold.iter().map(|(_, g)| g).chain(picked.iter()) {
-        if seeds.len() == opts.polish.max(1) {
+        if starts.len() == polish_seeds {
             break;
         }
-        if seeds.iter().all(|s| distance(s, g) > 0.05) {
-            seeds.push(g.clone());
+        if starts.iter().all(|s| distance(s, g) > 0.05) {
+            starts.push(g.clone());
         }
     }
     // Each seed is shot and polished independently, in parallel; the results are taken in
     // seed order, so the answer does not depend on the thread count.
     // Progress is reported as each polish finishes (from whichever thread ran it).
-    progress(Progress::Polish(0, seeds.len()));
+    progress(Progress::Polish(0, starts.len()));
     let polished: Vec<(Params, Outcome, u64)> = {
         use rayon::prelude::*;
         let done = std::sync::Mutex::new((0usize, &mut progress));
-        seeds
+        starts
             .par_iter()
             .map(|g| {
-                let r = polish(pb, &from_genes(g), opts.select, ROUNDS);
+                let r = polish(pb, &from_genes(g), opts.select, ROUNDS, opts.deadline);
                 let mut d = done.lock().unwrap_or_else(|e| e.into_inner());
                 d.0 += 1;
                 let k = d.0;
-                (d.1)(Progress::Polish(k, seeds.len()));
+                (d.1)(Progress::Polish(k, starts.len()));
                 (r.params, r.outcome, r.evaluations)
             })
             .collect()
@@ -139,11 +165,14 @@ pub fn plan(
         }
     }
     let (_, mut params, mut outcome) = best.expect("at least one candidate");
-    if !feasible(pb, &outcome) {
-        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, opts)? {
+    if opts.past_deadline() {
+        stopped.push("the polish was cut short by --time-limit: the answer is the best found so far".into());
+    }
+    if !feasible(pb, &outcome) && !opts.past_deadline() {
+        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, opts, seeds)? {
             (params, outcome) = (p, o);
             evaluations += e;
         }
     }
-    Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history })
+    Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history, stopped })
 }

@@ -47,6 +47,10 @@ pub const ROUNDS: usize = 40;
 /// straightens, each round gaining ~25 % of the rest) the rounds would otherwise run to
 /// `ROUNDS`; 1500 is ~5× what a converging polish takes (case 1 J: ~850).
 const EVAL_BUDGET: u64 = 1500;
+/// Evaluations after which a polish stops even inside a round: a round on a hitting set of
+/// many dimensions (eight vehicles: seven) takes thousands of evaluations, a round on one of
+/// one dimension (two vehicles) well under a hundred.
+const HARD_BUDGET: u64 = 4 * EVAL_BUDGET;
 
 /// The chart of the hitting manifold at a point: x(z) = base + basis·z, corrected back onto
 /// the manifold by chord steps with the Jacobian taken at base (each one evaluation; the
@@ -122,6 +126,8 @@ struct OnManifold<'a> {
     active: Active,
     chart: Chart,
     evals: &'a Cell<u64>,
+    /// The evaluations this round may take ([`HARD_BUDGET`] less those already spent).
+    limit: u64,
     best: &'a RefCell<Option<(f64, Hit)>>,
 }
 
@@ -132,6 +138,11 @@ impl CostFunction for OnManifold<'_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, z: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
+        if self.evals.get() > self.limit {
+            // Ends the CG run (an error is taken as "no further descent"); the best point
+            // seen is kept.
+            return Err(argmin::core::Error::msg("the polish's evaluation budget is spent"));
+        }
         let mut evals = 0;
         let hit = self.chart.hit(self.pb, z, self.active, &mut evals);
         self.evals.set(self.evals.get() + evals);
@@ -181,13 +192,20 @@ pub struct Polished {
 
 /// Shoots a candidate onto the hitting manifold and minimises the selected cost along it
 /// (see the module comment), taking at most `rounds` rounds (each: a chart, one CG cycle).
-pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polished {
+/// A `deadline` ends it between rounds with the best point so far.
+pub fn polish(
+    pb: &Problem,
+    p: &Params,
+    select: Select,
+    rounds: usize,
+    deadline: Option<std::time::Instant>,
+) -> Polished {
     let mut evals = 0u64;
     let mut active = Active::default();
     let unpolished = |evals| Polished { params: *p, outcome: evaluate_f64(pb, p), evaluations: evals + 1 };
     let Some(mut at) = shoot_to(pb, &genes(p), active, 30, &mut evals) else { return unpolished(evals) };
     for _round in 0..rounds {
-        if evals > EVAL_BUDGET {
+        if evals > EVAL_BUDGET || deadline.is_some_and(|d| std::time::Instant::now() >= d) {
             break;
         }
         // A broken inequality becomes an equation; shoot onto the smaller manifold.
@@ -199,6 +217,7 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polish
             continue;
         }
         let Some(mut chart) = Chart::at(pb, &at.x, active, &mut evals) else { break };
+        let limit = HARD_BUDGET.saturating_sub(evals);
         let counted = Cell::new(0);
         let best = RefCell::new(None);
         let f0 = selected_cost(&at.outcome, select);
@@ -206,7 +225,7 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polish
         // line search starts from a step of 1, and a first trial far off the manifold costs
         // a failed shot.
         let slope = {
-            let problem = OnManifold { pb, select, active, chart: chart.clone(), evals: &counted, best: &best };
+            let problem = OnManifold { pb, select, active, chart: chart.clone(), evals: &counted, limit, best: &best };
             problem.gradient(&vec![0.0; chart.dims()]).map(|g| g.iter().map(|v| v * v).sum::<f64>().sqrt())
         };
         let slope = slope.unwrap_or(0.0);
@@ -217,7 +236,7 @@ pub fn polish(pb: &Problem, p: &Params, select: Select, rounds: usize) -> Polish
         }
         chart.basis *= (TRUST / slope).sqrt();
         let dims = chart.dims();
-        let problem = OnManifold { pb, select, active, chart, evals: &counted, best: &best };
+        let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
         // One cycle of Polak–Ribière+ (`dims` iterations, then the chart is re-taken, which
         // restarts it: on a curve this is steepest descent with a Wolfe line search, which
         // with a fresh tangent each step is all 1-D needs).

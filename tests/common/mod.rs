@@ -85,3 +85,24 @@ pub fn gpu() -> Option<noe::backend::gpu::GpuContext> {
         }
     }
 }
+
+/// `HILLS_LTP`'s terrain and cost with `n` vehicles (1 ≤ n ≤ 8) that exchange sides of a
+/// 600 ft circle around the hills (every straight path crosses near the middle), speeds
+/// 80–101 ft/s so that arrivals differ.
+pub fn hills_with(n: usize) -> String {
+    let head = HILLS_LTP.split("[[vehicles]]").next().unwrap();
+    let mut s = head.to_string();
+    for i in 0..n {
+        let a = std::f64::consts::TAU * i as f64 / n.max(1) as f64 + 0.3;
+        let (c, sn) = (a.cos(), a.sin());
+        s += &format!(
+            "[[vehicles]]\nstart = [{:.1}, {:.1}]\ntarget = [{:.1}, {:.1}]\nspeed = {:.1}\n",
+            800.0 + 600.0 * c,
+            1000.0 + 600.0 * sn,
+            800.0 - 600.0 * c,
+            1000.0 - 600.0 * sn,
+            80.0 + 3.0 * i as f64
+        );
+    }
+    s
+}

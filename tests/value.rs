@@ -1,0 +1,95 @@
+//! The fast-marching value function (PROBLEM.md §11) against closed forms: a uniform cost
+//! gives the Euclidean distance; a radial cost with a closed-form T; the convergence order
+//! under grid refinement; the seed heading down −∇T.
+
+mod common;
+
+use noe::problem::value::{fast_march, ValueField};
+
+/// Max |T − exact| over nodes at least `r_min` from the source, on an n × n grid of
+/// spacing h over [0, L]², for slowness f(r) and exact T(r).
+fn error(n: usize, h: f64, src: [f64; 2], f: &dyn Fn(f64) -> f64, exact: &dyn Fn(f64) -> f64, r_min: f64) -> f64 {
+    let r = |x: f64, y: f64| ((x - src[0]).powi(2) + (y - src[1]).powi(2)).sqrt();
+    let slow: Vec<f64> = (0..n * n).map(|k| f(r((k / n) as f64 * h, (k % n) as f64 * h))).collect();
+    let v = fast_march(0.0, 0.0, h, h, n, n, &slow, src);
+    let mut worst = 0.0f64;
+    for k in 0..n * n {
+        let (x, y) = ((k / n) as f64 * h, (k % n) as f64 * h);
+        let d = r(x, y);
+        if d >= r_min {
+            worst = worst.max((v.t[k] - exact(d)).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn uniform_cost_gives_the_euclidean_distance() {
+    // 201² nodes of 1 unit, the source off the nodes. The factor T0 carries the source's
+    // kink (without it the second-order scheme measured 0.235 here, first order in h);
+    // measured 0.0196 at r up to 250 (8e-5 relative).
+    let e = error(201, 1.0, [80.3, 60.7], &|_| 1.0, &|r| r, 3.0);
+    eprintln!("uniform: max |T − r| = {e:.4}");
+    assert!(e < 0.05, "max |T − r| = {e}");
+}
+
+/// T = R (exp(r/R) − 1) has |∇T| = exp(r/R): a cost that grows away from the target.
+const R: f64 = 60.0;
+fn radial_slowness(r: f64) -> f64 {
+    (r / R).exp()
+}
+fn radial_exact(r: f64) -> f64 {
+    R * ((r / R).exp() - 1.0)
+}
+
+#[test]
+fn a_radial_cost_matches_its_closed_form_and_converges_under_refinement() {
+    // The same 200 × 200 domain at h = 2, 1, 0.5; errors measured away from the source
+    // (r ≥ 10), where the scheme's order shows.
+    let src = [90.3, 110.7];
+    let mut errs = Vec::new();
+    for (n, h) in [(101, 2.0), (201, 1.0), (401, 0.5)] {
+        let e = error(n, h, src, &radial_slowness, &radial_exact, 10.0);
+        let t_far = radial_exact(((200.0 - src[0]).powi(2) + src[1].powi(2)).sqrt());
+        eprintln!("radial h = {h}: max error {e:.4} (T up to {t_far:.0})");
+        errs.push(e);
+    }
+    let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!("observed orders {orders:?}");
+    // Measured max errors 0.150, 0.045, 0.025 (orders 1.74, 0.87; the unfactored scheme
+    // gave 0.41, 0.21, 0.11, orders 0.96, 0.93): at h = 1, 6e-5 of T's 746 at the far corner.
+    assert!(errs[1] < 0.1, "{errs:?}");
+    assert!(orders.iter().all(|&p| p > 0.8), "orders {orders:?} from errors {errs:?}");
+}
+
+#[test]
+fn the_seed_heading_points_down_the_gradient() {
+    // Flat ground, uniform cost: the heading at a start is the bearing to the target, to
+    // 0.02 rad (measured 0.010 at 63 cells from the target, off the axes: the five-point
+    // stencil's anisotropy; the shooting corrects it).
+    let n = 101;
+    let v: ValueField = fast_march(0.0, 0.0, 10.0, 10.0, n, n, &vec![0.01; n * n], [700.0, 300.0]);
+    let pb = common::load("collision-avoidance", Default::default());
+    for p in [[100.0, 100.0], [900.0, 800.0], [500.0, 200.0]] {
+        let g = v.gradient(p[0], p[1]);
+        let psi = (-g[1]).atan2(-g[0]);
+        let want = (300.0 - p[1]).atan2(700.0 - p[0]);
+        assert!((psi - want).abs() < 0.02, "at {p:?}: {psi} vs {want}");
+        // T(start) ≈ distance × slowness.
+        let d = ((700.0 - p[0]).powi(2) + (300.0 - p[1]).powi(2)).sqrt();
+        assert!((v.at(p[0], p[1]) - 0.01 * d).abs() < 0.01 * 0.01 * d + 0.02, "T {} vs {}", v.at(p[0], p[1]), 0.01 * d);
+    }
+    // The problem's own fields: the straight line to each target on flat ground, and
+    // T(start) = L × distance / V with the uniform density L.
+    let f = noe::problem::value::fields(&pb);
+    let l = pb.scenario.cost.density(pb.terrain.heights[0]);
+    for (i, veh) in pb.scenario.vehicles.iter().enumerate() {
+        let psi = f[i].heading(&pb.terrain, pb.model, veh.start).unwrap();
+        let want = (veh.target[1] - veh.start[1]).atan2(veh.target[0] - veh.start[0]);
+        assert!((psi - want).abs() < 0.01, "vehicle {i}: {psi} vs {want}");
+        let d = ((veh.target[0] - veh.start[0]).powi(2) + (veh.target[1] - veh.start[1]).powi(2)).sqrt();
+        let t = f[i].at(veh.start[0], veh.start[1]);
+        let want = l * d / veh.speed;
+        assert!((t - want).abs() < 2e-3 * want, "vehicle {i}: T {t} vs {want}");
+    }
+}
