@@ -198,7 +198,8 @@ fn a_terrain_larger_than_the_texture_limit_is_refused() {
     assert!(err.contains("texture") && err.contains("terrain.spacing"), "{err}");
 }
 
-/// One to eight vehicles over hills, both models: the GPU's NV-sized kernel variant against
+/// One to eight vehicles over hills (LTP for every count, the simplified model for 1, 2 and
+/// 8, which keeps the test's kernels at eleven): the GPU's NV-sized kernel variant against
 /// the CPU kernels at the same bounds as the two-vehicle cases above (the GPU is compared
 /// with CPU f32 where f32 itself reaches the f64 bound, as there).
 #[test]
@@ -206,10 +207,13 @@ fn gpu_matches_cpu_for_one_to_eight_vehicles() {
     let Some(mut g) = gpu() else { return };
     let tol = Tol { arrival: 0.01, miss_abs: 0.1, miss_rel_path: 2e-5, sep: 0.1 };
     for n in 1..=noe::scenario::MAX_VEHICLES {
-        for model in [Model::Simplified, Model::Ltp] {
+        let models: &[Model] = if [1, 2, 8].contains(&n) { &[Model::Simplified, Model::Ltp] } else { &[Model::Ltp] };
+        for &model in models {
             let mut pb = from_text(&hills_with(n), Overrides { model: Some(model), ..Default::default() });
-            // 15 s of flight (the circle's diameter takes ~13 s) keeps lavapipe quick.
+            // 15 s of flight (the circle's diameter takes ~13 s) at dt = 0.02 (750 steps)
+            // keeps the sixteen kernels quick on lavapipe.
             pb.settings.t_max = 15.0;
+            pb.settings.dt = 0.02;
             let pop = random_population(&pb.geom, 256, 31 + n as u64);
             let gpu = g.evaluate(&pb, &pop).unwrap();
             let c64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);

@@ -61,7 +61,10 @@ fn the_same_seed_gives_the_same_result() {
         let o = plan_cpu(&sc, d.path(), 512, 5, &["--polish", "2", "--seed", "3"]);
         assert!(o.status.code().is_some());
         let mut r = result(d.path());
-        r.as_object_mut().unwrap().remove("seconds");
+        // The run's timings are the only fields allowed to differ.
+        for timing in ["seconds", "fast_marching_seconds"] {
+            r.as_object_mut().unwrap().remove(timing);
+        }
         r
     };
     assert_eq!(run(), run());

@@ -364,16 +364,16 @@ pub fn write_value_plot(
         ty - 6.0
     );
     let title = format!(
-        "{}: cost-to-go T to its target (fast marching), T(start) = {:.2}; contours every {}; dotted: steepest descent of T; solid: alone; dashed: coordinated",
+        "{}: cost-to-go T to its target (fast marching), T(start) = {:.2}, contours every {}",
         esc(&v.name),
         t_start,
         ci
     );
-    let _ = writeln!(s, r#"<text x="{ml}" y="18" font-size="12">{}</text>"#, &title[..title.len().min(200)]);
+    let _ = writeln!(s, r#"<text x="{ml}" y="18" font-size="12">{title}</text>"#);
     let _ = writeln!(
         s,
-        r##"<text x="{ml}" y="36" font-size="11" fill="#444">light: cheap to go from, dark: dear · north up · {} {}</text>"##,
-        sc.name,
+        r##"<text x="{ml}" y="36" font-size="11" fill="#444">dotted: steepest descent of T · solid: alone · dashed: coordinated · light: cheap, dark: dear · north up · {} {}</text>"##,
+        esc(&sc.name),
         pb.model.name()
     );
     let _ = writeln!(s, "</svg>");
