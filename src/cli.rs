@@ -54,6 +54,18 @@ pub enum Command {
     /// .gz) or a scenario's terrain.
     #[command(subcommand)]
     Terrain(TerrainCommand),
+    /// Write every GPU kernel variant (kernel × vehicle count × model × flat or sampled
+    /// terrain; f32) as the expanded WGSL and as naga's SPIR-V, GLSL ES 3.10 compute, HLSL 5.1
+    /// and MSL 2.0, one file per entry point, and list them as JSON. A variant that does not
+    /// translate is an error (exit 1).
+    Shaders {
+        /// Directory to write into (created).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// The workgroup size the translations are specialised for.
+        #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=1024))]
+        workgroup: u32,
+    },
 }
 
 #[derive(Subcommand, Debug)]

@@ -47,6 +47,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval(a),
         Command::Bench(a) => bench(a),
         Command::Plan(a) => plan(a),
+        Command::Shaders { out, workgroup } => shaders(&out, workgroup),
         Command::Terrain(cli::TerrainCommand::Info { file }) => terrain_info(&file),
         Command::Terrain(cli::TerrainCommand::Render { input, out, size }) => render(&input, &out, size),
     };
@@ -230,6 +231,14 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         println!("batch       {best:.3} s (best of {})", a.repeat);
         println!("throughput  {:.2} M candidate-steps/s", rate / 1e6);
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn shaders(out: &std::path::Path, workgroup: u32) -> anyhow::Result<ExitCode> {
+    let written = noe::backend::gpu::translate::translate_all(out, workgroup)?;
+    let files: usize = written.iter().map(|w| w.files.len()).sum();
+    println!("{}", serde_json::to_string_pretty(&written)?);
+    eprintln!("noe: {} variants, {files} files in {}", written.len(), out.display());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -206,7 +206,13 @@ fn a_terrain_larger_than_the_texture_limit_is_refused() {
 fn gpu_matches_cpu_for_one_to_eight_vehicles() {
     let Some(mut g) = gpu() else { return };
     let tol = Tol { arrival: 0.01, miss_abs: 0.1, miss_rel_path: 2e-5, sep: 0.1 };
-    for n in 1..=noe::scenario::MAX_VEHICLES {
+    // NOE_GPU_MAX_VEHICLES caps the counts: llvmpipe's GL driver takes minutes to compile
+    // the unrolled kernels of many vehicles (.ci/run's GL pass uses 3; Vulkan runs all 8).
+    let max: usize = std::env::var("NOE_GPU_MAX_VEHICLES").ok().and_then(|v| v.parse().ok()).unwrap_or(8);
+    if max < noe::scenario::MAX_VEHICLES {
+        eprintln!("NOE_GPU_MAX_VEHICLES = {max}: vehicle counts above it are not compared on this run");
+    }
+    for n in 1..=max.min(noe::scenario::MAX_VEHICLES) {
         let models: &[Model] = if [1, 2, 8].contains(&n) { &[Model::Simplified, Model::Ltp] } else { &[Model::Ltp] };
         for &model in models {
             let mut pb = from_text(&hills_with(n), Overrides { model: Some(model), ..Default::default() });

@@ -28,9 +28,10 @@ fn separation(st: StepEnds, alive: u32, lim: f32) -> f32 {
                     var dmin2 = dot(dl, dl);
                     var at = lim;
                     let g0 = dot(d0, w0);
-                    let gl = dot(dl, wl);
-                    if (g0 < 0.0 && gl > 0.0) {
-                        let tm = bracket_root(RANGE_RATE, 0.0, d0, w0, d1, w1, h, g0, lim, gl);
+                    // Not `gl`: naga names it `gl_1` in GLSL, a reserved prefix (glslang rejects it).
+                    let g_end = dot(dl, wl);
+                    if (g0 < 0.0 && g_end > 0.0) {
+                        let tm = bracket_root(RANGE_RATE, 0.0, d0, w0, d1, w1, h, g0, lim, g_end);
                         let q = hermite(d0, w0, d1, w1, h, tm);
                         if (dot(q.p, q.p) < dmin2) {
                             dmin2 = dot(q.p, q.p);

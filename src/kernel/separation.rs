@@ -41,9 +41,9 @@ pub fn separation<T: Real>(
             let w1 = [vi1[0] - vj1[0], vi1[1] - vj1[1]];
             let (dl, wl) = if lim < T::one() { hermite(d0, w0, d1, w1, h, lim) } else { (d1, w1) };
             let (mut dmin2, mut at) = (dot(dl, dl), lim);
-            let (g0, gl) = (dot(d0, w0), dot(dl, wl));
-            if g0 < T::zero() && gl > T::zero() {
-                let tm = bracket_root(|s| range_rate(d0, w0, d1, w1, h, s), g0, lim, gl);
+            let (g0, g_end) = (dot(d0, w0), dot(dl, wl));
+            if g0 < T::zero() && g_end > T::zero() {
+                let tm = bracket_root(|s| range_rate(d0, w0, d1, w1, h, s), g0, lim, g_end);
                 let (p, _) = hermite(d0, w0, d1, w1, h, tm);
                 if dot(p, p) < dmin2 {
                     dmin2 = dot(p, p);

@@ -10,6 +10,7 @@
 
 pub mod preprocess;
 pub mod stages;
+pub mod translate;
 pub mod types;
 
 use std::borrow::Cow;

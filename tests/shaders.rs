@@ -1,0 +1,64 @@
+//! Every GPU kernel variant translates for every driver wgpu runs on (`noe shaders`): naga's
+//! SPIR-V validated by `spirv-val` (Debian's spirv-tools), its GLSL ES 3.10 compute by
+//! `glslangValidator` (glslang-tools); HLSL and MSL must translate (no validator for them
+//! runs on Linux: dxc and Apple's metal compiler are not packaged). Under CI=true a missing
+//! validator fails; elsewhere the validation is skipped with the reason printed.
+
+use std::path::Path;
+use std::process::Command;
+
+fn tool(name: &str) -> bool {
+    let found = Command::new(name).arg("--version").output().is_ok();
+    if !found {
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("CI=true and `{name}` is missing: apt-get install spirv-tools glslang-tools");
+        }
+        eprintln!("SKIPPED validating with {name}: not installed (apt-get install spirv-tools glslang-tools)");
+    }
+    found
+}
+
+fn files(dir: &Path, ext: &str) -> Vec<std::path::PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == ext))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_kernel_variant_translates_and_validates() {
+    let d = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_noe")).args(["shaders", "--out"]).arg(d.path()).output().unwrap();
+    assert!(out.status.success(), "noe shaders failed: {}", String::from_utf8_lossy(&out.stderr));
+    let list: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // 2 kernels × 8 vehicle counts × 2 models × flat or sampled terrain.
+    assert_eq!(list.as_array().unwrap().len(), 64);
+    let (spv, comp) = (files(d.path(), "spv"), files(d.path(), "comp"));
+    assert_eq!(files(d.path(), "wgsl").len(), 64);
+    for ext in ["hlsl", "metal"] {
+        assert_eq!(files(d.path(), ext).len(), spv.len(), "one {ext} per entry point");
+    }
+    assert!(spv.len() >= 64 && comp.len() == spv.len());
+    let mut bad = Vec::new();
+    if tool("spirv-val") {
+        for f in &spv {
+            let o = Command::new("spirv-val").args(["--target-env", "vulkan1.0"]).arg(f).output().unwrap();
+            if !o.status.success() {
+                bad.push(format!("{}: {}", f.display(), String::from_utf8_lossy(&o.stdout) + String::from_utf8_lossy(&o.stderr)));
+            }
+        }
+    }
+    if tool("glslangValidator") {
+        for f in &comp {
+            let o = Command::new("glslangValidator").args(["-S", "comp"]).arg(f).output().unwrap();
+            if !o.status.success() {
+                let text = String::from_utf8_lossy(&o.stdout).lines().filter(|l| l.contains("ERROR")).take(3).collect::<Vec<_>>().join("\n");
+                bad.push(format!("{}: {text}", f.display()));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{} translations rejected:\n{}", bad.len(), bad[..bad.len().min(5)].join("\n"));
+}
