@@ -283,18 +283,21 @@ impl GpuContext {
             split: Split::default(),
         };
         // The two-vehicle simplified pipeline up front, so its creation is timed apart.
-        ctx.pipeline(2, false, false);
+        ctx.pipeline(2, false, false)?;
         ctx.pipeline_seconds += t0.elapsed().as_secs_f64();
         Ok(ctx)
     }
 
     /// The pipeline specialised for `n` vehicles, the model and whether the terrain is
     /// sampled (created once, then cached).
-    fn pipeline(&mut self, n: usize, ltp: bool, terrain: bool) -> wgpu::ComputePipeline {
+    /// A shader or limit the driver rejects is `Error::Gpu` naming the adapter and the
+    /// kernel (an error scope around the creation), never wgpu's uncaptured-error panic.
+    fn pipeline(&mut self, n: usize, ltp: bool, terrain: bool) -> Result<wgpu::ComputePipeline> {
         if let Some(p) = self.pipelines.get(&(n, ltp, terrain)) {
-            return p.clone();
+            return Ok(p.clone());
         }
         let t0 = Instant::now();
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("integrate.wgsl"),
             source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(integrate_wgsl(n))),
@@ -312,13 +315,19 @@ impl GpuContext {
             },
             cache: None,
         });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!(
+                "{} rejected the kernel integrate.wgsl (NV = {n}, LTP = {ltp}, TERRAIN = {terrain}): {e}",
+                adapter_label(&self.info)
+            )));
+        }
         // Pipeline creation is lazy on some drivers: wait for it so the timing is honest.
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
         if !self.pipelines.is_empty() {
             self.pipeline_seconds += t0.elapsed().as_secs_f64();
         }
         self.pipelines.insert((n, ltp, terrain), p.clone());
-        p
+        Ok(p)
     }
 
     /// Invocations per workgroup (the kernel's `WG` override).
@@ -498,7 +507,7 @@ impl GpuContext {
         // step loop: passes of 600 steps cut some candidates mid-step).
         let budget = self.split.budget.clamp(1, MAX_BUDGET);
         let mut prob = problem_uniform(pb, &dy, budget, init_stride);
-        let pipeline = self.pipeline(n, pb.model == Model::Ltp, dy.needs_slope);
+        let pipeline = self.pipeline(n, pb.model == Model::Ltp, dy.needs_slope)?;
         prob.count = pop.len() as u32;
 
         // Initial costates in f32, packed two vehicles per vec4, built and uploaded PIECE
@@ -539,6 +548,9 @@ impl GpuContext {
         let mut pass = 0u64;
         loop {
             prob.first_pass = (pass == 0) as u32;
+            // The first pass's encoding and dispatch are checked (an error scope): a limit
+            // the dispatch breaks is an error naming the adapter; later passes repeat it.
+            let scope = (pass == 0).then(|| self.device.push_error_scope(wgpu::ErrorFilter::Validation));
             self.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&prob));
             self.queue.write_buffer(&b.running, 0, bytemuck::bytes_of(&0u32));
             let mut enc = self.device.create_command_encoder(&Default::default());
@@ -557,6 +569,13 @@ impl GpuContext {
             }
             enc.copy_buffer_to_buffer(&b.running, 0, &b.running_read, 0, 4);
             self.queue.submit([enc.finish()]);
+            if let Some(e) = scope.and_then(|s| pollster::block_on(s.pop())) {
+                return Err(Error::Gpu(format!(
+                    "{} rejected the dispatch of integrate.wgsl (NV = {n}, {} candidates in chunks of {chunk}): {e}",
+                    adapter_label(&self.info),
+                    pop.len()
+                )));
+            }
             // One pass in flight at a time: the queue never holds more than one pass of work.
             let slice = b.running_read.slice(..);
             slice.map_async(wgpu::MapMode::Read, |_| {});
