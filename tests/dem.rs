@@ -594,6 +594,7 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
             screen: 16,
             patience: 4,
             deadline: None,
+            homotopy: true,
         };
         let seeds: Vec<Vec<f64>> =
             noe::problem::value::decoupled_genes(&pb, &noe::problem::value::fields(&pb)).into_iter().collect();

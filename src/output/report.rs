@@ -299,6 +299,11 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "value_seeded": r.value_seeded,
         "fast_marching_seconds": r.fmm_seconds,
         "stopped": &result.stopped,
+        "smoothing": pb.scenario.smoothing,
+        "smoothing_reached": result.smoothing_reached.map(|r| match r {
+            Some(extra) => json!({ "extra_sigma": extra, "on_scenario_terrain": extra == 0.0 }),
+            None => json!({ "extra_sigma": null, "on_scenario_terrain": false }),
+        }),
         "seconds": r.seconds,
         "feasible": result.feasible,
     });
@@ -315,6 +320,19 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
     }
     for why in &result.stopped {
         let _ = writeln!(s, "note: {why}");
+    }
+    match result.smoothing_reached {
+        Some(Some(x)) if x > 0.0 => {
+            let _ = writeln!(
+                s,
+                "note: the roughness homotopy reached terrain smoothed by σ = {x:.1} {} more than the scenario's, not the scenario's own terrain",
+                pb.scenario.units
+            );
+        }
+        Some(None) => {
+            let _ = writeln!(s, "note: the roughness homotopy found no plan even over its coarsest smoothed terrain");
+        }
+        _ => {}
     }
     if n > 1 {
         let _ = writeln!(

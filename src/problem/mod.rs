@@ -141,6 +141,18 @@ impl Problem {
         Ok(pb)
     }
 
+    /// This problem over another grid of the same region (the roughness homotopy's smoothed
+    /// copies): the start geometry is taken again. The cost density needs no new check: a
+    /// Gaussian-smoothed grid lies between the heights of the one it smooths, and L is
+    /// linear in the height.
+    pub fn with_terrain(&self, terrain: Arc<Terrain>) -> Self {
+        let mut q = self.clone();
+        q.terrain = terrain;
+        q.geom =
+            StartGeometry::new(&q.scenario, &q.terrain, q.model).expect("the starts lie on the grid (checked at load)");
+        q
+    }
+
     /// This problem with another repulsion weight W (continuation), over the same grid. The
     /// start geometry is taken again: L0 holds the collision term, so the parameters map to
     /// H(0) = 0 at this W.

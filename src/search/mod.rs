@@ -10,6 +10,7 @@ pub mod ga;
 pub mod genes;
 pub mod objective;
 pub mod polish;
+pub mod roughness;
 pub mod shoot;
 
 use crate::backend::Evaluator;
@@ -45,6 +46,9 @@ pub struct Options {
     /// When the search answers with the best found so far (`--time-limit`): the GA stops
     /// at the next generation, the screen and the polish at their next round.
     pub deadline: Option<std::time::Instant>,
+    /// Whether an infeasible search goes on with the homotopies (in W, then in the
+    /// terrain's roughness); off inside them.
+    pub homotopy: bool,
 }
 
 impl Options {
@@ -70,6 +74,10 @@ pub struct Plan {
     pub history: Vec<f64>,
     /// Where the search stopped short of its full budget, and why.
     pub stopped: Vec<String>,
+    /// When the roughness homotopy ran: the finest extra smoothing σ (scenario units) at
+    /// which it followed a feasible extremal (0: the scenario's own terrain), or `None` when
+    /// even its coarsest terrain gave none.
+    pub smoothing_reached: Option<Option<f64>>,
 }
 
 /// Runs the GA (its first island started from `seeds`, genes such as
@@ -168,11 +176,21 @@ pub fn plan(
     if opts.past_deadline() {
         stopped.push("the polish was cut short by --time-limit: the answer is the best found so far".into());
     }
-    if !feasible(pb, &outcome) && !opts.past_deadline() {
-        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, opts, seeds)? {
+    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() {
+        let inner = Options { homotopy: false, ..*opts };
+        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, &inner, seeds)? {
             (params, outcome) = (p, o);
             evaluations += e;
         }
     }
-    Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history, stopped })
+    let mut smoothing_reached = None;
+    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
+        let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts })?;
+        evaluations += r.evaluations;
+        smoothing_reached = Some(r.reached);
+        if let Some((p, o)) = r.answer {
+            (params, outcome) = (p, o);
+        }
+    }
+    Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history, stopped, smoothing_reached })
 }
