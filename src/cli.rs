@@ -111,7 +111,7 @@ pub struct PlanArgs {
     #[arg(long, value_enum, default_value = "paper")]
     pub select: noe::search::Select,
     /// Where the GA's populations are integrated: cpu, gpu (fails without an adapter), or
-    /// auto (a hardware GPU when there is one, else the CPU).
+    /// auto (times one calibration batch on the GPU and on the CPU and takes the faster).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
     #[command(flatten)]

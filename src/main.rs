@@ -183,10 +183,13 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
 fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
     threads(a.threads)?;
     let mut pb = Problem::load(&a.scenario, overrides(&a.model))?;
-    // Outcomes, parameters and the initial states of one chunk at a time.
-    check_memory("--population", a.population, per_candidate(0))?;
+    // The population runs through host chunks of at most HOST_CHUNK candidates (parameters
+    // drawn per chunk, outcomes dropped after counting), so a bench of 16M candidates needs
+    // one chunk's memory; only the evaluations are timed.
+    const HOST_CHUNK: u64 = 1 << 20;
+    let chunk = a.population.min(HOST_CHUNK);
+    check_memory("--population (one host chunk)", chunk, per_candidate(0))?;
     pb.settings.t_max = a.steps as f64 * pb.settings.dt;
-    let pop = noe::problem::population::random_population(&pb.geom, a.population as usize, 1);
     let mut ev = Evaluator::open(a.backend, a.precision)?;
     let pipeline_seconds = match &mut ev {
         Evaluator::Gpu(g) => {
@@ -196,15 +199,26 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         }
         Evaluator::Cpu(_) => 0.0,
     };
+    let chunks: Vec<(u64, usize)> = (0..a.population.div_ceil(chunk))
+        .map(|k| (k, (a.population - k * chunk).min(chunk) as usize))
+        .collect();
+    let draw = |k: u64, len: usize| noe::problem::population::random_population(&pb.geom, len, 1 + k);
     // Warm-up (buffers, terrain upload, caches), then the timed batches.
-    ev.evaluate(&pb, &pop[..pop.len().min(4096)])?;
+    let first = draw(0, chunks[0].1);
+    ev.evaluate(&pb, &first[..first.len().min(4096)])?;
     let mut best = f64::INFINITY;
     let mut steps = 0u64;
     for _ in 0..a.repeat {
-        let t0 = Instant::now();
-        let outs = ev.evaluate(&pb, &pop)?;
-        best = best.min(t0.elapsed().as_secs_f64());
-        steps = outs.iter().map(|o| o.steps).sum();
+        let (mut seconds, mut run) = (0.0, 0u64);
+        for &(k, len) in &chunks {
+            let pop = if k == 0 { first.clone() } else { draw(k, len) };
+            let t0 = Instant::now();
+            let outs = ev.evaluate(&pb, &pop)?;
+            seconds += t0.elapsed().as_secs_f64();
+            run += outs.iter().map(|o| o.steps).sum::<u64>();
+        }
+        best = best.min(seconds);
+        steps = run;
     }
     let rate = steps as f64 / best;
     let v = json!({
@@ -252,7 +266,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     check_memory("--population", a.population, per_candidate(2 * (24 + 8 * 2 * noe::scenario::MAX_VEHICLES)))?;
     // An --out that cannot take the outputs fails before any work.
     let set = OutputSet::begin(&a.out, report::PLAN_FILES)?;
-    let mut ev = Evaluator::open(a.backend, Precision::F32)?;
+    let mut ev = Evaluator::open_for(a.backend, Precision::F32, &pb, a.population as usize)?;
     let t0 = Instant::now();
     let bar = if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.generations) };
     bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg}")?);

@@ -73,6 +73,46 @@ impl Evaluator {
         }
     }
 
+    /// Opens a backend for `pb`'s populations. `auto` decides by measurement, not by the
+    /// adapter's name: with an adapter, one calibration batch (at most 8192 of the plan's
+    /// candidates, at most 200 steps, after a warm-up that builds the pipeline) is timed on
+    /// each backend, the faster is taken, and one line on stderr says which and why.
+    pub fn open_for(kind: BackendKind, precision: Precision, pb: &Problem, population: usize) -> Result<Self> {
+        if kind != BackendKind::Auto || precision == Precision::F64 {
+            return Self::open(kind, precision);
+        }
+        let mut gpu = match GpuContext::new() {
+            Ok(g) => Evaluator::Gpu(Box::new(g)),
+            Err(e) => {
+                eprintln!("noe: no GPU ({e}); evaluating on the CPU");
+                return Ok(Evaluator::Cpu(precision));
+            }
+        };
+        let mut cpu = Evaluator::Cpu(precision);
+        let mut q = pb.clone();
+        q.settings.t_max = q.settings.t_max.min(200.0 * q.settings.dt);
+        let pop = crate::problem::population::random_population(&q.geom, population.clamp(256, 8192), 7);
+        let rate = |ev: &mut Evaluator| -> Result<f64> {
+            ev.evaluate(&q, &pop[..256])?;
+            let t0 = std::time::Instant::now();
+            let steps: u64 = ev.evaluate(&q, &pop)?.iter().map(|o| o.steps).sum();
+            Ok(steps as f64 / t0.elapsed().as_secs_f64().max(1e-9))
+        };
+        let g = rate(&mut gpu)?;
+        let c = rate(&mut cpu)?;
+        let adapter = gpu.adapter();
+        let pick = if g > c { gpu } else { cpu };
+        eprintln!(
+            "noe: --backend auto: gpu {adapter} {:.1} M candidate-steps/s, cpu ({} threads) {:.1} M on a calibration batch of {} candidates; using the {}",
+            g / 1e6,
+            rayon::current_num_threads(),
+            c / 1e6,
+            pop.len(),
+            pick.backend()
+        );
+        Ok(pick)
+    }
+
     pub fn backend(&self) -> &'static str {
         match self {
             Evaluator::Cpu(_) => "cpu",
