@@ -187,6 +187,19 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
     // drawn per chunk, outcomes dropped after counting), so a bench of 16M candidates needs
     // one chunk's memory; only the evaluations are timed.
     const HOST_CHUNK: u64 = 1 << 20;
+    // Twice the device check's largest bench: a typo (1e9) would otherwise run for hours.
+    const MAX_BENCH_POPULATION: u64 = 1 << 25;
+    if a.population > MAX_BENCH_POPULATION {
+        return Err(noe::Error::BadParameter {
+            name: "--population".into(),
+            value: a.population as f64,
+            expected: format!(
+                "at most {MAX_BENCH_POPULATION} candidates per bench: in one block it would need about {} GB of memory, and streamed through host chunks of {HOST_CHUNK} it would run for hours; use at most {MAX_BENCH_POPULATION}",
+                a.population.saturating_mul(per_candidate(0)) / 1_000_000_000
+            ),
+        }
+        .into());
+    }
     let chunk = a.population.min(HOST_CHUNK);
     check_memory("--population (one host chunk)", chunk, per_candidate(0))?;
     pb.settings.t_max = a.steps as f64 * pb.settings.dt;
@@ -199,9 +212,8 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         }
         Evaluator::Cpu(_) => 0.0,
     };
-    let chunks: Vec<(u64, usize)> = (0..a.population.div_ceil(chunk))
-        .map(|k| (k, (a.population - k * chunk).min(chunk) as usize))
-        .collect();
+    let chunks: Vec<(u64, usize)> =
+        (0..a.population.div_ceil(chunk)).map(|k| (k, (a.population - k * chunk).min(chunk) as usize)).collect();
     let draw = |k: u64, len: usize| noe::problem::population::random_population(&pb.geom, len, 1 + k);
     // Warm-up (buffers, terrain upload, caches), then the timed batches.
     let first = draw(0, chunks[0].1);

@@ -98,6 +98,21 @@ fn differences(g: &Outcome, c: &Outcome, tol: &Tol) -> Vec<String> {
     why
 }
 
+/// The outcomes with the candidates f32 itself cannot resolve to the bound (`ok` false)
+/// marked as collisions (separation 0), which `compare` leaves out.
+fn beyond_f32_left_out(v: &[Outcome], ok: &[bool]) -> Vec<Outcome> {
+    v.iter()
+        .zip(ok)
+        .map(|(o, &ok)| {
+            let mut o = *o;
+            if !ok {
+                o.min_separation = 0.0;
+            }
+            o
+        })
+        .collect()
+}
+
 fn cases() -> Vec<(&'static str, Problem)> {
     vec![
         ("case1", load("collision-avoidance", Overrides::default())),
@@ -121,18 +136,7 @@ fn gpu_f32_matches_cpu_f64_and_f32() {
         // f32 kernel misses it too) are compared against that f32 kernel below instead.
         let f32_ok: Vec<bool> = c32.iter().zip(&c64).map(|(a, b)| differences(a, b, &f64_tol).is_empty()).collect();
         let excluded = f32_ok.iter().zip(&c64).filter(|(ok, c)| !**ok && c.min_separation >= 10.0).count();
-        let keep = |v: &[Outcome]| -> Vec<Outcome> {
-            v.iter()
-                .zip(&f32_ok)
-                .map(|(o, ok)| {
-                    let mut o = *o;
-                    if !ok {
-                        o.min_separation = 0.0;
-                    }
-                    o
-                })
-                .collect()
-        };
+        let keep = |v: &[Outcome]| beyond_f32_left_out(v, &f32_ok);
         let n64 = compare(&format!("{name}-f64"), &pop, &keep(&gpu), &keep(&c64), &c64, &f64_tol);
         eprintln!("{name}: {excluded} candidates beyond f32's reach of the f64 bound (CPU f32 misses it too)");
         assert!(excluded * 20 <= pop.len(), "{name}: {excluded} candidates beyond f32's reach; more than 5 %");
@@ -225,18 +229,7 @@ fn gpu_matches_cpu_for_one_to_eight_vehicles() {
             let c64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
             let c32 = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
             let f32_ok: Vec<bool> = c32.iter().zip(&c64).map(|(a, b)| differences(a, b, &tol).is_empty()).collect();
-            let keep = |v: &[Outcome]| -> Vec<Outcome> {
-                v.iter()
-                    .zip(&f32_ok)
-                    .map(|(o, ok)| {
-                        let mut o = *o;
-                        if !ok {
-                            o.min_separation = 0.0;
-                        }
-                        o
-                    })
-                    .collect()
-            };
+            let keep = |v: &[Outcome]| beyond_f32_left_out(v, &f32_ok);
             let name = format!("n{n}-{model:?}");
             let compared = compare(&format!("{name}-f32"), &pop, &keep(&gpu), &keep(&c32), &c64, &tol);
             let same_status = gpu.iter().zip(&c32).filter(|(a, b)| a.status == b.status).count();
@@ -245,4 +238,34 @@ fn gpu_matches_cpu_for_one_to_eight_vehicles() {
             assert!(same_status * 100 >= 256 * 97, "{name}: statuses differ on {} of 256", 256 - same_status);
         }
     }
+}
+
+/// A device with `wgpu::Limits::downlevel_defaults()` (what the weakest adapters offer: 128 MiB
+/// storage bindings, 2048² textures, 256 invocations): batches shrink to fit and match the
+/// CPU; a terrain wider than the texture limit is refused with the fix.
+#[test]
+fn downlevel_limits_shrink_the_batch_or_refuse_clearly() {
+    if gpu().is_none() {
+        return;
+    }
+    let limits = wgpu::Limits::downlevel_defaults();
+    let mut g = noe::backend::gpu::GpuContext::with_limits(limits.clone()).unwrap();
+    assert!(g.workgroup() <= limits.max_compute_invocations_per_workgroup);
+    let per = noe::backend::gpu::types::state_size(noe::scenario::MAX_VEHICLES) as u64;
+    assert!(g.max_batch() as u64 * per <= limits.max_storage_buffer_binding_size as u64);
+    let mut pb = load("collision-avoidance", Overrides::default());
+    pb.settings.t_max = 4.0;
+    let pop = random_population(&pb.geom, 600, 5);
+    let out = g.evaluate(&pb, &pop).unwrap();
+    let cpu = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
+    for (k, (a, b)) in out.iter().zip(&cpu).enumerate() {
+        assert_eq!(a.status, b.status, "candidate {k}");
+        assert!((a.c1 - b.c1).abs() < 1e-3, "candidate {k}: c1 {} vs {}", a.c1, b.c1);
+    }
+    // Hills over a region 2450 samples wide: more texels than 2048.
+    let wide = HILLS_LTP.replace("spacing = 25.0", "spacing = 50.0").replace("margin = 800.0", "margin = 60000.0");
+    let pb = from_text(&wide, Overrides::default());
+    assert!(pb.terrain.nx.max(pb.terrain.ny) > 2048, "{}×{}", pb.terrain.nx, pb.terrain.ny);
+    let err = g.evaluate(&pb, &random_population(&pb.geom, 4, 1)).unwrap_err().to_string();
+    assert!(err.contains("texture") && err.contains("terrain.spacing"), "{err}");
 }

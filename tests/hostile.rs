@@ -251,7 +251,7 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
         "bench --population 1000000000",
         &["bench", &c1, "--population", "1000000000", "--backend", "cpu"],
         1,
-        &["needs about", "GB of memory"],
+        &["--population", "GB of memory", "use at most 33554432"],
     ));
     let mut c = case("plan --dt 1e-9", &[], 1, &["--dt", "1e8"]);
     c.args = plan(&["--dt", "1e-9"]);
@@ -441,16 +441,35 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
         1,
         &["requirements.arrival_gaps[0]` = 5", "names no vehicle", "vehicles 1 to 4"],
     ));
-    let self_gap = write(dp, "gapself.toml", &four(&[("[requirements]", "[requirements]\narrival_gaps = [[2, 2, 2.0]]")]));
-    cases.push(case("a gap between a vehicle and itself", &["terrain", "info", &self_gap], 1, &["vehicle 2 and itself"]));
+    let self_gap =
+        write(dp, "gapself.toml", &four(&[("[requirements]", "[requirements]\narrival_gaps = [[2, 2, 2.0]]")]));
+    cases.push(case(
+        "a gap between a vehicle and itself",
+        &["terrain", "info", &self_gap],
+        1,
+        &["vehicle 2 and itself"],
+    ));
     let order0 = write(dp, "order0.toml", &four(&[("[requirements]", "[requirements]\nno_later_than = [[1, 0]]")]));
-    cases.push(case("an order naming vehicle 0", &["terrain", "info", &order0], 1, &["no_later_than[0]` = 0", "names no vehicle"]));
+    cases.push(case(
+        "an order naming vehicle 0",
+        &["terrain", "info", &order0],
+        1,
+        &["no_later_than[0]` = 0", "names no vehicle"],
+    ));
     let gaps4 = write(
         dp,
         "gaps4.toml",
-        &four(&[("[requirements]", "[requirements]\narrival_gaps = [[1, 2, 1.0], [2, 3, 1.0], [3, 4, 1.0], [1, 4, 3.0]]")]),
+        &four(&[(
+            "[requirements]",
+            "[requirements]\narrival_gaps = [[1, 2, 1.0], [2, 3, 1.0], [3, 4, 1.0], [1, 4, 3.0]]",
+        )]),
     );
-    cases.push(case("four gaps for four vehicles", &["terrain", "info", &gaps4], 1, &["4 gaps for 4 vehicles", "at most 3"]));
+    cases.push(case(
+        "four gaps for four vehicles",
+        &["terrain", "info", &gaps4],
+        1,
+        &["4 gaps for 4 vehicles", "at most 3"],
+    ));
     // Vehicle 4 starts on vehicle 1.
     let third = write(dp, "third.toml", &four(&[("start = [-0.0, -1500.0]", "start = [1500.0, 0.0]")]));
     cases.push(case("a fourth start on the first", &["terrain", "info", &third], 1, &["are 0 apart"]));

@@ -47,7 +47,11 @@ fn every_kernel_variant_translates_and_validates() {
         for f in &spv {
             let o = Command::new("spirv-val").args(["--target-env", "vulkan1.0"]).arg(f).output().unwrap();
             if !o.status.success() {
-                bad.push(format!("{}: {}", f.display(), String::from_utf8_lossy(&o.stdout) + String::from_utf8_lossy(&o.stderr)));
+                bad.push(format!(
+                    "{}: {}",
+                    f.display(),
+                    String::from_utf8_lossy(&o.stdout) + String::from_utf8_lossy(&o.stderr)
+                ));
             }
         }
     }
@@ -55,7 +59,12 @@ fn every_kernel_variant_translates_and_validates() {
         for f in &comp {
             let o = Command::new("glslangValidator").args(["-S", "comp"]).arg(f).output().unwrap();
             if !o.status.success() {
-                let text = String::from_utf8_lossy(&o.stdout).lines().filter(|l| l.contains("ERROR")).take(3).collect::<Vec<_>>().join("\n");
+                let text = String::from_utf8_lossy(&o.stdout)
+                    .lines()
+                    .filter(|l| l.contains("ERROR"))
+                    .take(3)
+                    .collect::<Vec<_>>()
+                    .join("\n");
                 bad.push(format!("{}: {text}", f.display()));
             }
         }

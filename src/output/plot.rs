@@ -25,6 +25,31 @@ fn label_at(x: f64, y: f64, text: &str, right: f64) -> String {
     )
 }
 
+/// The relief (`noe terrain render`'s) of the problem's terrain over the local rectangle
+/// [x0, x1] × [y0, y1] (north, east) at w × h pixels, north up.
+fn terrain_relief(pb: &Problem, [x0, x1, y0, y1]: [f64; 4], w: usize, h: usize) -> Result<super::render::Relief> {
+    let unit = pb.scenario.unit_m();
+    let t = &pb.terrain;
+    let height = |e: f64, n: f64| t.height(n, e).map(|z| z * unit);
+    let field = super::render::Field {
+        bounds: [y0, x0, y1, x1],
+        metres: (unit, unit),
+        height: &height,
+        sea: t.frame.is_some(),
+    };
+    super::render::relief(&field, w, h)
+}
+
+/// A PNG embedded in the SVG at [x, y, width, height].
+fn embed_png(s: &mut String, png: &[u8], [x, y, w, h]: [f64; 4]) {
+    use base64::Engine as _;
+    let _ = writeln!(
+        s,
+        r#"<image x="{x}" y="{y}" width="{w:.1}" height="{h:.1}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
+        base64::engine::general_purpose::STANDARD.encode(png)
+    );
+}
+
 /// Ticks at multiples of a nice step inside [lo, hi].
 fn ticks(lo: f64, hi: f64) -> Vec<f64> {
     let step = super::render::nice((hi - lo) / 6.0);
@@ -78,24 +103,9 @@ pub fn write_plot(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String])
     );
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
     // The relief, as one embedded image (the rest stays vector).
-    let unit = sc.unit_m();
-    let t = &pb.terrain;
-    let height = |e: f64, n: f64| t.height(n, e).map(|v| v * unit);
-    let field = super::render::Field {
-        bounds: [y0, x0, y1, x1],
-        metres: (unit, unit),
-        height: &height,
-        sea: t.frame.is_some(),
-    };
     let (rw, rh) = ((w.round() as usize).max(16), (h.round() as usize).max(16));
-    if let Ok(relief) = super::render::relief(&field, rw, rh) {
-        use base64::Engine as _;
-        let png = relief.png()?;
-        let _ = writeln!(
-            s,
-            r#"<image x="{ml}" y="{mt}" width="{w:.1}" height="{h:.1}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
-            base64::engine::general_purpose::STANDARD.encode(png)
-        );
+    if let Ok(relief) = terrain_relief(pb, [x0, x1, y0, y1], rw, rh) {
+        embed_png(&mut s, &relief.png()?, [ml, mt, w, h]);
     }
     // Paths: a white casing under each so it reads over the relief.
     let colour = |i: usize| COLOURS[i % COLOURS.len()];
@@ -270,7 +280,12 @@ pub fn write_value_plot(
     let v = &sc.vehicles[vehicle];
     let t_start = field.at(v.start[0], v.start[1]);
     // Region: the vehicle's start, target and paths with a margin, inside the grid.
-    let (mut x0, mut x1, mut y0, mut y1) = (v.start[0].min(v.target[0]), v.start[0].max(v.target[0]), v.start[1].min(v.target[1]), v.start[1].max(v.target[1]));
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        v.start[0].min(v.target[0]),
+        v.start[0].max(v.target[0]),
+        v.start[1].min(v.target[1]),
+        v.start[1].max(v.target[1]),
+    );
     for p in paths.iter().filter(|p| p.vehicle == vehicle) {
         for q in &p.points {
             (x0, x1, y0, y1) = (x0.min(q.x), x1.max(q.x), y0.min(q.y), y1.max(q.y));
@@ -279,21 +294,22 @@ pub fn write_value_plot(
     let pad = 0.25 * (x1 - x0).max(y1 - y0).max(1.0);
     let gx1 = field.x0 + (field.nx - 1) as f64 * field.dx;
     let gy1 = field.y0 + (field.ny - 1) as f64 * field.dy;
-    let (x0, x1, y0, y1) = ((x0 - pad).max(field.x0), (x1 + pad).min(gx1), (y0 - pad).max(field.y0), (y1 + pad).min(gy1));
+    let (x0, x1, y0, y1) =
+        ((x0 - pad).max(field.x0), (x1 + pad).min(gx1), (y0 - pad).max(field.y0), (y1 + pad).min(gy1));
     let scale = (700.0 / (y1 - y0)).min(760.0 / (x1 - x0));
     let (w, h) = (((y1 - y0) * scale).round().max(16.0), ((x1 - x0) * scale).round().max(16.0));
     let (ml, mt, mr, mb) = (20.0, 46.0, 20.0, 20.0);
     let sx = |y: f64| ml + (y - y0) * scale;
     let sy = |x: f64| mt + (x1 - x) * scale;
-    let unit = sc.unit_m();
-    let t = &pb.terrain;
-    let height = |e: f64, n: f64| t.height(n, e).map(|z| z * unit);
-    let relief_field = super::render::Field { bounds: [y0, x0, y1, x1], metres: (unit, unit), height: &height, sea: t.frame.is_some() };
     let (rw, rh) = (w as usize, h as usize);
-    let mut relief = super::render::relief(&relief_field, rw, rh)?;
+    let mut relief = terrain_relief(pb, [x0, x1, y0, y1], rw, rh)?;
     // Tint: T relative to T(start), light (cheap to go) to dark blue (dear); contours of T
     // at a nice interval (~10 over [0, T(start)]).
-    let top = if t_start.is_finite() && t_start > 0.0 { 1.5 * t_start } else { field.t.iter().copied().filter(|v| v.is_finite()).fold(1.0, f64::max) };
+    let top = if t_start.is_finite() && t_start > 0.0 {
+        1.5 * t_start
+    } else {
+        field.t.iter().copied().filter(|v| v.is_finite()).fold(1.0, f64::max)
+    };
     let ci = super::render::nice(top / 15.0);
     let tv: Vec<f64> = (0..rw * rh)
         .map(|k| {
@@ -309,7 +325,8 @@ pub fn write_value_plot(
             let k = j * rw + i;
             let u = (tv[k] / top).clamp(0.0, 1.0);
             let tint = [255.0 - 200.0 * u, 250.0 - 160.0 * u, 200.0 + 30.0 * u];
-            let edge = (i + 1 < rw && band(tv[k]) != band(tv[k + 1])) || (j + 1 < rh && band(tv[k]) != band(tv[k + rw]));
+            let edge =
+                (i + 1 < rw && band(tv[k]) != band(tv[k + 1])) || (j + 1 < rh && band(tv[k]) != band(tv[k + rw]));
             let px = &mut relief.rgba[4 * k..4 * k + 3];
             for c in 0..3 {
                 let base = px[c] as f64;
@@ -326,15 +343,7 @@ pub fn write_value_plot(
         h + mt + mb
     );
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    {
-        use base64::Engine as _;
-        let png = relief.png()?;
-        let _ = writeln!(
-            s,
-            r#"<image x="{ml}" y="{mt}" width="{w:.1}" height="{h:.1}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
-            base64::engine::general_purpose::STANDARD.encode(png)
-        );
-    }
+    embed_png(&mut s, &relief.png()?, [ml, mt, w, h]);
     let colour = COLOURS[vehicle % COLOURS.len()];
     let line = |pts: &[[f64; 2]], stroke: &str, width: f64, dash: &str| -> String {
         let d: Vec<String> = pts.iter().map(|q| format!("{:.1},{:.1}", sx(q[1]), sy(q[0]))).collect();

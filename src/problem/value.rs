@@ -92,24 +92,23 @@ pub fn fast_march(
     }
     let neighbours = |k: usize| -> [Option<usize>; 4] {
         let (ix, iy) = (k / ny, k % ny);
-        [
-            (ix > 0).then(|| k - ny),
-            (ix + 1 < nx).then(|| k + ny),
-            (iy > 0).then(|| k - 1),
-            (iy + 1 < ny).then(|| k + 1),
-        ]
+        [(ix > 0).then(|| k - ny), (ix + 1 < nx).then(|| k + ny), (iy > 0).then(|| k - 1), (iy + 1 < ny).then(|| k + 1)]
+    };
+    // The trial values of an accepted node's neighbours, lowered where the update gives less.
+    let relax = |k: usize, t: &mut Vec<f64>, known: &[bool], heap: &mut BinaryHeap<Reverse<(Key, usize)>>| {
+        for m in neighbours(k).into_iter().flatten() {
+            if !known[m] {
+                let tm = update(t, known, m, nx, ny, &fac, slowness[m]);
+                if tm < t[m] {
+                    t[m] = tm;
+                    heap.push(Reverse((Key(tm), m)));
+                }
+            }
+        }
     };
     for k in 0..n {
         if known[k] {
-            for m in neighbours(k).into_iter().flatten() {
-                if !known[m] {
-                    let tm = update(&t, &known, m, nx, ny, &fac, slowness[m]);
-                    if tm < t[m] {
-                        t[m] = tm;
-                        heap.push(Reverse((Key(tm), m)));
-                    }
-                }
-            }
+            relax(k, &mut t, &known, &mut heap);
         }
     }
     while let Some(Reverse((Key(tk), k))) = heap.pop() {
@@ -117,15 +116,7 @@ pub fn fast_march(
             continue;
         }
         known[k] = true;
-        for m in neighbours(k).into_iter().flatten() {
-            if !known[m] {
-                let tm = update(&t, &known, m, nx, ny, &fac, slowness[m]);
-                if tm < t[m] {
-                    t[m] = tm;
-                    heap.push(Reverse((Key(tm), m)));
-                }
-            }
-        }
+        relax(k, &mut t, &known, &mut heap);
     }
     ValueField { x0, y0, dx, dy, nx, ny, t, target }
 }
@@ -146,7 +137,10 @@ struct Factor {
 impl Factor {
     /// (T0, ∂T0/∂x, ∂T0/∂y) at node k.
     fn at(&self, k: usize) -> (f64, f64, f64) {
-        let (px, py) = (self.x0 + (k / self.ny) as f64 * self.dx - self.target[0], self.y0 + (k % self.ny) as f64 * self.dy - self.target[1]);
+        let (px, py) = (
+            self.x0 + (k / self.ny) as f64 * self.dx - self.target[0],
+            self.y0 + (k % self.ny) as f64 * self.dy - self.target[1],
+        );
         let r = (px * px + py * py).sqrt();
         if r == 0.0 {
             return (0.0, 0.0, 0.0);
@@ -167,7 +161,11 @@ fn update(t: &[f64], known: &[bool], k: usize, nx: usize, ny: usize, fac: &Facto
     }
     let tau = |m: usize| -> f64 {
         let z = fac.at(m).0;
-        if z > 0.0 { t[m] / z } else { 1.0 }
+        if z > 0.0 {
+            t[m] / z
+        } else {
+            1.0
+        }
     };
     // Per axis: (A, B, T1) of the term (A τ − B)², T1 the upwind value it was built from.
     let axis = |i: usize, len: usize, stride: usize, h: f64, g: f64| -> Option<(f64, f64, f64)> {
@@ -198,9 +196,11 @@ fn update(t: &[f64], known: &[bool], k: usize, nx: usize, ny: usize, fac: &Facto
         }
         best
     };
-    let terms: Vec<(f64, f64, f64)> = [axis(ix, nx, ny, fac.dx, gx), axis(iy, ny, 1, fac.dy, gy)].into_iter().flatten().collect();
+    let terms: Vec<(f64, f64, f64)> =
+        [axis(ix, nx, ny, fac.dx, gx), axis(iy, ny, 1, fac.dy, gy)].into_iter().flatten().collect();
     let solve = |terms: &[(f64, f64, f64)]| -> Option<f64> {
-        let (a, b, c) = terms.iter().fold((0.0, 0.0, 0.0), |(a, b, c), &(ak, bk, _)| (a + ak * ak, b + ak * bk, c + bk * bk));
+        let (a, b, c) =
+            terms.iter().fold((0.0, 0.0, 0.0), |(a, b, c), &(ak, bk, _)| (a + ak * ak, b + ak * bk, c + bk * bk));
         let disc = b * b - a * (c - f * f);
         if !(disc >= 0.0 && a > 0.0) {
             return None;
@@ -265,10 +265,7 @@ impl ValueField {
     /// ∇T at a point by central differences of the interpolant over one cell.
     pub fn gradient(&self, x: f64, y: f64) -> [f64; 2] {
         let (hx, hy) = (self.dx, self.dy);
-        [
-            (self.at(x + hx, y) - self.at(x - hx, y)) / (2.0 * hx),
-            (self.at(x, y + hy) - self.at(x, y - hy)) / (2.0 * hy),
-        ]
+        [(self.at(x + hx, y) - self.at(x - hx, y)) / (2.0 * hx), (self.at(x, y + hy) - self.at(x, y - hy)) / (2.0 * hy)]
     }
 
     /// The alone extremal's initial heading at `p` (PROBLEM.md §11): the ground direction

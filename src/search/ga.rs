@@ -96,7 +96,8 @@ pub fn evolve(
         if opts.patience > 0 && history.len() > opts.patience {
             let before = history[history.len() - 1 - opts.patience];
             if !(best < before - 1e-9 * before.abs().max(1.0)) {
-                stopped = Some(format!("GA stopped after {} generations: no gain in the last {}", gen + 1, opts.patience));
+                stopped =
+                    Some(format!("GA stopped after {} generations: no gain in the last {}", gen + 1, opts.patience));
                 break;
             }
         }

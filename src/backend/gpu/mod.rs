@@ -182,10 +182,17 @@ impl GpuContext {
     /// Opens the adapter named by `WGPU_ADAPTER_NAME` (a case-insensitive substring, e.g.
     /// `llvmpipe`), else the default high-performance one.
     pub fn new() -> Result<Self> {
-        pollster::block_on(Self::new_async())
+        pollster::block_on(Self::new_async(None))
     }
 
-    async fn new_async() -> Result<Self> {
+    /// As [`GpuContext::new`], the device opened with `limits` instead of the adapter's own
+    /// (for example `wgpu::Limits::downlevel_defaults()`, what the weakest adapters offer):
+    /// batches and the terrain texture are sized from these.
+    pub fn with_limits(limits: wgpu::Limits) -> Result<Self> {
+        pollster::block_on(Self::new_async(Some(limits)))
+    }
+
+    async fn new_async(want: Option<wgpu::Limits>) -> Result<Self> {
         quiet_display_servers();
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         if std::env::var_os("WGPU_BACKEND").is_none() {
@@ -216,7 +223,7 @@ impl GpuContext {
                 })?,
         };
         let info = adapter.get_info();
-        let limits = adapter.limits();
+        let limits = want.unwrap_or_else(|| adapter.limits());
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("noe"),

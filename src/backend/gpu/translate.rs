@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 use naga::back::PipelineConstants;
 
-use super::stages::stages_wgsl;
 use super::integrate_wgsl;
+use super::stages::stages_wgsl;
 use crate::constants::MAX_VEHICLES;
 use crate::error::{Error, Result};
 
@@ -99,8 +99,9 @@ pub fn translate(v: &Variant, dir: &Path, workgroup: u32) -> Result<Written> {
         let name = ep.name.clone();
         entry_points.push(name.clone());
         let stage = naga::ShaderStage::Compute;
-        let (m, i) = naga::back::pipeline_constants::process_overrides(&module, &info, Some((stage, &name)), &constants)
-            .map_err(|e| fail(v, "its pipeline (override constants)", e))?;
+        let (m, i) =
+            naga::back::pipeline_constants::process_overrides(&module, &info, Some((stage, &name)), &constants)
+                .map_err(|e| fail(v, "its pipeline (override constants)", e))?;
         let base = format!("{}.{name}", v.stem());
         // SPIR-V 1.0 (what wgpu's Vulkan backend asks of naga by default).
         let spv = naga::back::spv::write_vec(
@@ -117,7 +118,8 @@ pub fn translate(v: &Variant, dir: &Path, workgroup: u32) -> Result<Written> {
             version: naga::back::glsl::Version::Embedded { version: 310, is_webgl: false },
             ..Default::default()
         };
-        let popts = naga::back::glsl::PipelineOptions { shader_stage: stage, entry_point: name.clone(), multiview: None };
+        let popts =
+            naga::back::glsl::PipelineOptions { shader_stage: stage, entry_point: name.clone(), multiview: None };
         naga::back::glsl::Writer::new(&mut glsl, &m, &i, &opts, &popts, naga::proc::BoundsCheckPolicies::default())
             .and_then(|mut w| w.write().map(|_| ()))
             .map_err(|e| fail(v, "GLSL ES 3.10", e))?;
