@@ -173,7 +173,7 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     w.flush()?;
     if let Some(dir) = &a.trace {
         for (k, p) in pop.iter().enumerate() {
-            let points = report::trace(&pb, p, a.trace_every);
+            let points = noe::output::paths::trace(&pb, p, a.trace_every);
             report::write_csv(&dir.join(format!("candidate_{k}.csv")), &pb, &points)?;
         }
     }

@@ -473,7 +473,7 @@ fn geojson_on_real_terrain_is_lon_lat() {
     std::env::set_current_dir(&root).unwrap();
     let pb = noe::problem::Problem::load(&root.join("scenarios/coordinated-arrival.toml"), Default::default()).unwrap();
     let pt = |x: f64, y: f64| noe::kernel::TracePoint { t: 0.0, vehicle: 0, x, y, h: 700.0, psi: 0.0 };
-    let paths = [noe::output::report::Path2 {
+    let paths = [noe::output::paths::Path2 {
         vehicle: 0,
         alone: false,
         arrival: 62.5,

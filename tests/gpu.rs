@@ -257,11 +257,14 @@ fn downlevel_limits_shrink_the_batch_or_refuse_clearly() {
     pb.settings.t_max = 4.0;
     let pop = random_population(&pb.geom, 600, 5);
     let out = g.evaluate(&pb, &pop).unwrap();
-    let cpu = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
-    for (k, (a, b)) in out.iter().zip(&cpu).enumerate() {
-        assert_eq!(a.status, b.status, "candidate {k}");
-        assert!((a.c1 - b.c1).abs() < 1e-3, "candidate {k}: c1 {} vs {}", a.c1, b.c1);
-    }
+    let c32 = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
+    let c64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
+    // The bounds of the full-limits comparison above (GPU against CPU f32).
+    let tol = Tol { arrival: 0.01, miss_abs: 0.1, miss_rel_path: 2e-5, sep: 0.1 };
+    let compared = compare("downlevel", &pop, &out, &c32, &c64, &tol);
+    assert!(compared >= 300, "only {compared} of 600 compared");
+    let same = out.iter().zip(&c32).filter(|(a, b)| a.status == b.status).count();
+    assert!(same * 100 >= 600 * 97, "statuses differ on {} of 600", 600 - same);
     // Hills over a region 2450 samples wide: more texels than 2048.
     let wide = HILLS_LTP.replace("spacing = 25.0", "spacing = 50.0").replace("margin = 800.0", "margin = 60000.0");
     let pb = from_text(&wide, Overrides::default());

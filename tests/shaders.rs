@@ -42,32 +42,27 @@ fn every_kernel_variant_translates_and_validates() {
         assert_eq!(files(d.path(), ext).len(), spv.len(), "one {ext} per entry point");
     }
     assert!(spv.len() >= 64 && comp.len() == spv.len());
+    // Every file through its validator, on all cores: (the file, the validator's complaint).
+    use rayon::prelude::*;
+    let check = |files: &[std::path::PathBuf], cmd: &str, args: &[&str]| -> Vec<String> {
+        files
+            .par_iter()
+            .filter_map(|f| {
+                let o = Command::new(cmd).args(args).arg(f).output().unwrap();
+                (!o.status.success()).then(|| {
+                    let text = String::from_utf8_lossy(&o.stdout) + String::from_utf8_lossy(&o.stderr);
+                    let first: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).take(3).collect();
+                    format!("{}: {}", f.display(), first.join(" | "))
+                })
+            })
+            .collect()
+    };
     let mut bad = Vec::new();
     if tool("spirv-val") {
-        for f in &spv {
-            let o = Command::new("spirv-val").args(["--target-env", "vulkan1.0"]).arg(f).output().unwrap();
-            if !o.status.success() {
-                bad.push(format!(
-                    "{}: {}",
-                    f.display(),
-                    String::from_utf8_lossy(&o.stdout) + String::from_utf8_lossy(&o.stderr)
-                ));
-            }
-        }
+        bad.extend(check(&spv, "spirv-val", &["--target-env", "vulkan1.0"]));
     }
     if tool("glslangValidator") {
-        for f in &comp {
-            let o = Command::new("glslangValidator").args(["-S", "comp"]).arg(f).output().unwrap();
-            if !o.status.success() {
-                let text = String::from_utf8_lossy(&o.stdout)
-                    .lines()
-                    .filter(|l| l.contains("ERROR"))
-                    .take(3)
-                    .collect::<Vec<_>>()
-                    .join("\n");
-                bad.push(format!("{}: {text}", f.display()));
-            }
-        }
+        bad.extend(check(&comp, "glslangValidator", &["-S", "comp"]));
     }
     assert!(bad.is_empty(), "{} translations rejected:\n{}", bad.len(), bad[..bad.len().min(5)].join("\n"));
 }

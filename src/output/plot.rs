@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::report::Path2;
+use super::paths::Path2;
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
 use crate::problem::Problem;

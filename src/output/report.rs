@@ -5,26 +5,12 @@ use std::path::Path;
 
 use serde_json::json;
 
+use super::paths::{trace, Path2};
 use crate::error::{Error, Result};
 use crate::files::{write_atomic, OutputSet};
-use crate::kernel::{initial_state, integrate, Dynamics, Outcome, Trace, TracePoint};
+use crate::kernel::{Outcome, TracePoint};
 use crate::problem::{Params, Problem};
 use crate::search::{Plan, Select};
-
-/// A sampled path: (vehicle, points), coordinated or alone.
-pub struct Path2 {
-    pub vehicle: usize,
-    pub alone: bool,
-    pub arrival: f64,
-    pub points: Vec<TracePoint>,
-}
-
-/// Samples a candidate's trajectory in f64 (every `every` steps, and every arrival).
-pub fn trace(pb: &Problem, p: &Params, every: u64) -> Vec<TracePoint> {
-    let mut tr = Trace::new(every);
-    integrate(&Dynamics::<f64>::of(pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut tr);
-    tr.points
-}
 
 /// One row of a trajectory CSV.
 #[derive(serde::Serialize)]
