@@ -65,8 +65,8 @@ fn a_radial_cost_matches_its_closed_form_and_converges_under_refinement() {
 #[test]
 fn the_seed_heading_points_down_the_gradient() {
     // Flat ground, uniform cost: the heading at a start is the bearing to the target, to
-    // 0.02 rad (measured 0.010 at 63 cells from the target, off the axes: the five-point
-    // stencil's anisotropy; the shooting corrects it).
+    // 2e-3 rad (measured ≤ 2e-4 with the factored scheme; the unfactored one was 0.026 off
+    // at 22 cells from the target).
     let n = 101;
     let v: ValueField = fast_march(0.0, 0.0, 10.0, 10.0, n, n, &vec![0.01; n * n], [700.0, 300.0]);
     let pb = common::load("collision-avoidance", Default::default());
@@ -74,7 +74,7 @@ fn the_seed_heading_points_down_the_gradient() {
         let g = v.gradient(p[0], p[1]);
         let psi = (-g[1]).atan2(-g[0]);
         let want = (300.0 - p[1]).atan2(700.0 - p[0]);
-        assert!((psi - want).abs() < 0.02, "at {p:?}: {psi} vs {want}");
+        assert!((psi - want).abs() < 2e-3, "at {p:?}: {psi} vs {want}");
         // T(start) ≈ distance × slowness.
         let d = ((700.0 - p[0]).powi(2) + (300.0 - p[1]).powi(2)).sqrt();
         assert!((v.at(p[0], p[1]) - 0.01 * d).abs() < 0.01 * 0.01 * d + 0.02, "T {} vs {}", v.at(p[0], p[1]), 0.01 * d);

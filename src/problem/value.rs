@@ -239,10 +239,11 @@ impl ValueField {
                 let l = cost.density(terrain.heights[k]);
                 let v = match model {
                     Model::Simplified => speed,
-                    Model::Ltp => {
-                        let (gx, gy) = slope(terrain, ix, iy);
-                        speed * (1.0 + gx * gx + gy * gy).powf(-0.25)
-                    }
+                    // The interpolant's slope at the node, as the kernels see it.
+                    Model::Ltp => match terrain.sample_grid::<f64, false>(ix as f64, iy as f64) {
+                        Some(t) => speed * (1.0 + t.hx * t.hx + t.hy * t.hy).powf(-0.25),
+                        None => speed,
+                    },
                 };
                 slow[k] = l / v;
             }
@@ -311,16 +312,6 @@ impl ValueField {
         }
         out
     }
-}
-
-/// The height's slope at a node by central differences (one-sided at the edges).
-fn slope(t: &Terrain, ix: usize, iy: usize) -> (f64, f64) {
-    let h = |a: usize, b: usize| t.heights[a * t.ny + b];
-    let (a0, a1) = (ix.saturating_sub(1), (ix + 1).min(t.nx - 1));
-    let (b0, b1) = (iy.saturating_sub(1), (iy + 1).min(t.ny - 1));
-    let gx = if a1 > a0 { (h(a1, iy) - h(a0, iy)) / ((a1 - a0) as f64 * t.dx) } else { 0.0 };
-    let gy = if b1 > b0 { (h(ix, b1) - h(ix, b0)) / ((b1 - b0) as f64 * t.dy) } else { 0.0 };
-    (gx, gy)
 }
 
 /// Every vehicle's value function over the problem's grid (in parallel).

@@ -55,7 +55,7 @@ pub fn evolve(
     // Island i holds candidates ⌈i·size/islands⌉ .. ⌈(i+1)·size/islands⌉.
     let start = |i: usize| (i * size).div_ceil(islands);
     let bounds: Vec<(usize, usize)> = (0..islands).map(|i| (start(i), start(i + 1))).collect();
-    let seeds: Vec<&Vec<f64>> = seeds.iter().filter(|g| g.len() == dims).collect();
+    debug_assert!(seeds.iter().all(|g| g.len() == dims), "seeds of {n} vehicles have {dims} genes");
     if !seeds.is_empty() {
         let (lo, hi) = bounds[0];
         let copies = ((hi - lo) / 2).max(seeds.len());
@@ -101,7 +101,7 @@ pub fn evolve(
                 break;
             }
         }
-        if opts.deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+        if opts.past_deadline() {
             stopped = Some(format!("GA stopped by --time-limit after {} generations", gen + 1));
             break;
         }

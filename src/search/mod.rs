@@ -92,12 +92,13 @@ pub fn plan(
 ) -> Result<Plan> {
     let mut coarse = pb.clone();
     coarse.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
-    let ga::Islands { ranked, mut evaluations, history, stopped } =
-        ga::evolve(&coarse, ev, opts, seeds, &mut progress)?;
-    let mut stopped: Vec<String> = stopped.into_iter().collect();
-    // The seeds themselves are screened first, whatever the GA made of them.
+    // Seeds of another vehicle count (none are made so, but a caller could) are left out.
     let seeds_in: Vec<Vec<f64>> =
         seeds.iter().filter(|g| g.len() == 2 * pb.scenario.vehicles.len() - 1).cloned().collect();
+    let ga::Islands { ranked, mut evaluations, history, stopped } =
+        ga::evolve(&coarse, ev, opts, &seeds_in, &mut progress)?;
+    let mut stopped: Vec<String> = stopped.into_iter().collect();
+    // The seeds themselves are screened first, whatever the GA made of them.
     // Screening: up to `screen` distinct candidates (each island's best, then the next best of
     // the islands in turn, none within 0.05 of another) are shot onto the hitting manifold at
     // the GA's dt and ranked by the selected cost there, the measure the answer is chosen by;
