@@ -17,7 +17,7 @@
 #import shared/apply
 #import shared/event_step
 
-@group(0) @binding(2) var<storage, read> init: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> init: array<vec4<real>>;
 @group(0) @binding(3) var<storage, read_write> states: array<CandState>;
 @group(0) @binding(4) var<storage, read_write> results: array<CandResult>;
 @group(0) @binding(5) var<storage, read_write> running: atomic<u32>;
@@ -28,10 +28,10 @@ fn start(idx: u32) {
     #for i in 0..NV
     {
         let l = init[idx * P.init_stride + i / 2u];
-        F.y.v[i] = vec4<f32>(0.0, 0.0, select(l.xy, l.zw, (i & 1u) == 1u));
+        F.y.v[i] = vec4<real>(0.0, 0.0, select(l.xy, l.zw, (i & 1u) == 1u));
     }
     #endfor
-    F.y.c = vec2<f32>(0.0);
+    F.y.c = vec2<real>(0.0);
     F.t_base = 0.0;
     F.since = 0u;
     F.alive = (1u << NV) - 1u;
@@ -66,10 +66,10 @@ fn resume(idx: u32) -> bool {
     R = results[idx];
     #for i in 0..NV
     {
-        F.y.v[i] = vec4<f32>(st.y[4u * i], st.y[4u * i + 1u], st.y[4u * i + 2u], st.y[4u * i + 3u]);
+        F.y.v[i] = vec4<real>(st.y[4u * i], st.y[4u * i + 1u], st.y[4u * i + 2u], st.y[4u * i + 3u]);
     }
     #endfor
-    F.y.c = vec2<f32>(st.y[C1V], st.y[C2V]);
+    F.y.c = vec2<real>(st.y[C1V], st.y[C2V]);
     F.t_base = st.t;
     F.since = st.since;
     F.alive = st.alive;
@@ -79,7 +79,7 @@ fn resume(idx: u32) -> bool {
     let ev = eval(F.y, F.alive);
     F.k = ev.d;
     if (ev.fault != NO_FAULT) {
-        finish(F.y, F.t_base + f32(F.since) * P.dt, ev.fault);
+        finish(F.y, F.t_base + real(F.since) * P.dt, ev.fault);
     }
     return true;
 }
@@ -129,9 +129,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // holds an event leaves the loop; the event step below handles it once per pass. The
     // step is taken first and tested once: one exit per iteration, so the body runs under
     // one mask.
-    var min_d2 = F32_MAX;
+    var min_d2 = REAL_MAX;
     loop {
-        let t = F.t_base + f32(F.since) * P.dt;
+        let t = F.t_base + real(F.since) * P.dt;
         let rk = rk4(F.y, F.k, P.dt, F.alive);
         let ev = eval(rk.y, F.alive);
         let fits = F.status == STATUS_RUNNING && iters < P.budget && !(P.t_max - t < P.dt);

@@ -192,7 +192,8 @@ pub struct EvalArgs {
     pub params: PathBuf,
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Kernel precision (the GPU runs f64 where the adapter has it).
+    /// Kernel precision. f64 on the GPU needs the adapter's SHADER_F64 (Vulkan, DX12; not GL
+    /// or Metal): without it `--backend gpu` is an error and `auto` takes the CPU.
     #[arg(long, value_enum, default_value = "f64")]
     pub precision: Precision,
     /// Where the candidates are integrated.
@@ -223,7 +224,8 @@ pub struct BenchArgs {
     /// Where the candidates are integrated.
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
-    /// Kernel precision.
+    /// Kernel precision. f64 on the GPU needs the adapter's SHADER_F64 (Vulkan, DX12; not GL
+    /// or Metal): without it `--backend gpu` is an error.
     #[arg(long, value_enum, default_value = "f32")]
     pub precision: Precision,
     /// GPU: most RK4 iterations per candidate in one pass (the default is what `plan` runs).

@@ -154,6 +154,83 @@ fn gpu_f32_matches_cpu_f64_and_f32() {
     }
 }
 
+/// The f64 kernels (`--precision f64 --backend gpu`) against the CPU's f64 kernel, where the
+/// adapter has SHADER_F64 (lavapipe's Vulkan does); elsewhere (GL, Metal) opening the f64
+/// context is a clear error naming the adapter and the fix, which is checked instead.
+#[test]
+fn gpu_f64_matches_cpu_f64() {
+    if gpu().is_none() {
+        return;
+    }
+    let mut g = match noe::backend::gpu::GpuContext::open(noe::backend::Precision::F64, None) {
+        Ok(g) => g,
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(msg.contains("SHADER_F64") && msg.contains("--backend cpu"), "{msg}");
+            eprintln!("no f64 on this adapter, as reported: {msg}");
+            return;
+        }
+    };
+    eprintln!("f64 GPU adapter: {}", g.adapter());
+    // Bounds: f64's ε is 2.2e-16; measured on lavapipe over 512 candidates of each case the
+    // differences are at most 1.6e-14 s in arrival, 6.8e-13 ft in miss, 5.5e-13 ft in
+    // separation and 2.2e-15 relative in c1 (the GPU samples the terrain's row cubics, the
+    // CPU's f64 kernel its coefficients and weights: last-bit differences, grown over the
+    // flight). The bounds leave 10⁴ of room for drivers that contract into FMAs, and sit
+    // seven orders below f32's (0.01 s, 0.1 ft).
+    let (arrival, length, c1_rel) = (1e-9, 1e-8, 1e-12);
+    let ltp = Overrides { model: Some(Model::Ltp), ..Default::default() };
+    let mut all = cases();
+    // Three vehicles, not eight: llvmpipe's f64 code for NV = 8 (LTP) runs one pass of 512
+    // candidates past the 120-s wait (f64 lanes are half as wide and its registers spill).
+    all.push(("ltp-hills-3", from_text(&hills_with(3), ltp)));
+    for (name, pb) in all {
+        let pop = random_population(&pb.geom, 512, 23);
+        let gpu = g.evaluate(&pb, &pop).unwrap();
+        let c64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
+        let mut worst = [0.0f64; 4];
+        let mut bad = Vec::new();
+        for (k, (a, b)) in gpu.iter().zip(&c64).enumerate() {
+            if a.status != b.status {
+                bad.push(format!("#{k}: status {:?} vs {:?}", a.status, b.status));
+                continue;
+            }
+            // Inside the collision radius the singular term makes any last bit matter.
+            if b.n > 1 && b.min_separation < 10.0 {
+                continue;
+            }
+            let mut d = [0.0f64; 4];
+            for i in 0..b.n {
+                d[0] = d[0].max((a.arrival[i] - b.arrival[i]).abs());
+                d[1] = d[1].max((a.miss[i] - b.miss[i]).abs());
+            }
+            d[2] = if b.n > 1 { (a.min_separation - b.min_separation).abs() } else { 0.0 };
+            d[3] = (a.c1 - b.c1).abs() / b.c1.abs().max(1.0);
+            if d[0] > arrival || d[1] > length || d[2] > length || d[3] > c1_rel {
+                bad.push(format!(
+                    "#{k}: Δarrival {:.2e}, Δmiss {:.2e}, Δsep {:.2e}, rel Δc1 {:.2e}",
+                    d[0], d[1], d[2], d[3]
+                ));
+            }
+            for (w, x) in worst.iter_mut().zip(d) {
+                *w = w.max(x);
+            }
+        }
+        eprintln!(
+            "{name}: f64 GPU − CPU max |Δarrival| {:.2e} s, |Δmiss| {:.2e} ft, |Δsep| {:.2e} ft, rel Δc1 {:.2e}",
+            worst[0], worst[1], worst[2], worst[3]
+        );
+        if !bad.is_empty() {
+            let path = dump(&format!("{name}-gpu-f64"), &pop, &gpu, &c64);
+            panic!(
+                "{name}: {} of 512 outside the f64 bounds (both sides in {path}):\n{}",
+                bad.len(),
+                bad[..bad.len().min(10)].join("\n")
+            );
+        }
+    }
+}
+
 #[test]
 fn a_tiny_dispatch_budget_gives_identical_results() {
     let Some(mut g) = gpu() else { return };
@@ -251,7 +328,7 @@ fn downlevel_limits_shrink_the_batch_or_refuse_clearly() {
     let limits = wgpu::Limits::downlevel_defaults();
     let mut g = noe::backend::gpu::GpuContext::with_limits(limits.clone()).unwrap();
     assert!(g.workgroup() <= limits.max_compute_invocations_per_workgroup);
-    let per = noe::backend::gpu::types::state_size(noe::scenario::MAX_VEHICLES) as u64;
+    let per = noe::backend::gpu::types::state_size(noe::scenario::MAX_VEHICLES, noe::backend::Precision::F32) as u64;
     assert!(g.max_batch() as u64 * per <= limits.max_storage_buffer_binding_size as u64);
     let mut pb = load("collision-avoidance", Overrides::default());
     pb.settings.t_max = 4.0;

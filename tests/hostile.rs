@@ -24,12 +24,13 @@ struct Run {
 
 /// Runs noe with `args` for at most `limit` seconds (then kills it: a hang); the address
 /// space is capped at 16 GiB so that a runaway allocation fails instead of swapping.
-fn run(args: &[String], limit: f64, env_remove: &[&str]) -> Run {
+fn run(args: &[String], limit: f64, env_remove: &[&str], env: &[(&str, &str)]) -> Run {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_noe"));
     cmd.args(args).current_dir(common::root()).stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
     for k in env_remove {
         cmd.env_remove(k);
     }
+    cmd.envs(env.iter().copied());
     // SAFETY: setrlimit is async-signal-safe; nothing else runs between fork and exec.
     unsafe {
         cmd.pre_exec(|| {
@@ -93,6 +94,7 @@ struct Case {
     absent: Vec<String>,
     limit: f64,
     env_remove: Vec<&'static str>,
+    env: Vec<(&'static str, &'static str)>,
 }
 
 fn case(name: &str, args: &[&str], code: i32, phrases: &[&str]) -> Case {
@@ -104,6 +106,7 @@ fn case(name: &str, args: &[&str], code: i32, phrases: &[&str]) -> Case {
         absent: Vec::new(),
         limit: 30.0,
         env_remove: Vec::new(),
+        env: Vec::new(),
     }
 }
 
@@ -542,13 +545,16 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
         &["\"status\":\"singular\""],
     ));
 
-    // The GPU path: no display-server noise, f64 is not silently f32.
-    cases.push(case(
-        "--precision f64 --backend gpu",
+    // The GPU path: no display-server noise; f64 on an adapter without SHADER_F64 (GL) is an
+    // error naming it, never f32 in silence.
+    let mut c = case(
+        "--precision f64 --backend gpu on GL (no SHADER_F64)",
         &["eval", &c1, "--params", &csv, "--precision", "f64", "--backend", "gpu"],
         1,
-        &["f64", "--backend cpu"],
-    ));
+        &["f64", "SHADER_F64", "--backend cpu"],
+    );
+    c.env = vec![("WGPU_BACKEND", "gl")];
+    cases.push(c);
     let mut c = case(
         "--backend auto without XDG_RUNTIME_DIR",
         &["bench", &c1, "--population", "64", "--steps", "10", "--repeat", "1", "--backend", "auto"],
@@ -563,7 +569,7 @@ fn hostile_inputs_end_in_clear_errors_within_bounds() {
         String::from("| input | exit | peak RSS (MB) | seconds | first line of the message |\n|---|---|---|---|---|\n");
     let mut failures = Vec::new();
     for c in &cases {
-        let r = run(&c.args, c.limit, &c.env_remove);
+        let r = run(&c.args, c.limit, &c.env_remove, &c.env);
         let msg = if r.stderr.trim().is_empty() { &r.stdout } else { &r.stderr };
         let first = msg.lines().find(|l| !l.trim().is_empty()).unwrap_or("").chars().take(160).collect::<String>();
         table.push_str(&format!(

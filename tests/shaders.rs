@@ -34,14 +34,21 @@ fn every_kernel_variant_translates_and_validates() {
     let out = Command::new(env!("CARGO_BIN_EXE_noe")).args(["shaders", "--out"]).arg(d.path()).output().unwrap();
     assert!(out.status.success(), "noe shaders failed: {}", String::from_utf8_lossy(&out.stderr));
     let list: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    // 2 kernels × 8 vehicle counts × 2 models × flat or sampled terrain.
-    assert_eq!(list.as_array().unwrap().len(), 64);
+    // (the population kernel in f32 and f64, the stage kernel in f32) × 8 vehicle counts × 2
+    // models × flat or sampled terrain.
+    let list = list.as_array().unwrap();
+    assert_eq!(list.len(), 96);
     let (spv, comp) = (files(d.path(), "spv"), files(d.path(), "comp"));
-    assert_eq!(files(d.path(), "wgsl").len(), 64);
-    for ext in ["hlsl", "metal"] {
-        assert_eq!(files(d.path(), ext).len(), spv.len(), "one {ext} per entry point");
-    }
-    assert!(spv.len() >= 64 && comp.len() == spv.len());
+    assert_eq!(files(d.path(), "wgsl").len(), 96);
+    assert_eq!(files(d.path(), "hlsl").len(), spv.len(), "one HLSL per entry point");
+    // f64 is written for the drivers with doubles (SPIR-V, HLSL) and says why not the others.
+    let f64_spv = spv.iter().filter(|p| p.to_string_lossy().contains(".f64.")).count();
+    assert_eq!(f64_spv, 32);
+    let f64_listed = list.iter().filter(|v| v["variant"].as_str().unwrap().ends_with(".f64")).collect::<Vec<_>>();
+    assert_eq!(f64_listed.len(), 32);
+    assert!(f64_listed.iter().all(|v| v["not_for"].as_array().is_some_and(|a| a.len() == 2)));
+    assert_eq!(files(d.path(), "metal").len(), spv.len() - f64_spv, "one MSL per f32 entry point");
+    assert!(spv.len() >= 96 && comp.len() == spv.len() - f64_spv);
     // Every file through its validator, on all cores: (the file, the validator's complaint).
     use rayon::prelude::*;
     let check = |files: &[std::path::PathBuf], cmd: &str, args: &[&str]| -> Vec<String> {

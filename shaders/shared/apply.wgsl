@@ -2,7 +2,7 @@
 // step and removes the vehicle, otherwise the step is taken whole. Mirrors
 // src/kernel/apply.rs (and `Flight::finish`, src/kernel/flight.rs).
 
-fn set_final(i: u32, p: vec2<f32>) {
+fn set_final(i: u32, p: vec2<real>) {
     R.final_xy[i] = p;
 }
 
@@ -11,7 +11,7 @@ fn clear_result() {
     R.status = STATUS_RUNNING;
     R.steps = 0u;
     R.arrived = 0u;
-    R.min_sep = F32_MAX;
+    R.min_sep = REAL_MAX;
     R.c1 = 0.0;
     R.c2 = 0.0;
     R.h_after = 0.0;
@@ -21,14 +21,14 @@ fn clear_result() {
         R.arrival[i] = 0.0;
         R.miss[i] = 0.0;
         R.path[i] = 0.0;
-        R.final_xy[i] = vec2<f32>(0.0);
+        R.final_xy[i] = vec2<real>(0.0);
     }
     #endfor
 }
 
 // Ends the flight at state y and time t: vehicles still flying get the time, range and
 // position there.
-fn finish(y: St, t: f32, status: u32) {
+fn finish(y: St, t: real, status: u32) {
     R.status = status;
     F.status = status;
     #for i in 0..NV
@@ -47,7 +47,7 @@ fn finish(y: St, t: f32, status: u32) {
 
 // The flight ends at the fraction tau_col where a pair came within the collision radius,
 // integrated to it.
-fn apply_collision(st: StepEnds, tau_col: f32) {
+fn apply_collision(st: StepEnds, tau_col: real) {
     var yc = st.y;
     if (tau_col > 0.0) {
         let rk = rk4(st.y, st.k, st.h * tau_col, F.alive);

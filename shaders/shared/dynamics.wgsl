@@ -13,7 +13,7 @@ override LTP: bool = false;
 // its time, from a profile of the JIT code).
 override TERRAIN: bool = true;
 
-fn terrain_rhs(i: u32, rx: f32, ry: f32) -> TerrainSample {
+fn terrain_rhs(i: u32, rx: real, ry: real) -> TerrainSample {
     let u = P.veh[i].z + rx * P.inv_dx;
     let v = P.veh[i].w + ry * P.inv_dy;
     if (TERRAIN) {
@@ -27,14 +27,14 @@ fn terrain_rhs(i: u32, rx: f32, ry: f32) -> TerrainSample {
 
 // (a1², 1/a1, 1/a2), shared by the basis and its gradients (mirrors `ltp_roots`,
 // src/terrain/bspline.rs).
-fn ltp_roots(p: f32, q: f32) -> vec3<f32> {
+fn ltp_roots(p: real, q: real) -> vec3<real> {
     let a1s = 1.0 + p * p;
     let a2s = a1s + q * q;
-    return vec3<f32>(a1s, 1.0 / sqrt(a1s), 1.0 / sqrt(a2s));
+    return vec3<real>(a1s, 1.0 / sqrt(a1s), 1.0 / sqrt(a2s));
 }
 
 // ∇a and ∇b (PROBLEM.md §4), as (∇a, ∇b) in .xy and .zw (mirrors `ltp_basis_gradients`).
-fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample, roots: vec3<f32>) -> vec4<f32> {
+fn ltp_basis_gradients(lx: real, ly: real, ts: TerrainSample, roots: vec3<real>) -> vec4<real> {
     let p = ts.hx;
     let q = ts.hy;
     let a1s = roots.x;
@@ -47,13 +47,13 @@ fn ltp_basis_gradients(lx: f32, ly: f32, ts: TerrainSample, roots: vec3<f32>) ->
     let ap = -lx * p * r13;
     let bp = -lx * (q * r12 - p * p * q * (a1s + a2s) * (r13 * r23)) + ly * p * (q * q) * (r1 * r23);
     let bq = -(a1s * r1) * (lx * p + ly * q) * r23;
-    return vec4<f32>(ap * ts.hxx, ap * ts.hxy, bp * ts.hxx + bq * ts.hxy, bp * ts.hxy + bq * ts.hyy);
+    return vec4<real>(ap * ts.hxx, ap * ts.hxy, bp * ts.hxx + bq * ts.hxy, bp * ts.hxy + bq * ts.hyy);
 }
 
 fn eval(y: St, alive: u32) -> Ev {
     var r: Ev;
     var d: St;
-    var mask = 0.0;
+    var mask: real = 0.0;
     // Faults are recorded, not returned from inside the loop, so that the loop stays simple
     // enough for the driver to unroll; the first fault in vehicle order wins (as on the CPU).
     var fault = NO_FAULT;
@@ -71,13 +71,13 @@ fn eval(y: St, alive: u32) -> Ev {
             mask = mask + (ts.h - P.h_ref) * P.inv_h_scale;
             let p = ts.hx;
             let q = ts.hy;
-            var e1 = vec2<f32>(1.0, 0.0);
-            var e2 = vec2<f32>(0.0, 1.0);
-            var roots = vec3<f32>(1.0);
+            var e1 = vec2<real>(1.0, 0.0);
+            var e2 = vec2<real>(0.0, 1.0);
+            var roots = vec3<real>(1.0);
             if (LTP) {
                 roots = ltp_roots(p, q);
-                e1 = vec2<f32>(roots.y, 0.0);
-                e2 = vec2<f32>(-p * q * (roots.y * roots.z), roots.x * (roots.y * roots.z));
+                e1 = vec2<real>(roots.y, 0.0);
+                e2 = vec2<real>(-p * q * (roots.y * roots.z), roots.x * (roots.y * roots.z));
             }
             // The simplified model's basis is the identity: λ itself, not its products by 1
             // and 0 (as the CPU kernel, whose compiler keeps x·0 for IEEE zeros).
@@ -96,10 +96,10 @@ fn eval(y: St, alive: u32) -> Ev {
             let c = -a * inv_m;
             let s = -b * inv_m;
             let v = P.speed[i / 4u][i % 4u];
-            var dl = vec2<f32>(-P.k * p * P.inv_h_scale, -P.k * q * P.inv_h_scale);
+            var dl = vec2<real>(-P.k * p * P.inv_h_scale, -P.k * q * P.inv_h_scale);
             if (LTP) {
                 let g = ltp_basis_gradients(lx, ly, ts, roots);
-                dl = dl - v * vec2<f32>(c * g.x + s * g.z, c * g.y + s * g.w);
+                dl = dl - v * vec2<real>(c * g.x + s * g.z, c * g.y + s * g.w);
             }
             var vx = c;
             var vy = s;
@@ -107,13 +107,13 @@ fn eval(y: St, alive: u32) -> Ev {
                 vx = c * e1.x + s * e2.x;
                 vy = c * e1.y + s * e2.y;
             }
-            d.v[i] = vec4<f32>(v * vx, v * vy, dl.x, dl.y);
+            d.v[i] = vec4<real>(v * vx, v * vy, dl.x, dl.y);
         }
     }
     #endfor
     // Collision terms W/dij and their costate rates 2W (pi − pj)/dij².
     let two_w = 2.0 * P.w;
-    var sum = 0.0;
+    var sum: real = 0.0;
     #for i in 0..NV
     {
         #for j in i+1..NV
@@ -125,8 +125,8 @@ fn eval(y: St, alive: u32) -> Ev {
                 let inv = 1.0 / dd;
                 sum = sum + inv;
                 let f = two_w * inv * inv;
-                d.v[i] = d.v[i] + vec4<f32>(0.0, 0.0, f * dx, f * dy);
-                d.v[j] = d.v[j] - vec4<f32>(0.0, 0.0, f * dx, f * dy);
+                d.v[i] = d.v[i] + vec4<real>(0.0, 0.0, f * dx, f * dy);
+                d.v[j] = d.v[j] - vec4<real>(0.0, 0.0, f * dx, f * dy);
             }
         }
         #endfor
@@ -136,7 +136,7 @@ fn eval(y: St, alive: u32) -> Ev {
     // it would mask the rest of the function on SIMD drivers).
     let coll = P.w * sum;
     let time_and_mask = (1.0 - P.k) + P.k * mask;
-    d.c = vec2<f32>(time_and_mask, coll);
+    d.c = vec2<real>(time_and_mask, coll);
     r.d = d;
     r.lag = time_and_mask + coll;
     r.fault = fault;
@@ -144,7 +144,7 @@ fn eval(y: St, alive: u32) -> Ev {
 }
 
 // H = L + Σ λi·vi, from eval at y.
-fn hamiltonian(y: St, alive: u32, ev: Ev) -> f32 {
+fn hamiltonian(y: St, alive: u32, ev: Ev) -> real {
     var h = ev.lag;
     #for i in 0..NV
     {

@@ -5,7 +5,7 @@
 // ends the flight, leaving the grid located inside the step); the earliest arrival located
 // and refined; the separation up to it; then the collision, the arrival or the whole step.
 fn event_step() {
-    let t = F.t_base + f32(F.since) * P.dt;
+    let t = F.t_base + real(F.since) * P.dt;
     let remaining = P.t_max - t;
     if (remaining <= P.dt * TIMEOUT_TOL) {
         finish(F.y, min(t, P.t_max), STATUS_TIMEOUT);

@@ -2,11 +2,11 @@
 // Mirrors `hermite`, `bracket_root`, `range_rate` and `inside_circle` (src/kernel/events.rs).
 
 struct Herm {
-    p: vec2<f32>,
-    v: vec2<f32>,
+    p: vec2<real>,
+    v: vec2<real>,
 }
 
-fn hermite(p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, tau: f32) -> Herm {
+fn hermite(p0: vec2<real>, v0: vec2<real>, p1: vec2<real>, v1: vec2<real>, h: real, tau: real) -> Herm {
     // In p1 − p0: h00 p0 + h01 p1 would cancel catastrophically in f32 (see events.rs).
     let t2 = tau * tau;
     let t3 = t2 * tau;
@@ -28,7 +28,7 @@ fn hermite(p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, t
 const RANGE_RATE: u32 = 0u;
 const INSIDE_CIRCLE: u32 = 1u;
 
-fn event_fn(kind: u32, c: f32, p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, s: f32) -> f32 {
+fn event_fn(kind: u32, c: real, p0: vec2<real>, v0: vec2<real>, p1: vec2<real>, v1: vec2<real>, h: real, s: real) -> real {
     let q = hermite(p0, v0, p1, v1, h, s);
     if (kind == RANGE_RATE) {
         return dot(q.p, q.v);
@@ -38,8 +38,8 @@ fn event_fn(kind: u32, c: f32, p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: 
 
 // A root on [0, hi] with f(0) = f0 < 0 ≤ f(hi) = fhi (Illinois false position); the right end
 // of the last bracket (the event has happened there).
-fn bracket_root(kind: u32, c: f32, p0: vec2<f32>, v0: vec2<f32>, p1: vec2<f32>, v1: vec2<f32>, h: f32, f0: f32, hi: f32, fhi: f32) -> f32 {
-    var a = 0.0;
+fn bracket_root(kind: u32, c: real, p0: vec2<real>, v0: vec2<real>, p1: vec2<real>, v1: vec2<real>, h: real, f0: real, hi: real, fhi: real) -> real {
+    var a: real = 0.0;
     var fa = f0;
     var b = hi;
     var fb = fhi;

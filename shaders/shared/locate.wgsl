@@ -4,7 +4,7 @@
 // Vehicle `who`'s (x, y) slot of a state, `who` known only at run time. Selected among
 // constant indices: one dynamic index into a variable makes llvmpipe keep the whole
 // variable in scratch memory, read and written lane by lane (gathers) in every step.
-fn xy_of(y: St, who: u32) -> vec2<f32> {
+fn xy_of(y: St, who: u32) -> vec2<real> {
     var r = y.v[0].xy;
     #for i in 1..NV
     {
@@ -17,7 +17,7 @@ fn xy_of(y: St, who: u32) -> vec2<f32> {
 }
 
 // Vehicle `who`'s target relative to its start (as `xy_of`).
-fn target_of(who: u32) -> vec2<f32> {
+fn target_of(who: u32) -> vec2<real> {
     var r = P.veh[0].xy;
     #for i in 1..NV
     {
@@ -30,15 +30,15 @@ fn target_of(who: u32) -> vec2<f32> {
 }
 
 struct Exit {
-    lo: f32,
+    lo: real,
     y: St,
 }
 
 // Where the step of length h from (y, k) leaves the grid: bisection on the sub-step length.
 // The last fraction that stays on the grid and the state there.
-fn locate_exit(y: St, k: St, h: f32, alive: u32) -> Exit {
-    var lo = 0.0;
-    var hi = 1.0;
+fn locate_exit(y: St, k: St, h: real, alive: u32) -> Exit {
+    var lo: real = 0.0;
+    var hi: real = 1.0;
     var ylo = y;
     for (var it = 0u; it < EXIT_BISECTIONS; it = it + 1u) {
         let mid = 0.5 * (lo + hi);
@@ -63,7 +63,7 @@ fn locate_exit(y: St, k: St, h: f32, alive: u32) -> Exit {
 // A located event: the vehicle (NONE when none) and the step fraction.
 struct Located {
     who: u32,
-    tau: f32,
+    tau: real,
 }
 
 // The earliest arrival inside the step: where a vehicle enters the capture circle, or else
@@ -79,7 +79,7 @@ fn locate_arrival(st: StepEnds, alive: u32) -> Located {
             let v0 = vel(st.k, i);
             let v1 = vel(st.k1, i);
             var found = false;
-            var tau = 0.0;
+            var tau: real = 0.0;
             if (P.rc2 > 0.0 && dot(r0, r0) > P.rc2 && dot(r1, r1) <= P.rc2) {
                 tau = bracket_root(INSIDE_CIRCLE, P.rc2, r0, v0, r1, v1, st.h, P.rc2 - dot(r0, r0), 1.0, P.rc2 - dot(r1, r1));
                 found = true;

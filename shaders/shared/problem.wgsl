@@ -5,8 +5,9 @@
 // reads a uniform with one scalar load only outside all control flow; inside a loop or
 // branch every read becomes a bounds-checked 8-lane gather (the step loop had ~140 of them).
 var<private> P: Problem;
-// The row cubics of the terrain (`Terrain::row_cubics_f32`), one per texel.
-@group(0) @binding(1) var terrain_tex: texture_storage_2d<rgba32float, read>;
+// The terrain's row cubics, bound at binding 1 and read by `terrain_row` (the generated
+// module shared/terrain_rows: a texture in f32, a storage buffer in f64).
+#import shared/terrain_rows
 
 // One candidate's flight and its result, in private memory: the stages of the event step
 // (shared/locate.wgsl … shared/apply.wgsl) read and write them.

@@ -4,12 +4,12 @@
 // A refined arrival: the step fraction, the state there, and NO_FAULT or the fault of a
 // sub-step (the candidate's fault).
 struct Arrival {
-    tau: f32,
+    tau: real,
     ye: St,
     fault: u32,
 }
 
-fn refine_arrival(st: StepEnds, alive: u32, who: u32, tau0: f32) -> Arrival {
+fn refine_arrival(st: StepEnds, alive: u32, who: u32, tau0: real) -> Arrival {
     let tg = target_of(who);
     let r0 = xy_of(st.y, who) - tg;
     let r1 = xy_of(st.y1, who) - tg;

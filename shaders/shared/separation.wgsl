@@ -4,8 +4,8 @@
 // Over the fraction [0, lim] of the step: lowers R.min_sep to the least separation of every
 // flying pair, and returns the first fraction at which a pair comes within the collision
 // radius (2 when none does).
-fn separation(st: StepEnds, alive: u32, lim: f32) -> f32 {
-    var tau_col = 2.0;
+fn separation(st: StepEnds, alive: u32, lim: real) -> real {
+    var tau_col: real = 2.0;
     let h = st.h;
     #for i in 0..NV
     {
@@ -41,7 +41,7 @@ fn separation(st: StepEnds, alive: u32, lim: f32) -> f32 {
                     R.min_sep = min(R.min_sep, sqrt(dmin2));
                     if (dmin2 < P.rcol2) {
                         let d02 = dot(d0, d0);
-                        var tc = 0.0;
+                        var tc: real = 0.0;
                         if (d02 > P.rcol2) {
                             tc = bracket_root(INSIDE_CIRCLE, P.rcol2, d0, w0, d1, w1, h, P.rcol2 - d02, at, P.rcol2 - dmin2);
                         }

@@ -6,7 +6,7 @@ struct Rk {
     fault: u32,
 }
 
-fn axpy(y: St, h: f32, k: St) -> St {
+fn axpy(y: St, h: real, k: St) -> St {
     var o: St;
     #for i in 0..NV
     {
@@ -20,7 +20,7 @@ fn axpy(y: St, h: f32, k: St) -> St {
 // One classical RK4 step of length h from (y, k = f(y)). A fault in a stage is the step's
 // fault (the first one wins); the stages after it run on and their values are meaningless.
 // No early return: on SIMD drivers a return inside the step loop masks everything after it.
-fn rk4(y: St, k: St, h: f32, alive: u32) -> Rk {
+fn rk4(y: St, k: St, h: real, alive: u32) -> Rk {
     var r: Rk;
     let half = 0.5 * h;
     var ev = eval(axpy(y, half, k), alive);
@@ -36,7 +36,7 @@ fn rk4(y: St, k: St, h: f32, alive: u32) -> Rk {
     return r;
 }
 
-fn speed_of(k: St, i: u32) -> f32 {
+fn speed_of(k: St, i: u32) -> real {
     return length(k.v[i].xy);
 }
 
@@ -76,7 +76,7 @@ fn has_event(y: St, k0: St, y1: St, k1: St, alive: u32) -> bool {
 // same), the state and the clock. Branch-free (selects), so the step loop runs under one
 // mask. The end speed is not carried into the next step as on the CPU: that cost the LTP
 // loop more in register spills than the root it saves.
-fn accept(y1: St, k1: St, min_d2: f32) -> f32 {
+fn accept(y1: St, k1: St, min_d2: real) -> real {
     var m = min_d2;
     #for i in 0..NV
     {

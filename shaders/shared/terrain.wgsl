@@ -1,39 +1,39 @@
-// Terrain: interpolating uniform cubic B-spline over the padded coefficient texture.
-// Mirrors the f32 form of `Terrain::sample_grid_inside` (src/terrain.rs): the same row
-// cubics, weights, taps and order. Texel (col, row) of the RGBA texture holds the cubic
-// (m0, m1, m2, m3) of padded row `row` on cell `col` (`Terrain::row_cubics_f32`, uploaded
-// as is by src/gpu/mod.rs `upload_terrain`), so one fetch reads one row of the 4 × 4
-// stencil already summed along y: the row's value and y-derivatives are Horner steps in
-// tv (`row_cubic_at`), with no y weights. A read-only storage texture (see there).
+// Terrain: interpolating uniform cubic B-spline over the padded coefficient grid.
+// Mirrors the row-cubic form of `Terrain::sample_grid` (src/terrain/mod.rs): the same row
+// cubics, weights, taps and order. Row cubic (col, row) holds the cubic (m0, m1, m2, m3) of
+// padded row `row` on cell `col` (`Terrain::row_cubics_f32`, or `row_cubics_f64` for the f64
+// kernels; uploaded by `upload_terrain` in src/backend/gpu/mod.rs), so one fetch
+// (`terrain_row`) reads one row of the 4 × 4 stencil already summed along y: the row's value
+// and y-derivatives are Horner steps in tv, with no y weights.
 
 struct TerrainSample {
-    h: f32,
-    hx: f32,
-    hy: f32,
-    hxx: f32,
-    hxy: f32,
-    hyy: f32,
+    h: real,
+    hx: real,
+    hy: real,
+    hxx: real,
+    hxy: real,
+    hyy: real,
     ok: bool,
 }
 
-fn bspline_w(t: f32) -> vec4<f32> {
+fn bspline_w(t: real) -> vec4<real> {
     let s = 1.0 - t;
     let t2 = t * t;
     let t3 = t2 * t;
-    return vec4<f32>(s * s * s, 3.0 * t3 - 6.0 * t2 + 4.0, -3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0, t3) * (1.0 / 6.0);
+    return vec4<real>(s * s * s, 3.0 * t3 - 6.0 * t2 + 4.0, -3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0, t3) * (1.0 / 6.0);
 }
 
-fn bspline_dw(t: f32) -> vec4<f32> {
+fn bspline_dw(t: real) -> vec4<real> {
     let s = 1.0 - t;
     let t2 = t * t;
-    return vec4<f32>(-s * s, 3.0 * t2 - 4.0 * t, -3.0 * t2 + 2.0 * t + 1.0, t2) * 0.5;
+    return vec4<real>(-s * s, 3.0 * t2 - 4.0 * t, -3.0 * t2 + 2.0 * t + 1.0, t2) * 0.5;
 }
 
-fn bspline_d2w(t: f32) -> vec4<f32> {
-    return vec4<f32>(1.0 - t, 3.0 * t - 2.0, -3.0 * t + 1.0, t);
+fn bspline_d2w(t: real) -> vec4<real> {
+    return vec4<real>(1.0 - t, 3.0 * t - 2.0, -3.0 * t + 1.0, t);
 }
 
-fn terrain_sample(u: f32, v: f32, hess: bool) -> TerrainSample {
+fn terrain_sample(u: real, v: real, hess: bool) -> TerrainSample {
     var s: TerrainSample;
     s.ok = u >= 0.0 && u <= P.umax && v >= 0.0 && v <= P.vmax;
     if (!s.ok) {
@@ -50,7 +50,7 @@ fn terrain_sample(u: f32, v: f32, hess: bool) -> TerrainSample {
     let bv = i32(iv);
     for (var a = 0; a < 4; a = a + 1) {
         // Row a of the stencil as the cubic m0 + m1 tv + m2 tv² + m3 tv³, in one fetch.
-        let m = textureLoad(terrain_tex, vec2<i32>(bv, bu + a));
+        let m = terrain_row(bv, bu + a);
         let m2x2 = m.z + m.z;
         let m3x3 = 3.0 * m.w;
         let r0 = ((m.w * tv + m.z) * tv + m.y) * tv + m.x;

@@ -1,6 +1,10 @@
-// Shared types of the kernels. The host twins of `Problem`, `Chunk`, `CandState` and
+// Shared types of the kernels, in the kernel's precision `real`: f32, or f64 where the
+// adapter has SHADER_F64 (the generated module shared/precision; see `precision_modules` in
+// src/backend/gpu/preprocess.rs). The host twins of `Problem`, `Chunk`, `CandState` and
 // `CandResult` are in src/backend/gpu/types.rs (kept in sync; a test checks the sizes and
-// offsets against naga's layout). `St` mirrors src/kernel/state.rs.
+// offsets against naga's layout for both precisions). `St` mirrors src/kernel/state.rs.
+
+#import shared/precision
 
 // The vehicle count: a constant of each kernel variant, set by the preprocessor
 // (src/backend/gpu/preprocess.rs), so every per-vehicle array below is NV long and every
@@ -16,35 +20,36 @@ const MODEL_SIMPLIFIED: u32 = 0u;
 const MODEL_LTP: u32 = 1u;
 // No vehicle (an index that no #for reaches).
 const NONE: u32 = 99u;
-const F32_MAX: f32 = 3.4028235e38;
+// A bound above every finite value the kernels compare with (f32's largest, in either precision).
+const REAL_MAX: real = 3.4028235e38;
 
 struct Problem {
     n: u32,
     model: u32,
     needs_slope: u32, // the kernels read the TERRAIN override; kept for the layout and dumps
     count: u32,
-    k: f32,
-    w: f32,
-    h_ref: f32,
-    inv_h_scale: f32,
-    dt: f32,
-    t_max: f32,
-    rc2: f32,
-    rcol2: f32,
-    inv_dx: f32,
-    inv_dy: f32,
-    umax: f32,
-    vmax: f32,
-    h_flat: f32,
+    k: real,
+    w: real,
+    h_ref: real,
+    inv_h_scale: real,
+    dt: real,
+    t_max: real,
+    rc2: real,
+    rcol2: real,
+    inv_dx: real,
+    inv_dy: real,
+    umax: real,
+    vmax: real,
+    h_flat: real,
     budget: u32,
     first_pass: u32,
     init_stride: u32,
     // Vehicle i's speed in speed[i / 4][i % 4].
-    speed: array<vec4<f32>, 2>,
+    speed: array<vec4<real>, 2>,
     // Per vehicle: (target.x − start.x, target.y − start.y, start u, start v).
-    veh: array<vec4<f32>, MAXV>,
+    veh: array<vec4<real>, MAXV>,
     // start_i − start_j in .xy at index MAXV i + j.
-    offs: array<vec4<f32>, 64>,
+    offs: array<vec4<real>, 64>,
 }
 
 struct Chunk {
@@ -56,8 +61,8 @@ struct Chunk {
 
 // Integration state carried between passes (GPU only; its size depends on NV).
 struct CandState {
-    y: array<f32, NSV>,
-    t: f32,
+    y: array<real, NSV>,
+    t: real,
     alive: u32,
     status: u32,
     steps: u32,
@@ -70,23 +75,23 @@ struct CandResult {
     status: u32,
     steps: u32,
     arrived: u32,
-    min_sep: f32,
-    c1: f32,
-    c2: f32,
-    h_after: f32,
+    min_sep: real,
+    c1: real,
+    c2: real,
+    h_after: real,
     // 1 once h_after holds the Hamiltonian after the first arrival.
-    h_set: f32,
-    arrival: array<f32, NV>,
-    miss: array<f32, NV>,
-    path: array<f32, NV>,
+    h_set: real,
+    arrival: array<real, NV>,
+    miss: array<real, NV>,
+    path: array<real, NV>,
     // Relative to each start; the host adds the start in f64.
-    final_xy: array<vec2<f32>, NV>,
+    final_xy: array<vec2<real>, NV>,
 }
 
 // The state: one vec4 (x, y, λx, λy) per vehicle (the CPU's slots 4i..4i+4) and (c1, c2).
 struct St {
-    v: array<vec4<f32>, NV>,
-    c: vec2<f32>,
+    v: array<vec4<real>, NV>,
+    c: vec2<real>,
 }
 
 // The right-hand side at a state, the running cost, and NO_FAULT or the status that ends
@@ -94,7 +99,7 @@ struct St {
 // was memory indexed lane by lane.
 struct Ev {
     d: St,
-    lag: f32,
+    lag: real,
     fault: u32,
 }
 
@@ -103,7 +108,7 @@ struct Ev {
 struct Flight {
     y: St,
     k: St,
-    t_base: f32,
+    t_base: real,
     since: u32,
     alive: u32,
     steps: u32,
@@ -117,19 +122,19 @@ struct StepEnds {
     k: St,
     y1: St,
     k1: St,
-    h: f32,
-    t: f32,
+    h: real,
+    t: real,
 }
 
 fn is_active(alive: u32, i: u32) -> bool {
     return ((alive >> i) & 1u) != 0u;
 }
 
-fn pos(y: St, i: u32) -> vec2<f32> {
+fn pos(y: St, i: u32) -> vec2<real> {
     return y.v[i].xy;
 }
 
-fn vel(k: St, i: u32) -> vec2<f32> {
+fn vel(k: St, i: u32) -> vec2<real> {
     return k.v[i].xy;
 }
 

@@ -47,14 +47,9 @@ impl Evaluator {
     pub fn open(kind: BackendKind, precision: Precision) -> Result<Self> {
         match kind {
             BackendKind::Cpu => Ok(Evaluator::Cpu(precision)),
-            BackendKind::Gpu if precision == Precision::F64 => Err(crate::Error::Unsupported {
-                what: "--precision f64 with --backend gpu".into(),
-                fix: "the GPU kernels integrate in f32; use --backend cpu for f64".into(),
-            }),
-            BackendKind::Gpu => Ok(Evaluator::Gpu(Box::new(GpuContext::new()?))),
-            // The GPU kernels are f32: f64 is the CPU's.
-            BackendKind::Auto if precision == Precision::F64 => Ok(Evaluator::Cpu(precision)),
-            BackendKind::Auto => match GpuContext::new() {
+            // f64 where the adapter has SHADER_F64, else an error naming it.
+            BackendKind::Gpu => Ok(Evaluator::Gpu(Box::new(GpuContext::open(precision, None)?))),
+            BackendKind::Auto => match GpuContext::open(precision, None) {
                 // A software adapter (lavapipe) runs the kernels on these same CPU cores,
                 // slower than the CPU kernels themselves (see the benchmarks): take those.
                 Ok(g) if g.info.device_type == wgpu::DeviceType::Cpu => {
@@ -78,10 +73,10 @@ impl Evaluator {
     /// candidates, at most 200 steps, after a warm-up that builds the pipeline) is timed on
     /// each backend, the faster is taken, and one line on stderr says which and why.
     pub fn open_for(kind: BackendKind, precision: Precision, pb: &Problem, population: usize) -> Result<Self> {
-        if kind != BackendKind::Auto || precision == Precision::F64 {
+        if kind != BackendKind::Auto {
             return Self::open(kind, precision);
         }
-        let mut gpu = match GpuContext::new() {
+        let mut gpu = match GpuContext::open(precision, None) {
             Ok(g) => Evaluator::Gpu(Box::new(g)),
             Err(e) => {
                 eprintln!("noe: no GPU ({e}); evaluating on the CPU");
@@ -130,7 +125,7 @@ impl Evaluator {
     pub fn precision(&self) -> Precision {
         match self {
             Evaluator::Cpu(p) => *p,
-            Evaluator::Gpu(_) => Precision::F32,
+            Evaluator::Gpu(g) => g.precision,
         }
     }
 

@@ -119,13 +119,7 @@ impl Terrain {
             coeffs[kx * py..(kx + 1) * py].copy_from_slice(&outy);
         }
         let is_flat = heights.iter().all(|&h| h == heights[0]);
-        let mut row_cubics_f32 = Vec::with_capacity(px * (ny - 1) * 4);
-        for kx in 0..px {
-            for iy in 0..ny - 1 {
-                let m = row_cubic_of(&coeffs[kx * py + iy..kx * py + iy + 4]);
-                row_cubics_f32.extend(m.map(|m| m as f32));
-            }
-        }
+        let row_cubics_f32 = row_cubics(&coeffs, nx, ny, |m| m as f32);
         Ok(Terrain {
             x0,
             y0,
@@ -231,6 +225,12 @@ impl Terrain {
         ((x - self.x0) / self.dx, (y - self.y0) / self.dy)
     }
 
+    /// The row cubics in f64, in `row_cubics_f32`'s layout (the f64 GPU kernels' form; made
+    /// on demand, 32 bytes per grid sample).
+    pub fn row_cubics_f64(&self) -> Vec<f64> {
+        row_cubics(&self.coeffs_f64, self.nx, self.ny, |m| m)
+    }
+
     /// The coefficients in the form precision T samples: row cubics for f32, the padded
     /// B-spline coefficients for f64 (`Real::ROW_CUBICS`).
     pub fn coeffs<T: Real>(&self) -> &[T] {
@@ -276,4 +276,18 @@ impl Terrain {
     pub fn min_max(&self) -> (f64, f64) {
         self.heights.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &h| (lo.min(h), hi.max(h)))
     }
+}
+
+/// The cubic in tv of each padded row on each cell (4 values per (row, cell), row-major, ny −
+/// 1 cells a row) from the padded B-spline coefficients (nx + 2 rows of ny + 2), each value
+/// converted by `to` (no f64 copy on the way to the f32 form).
+fn row_cubics<T>(coeffs: &[f64], nx: usize, ny: usize, to: impl Fn(f64) -> T) -> Vec<T> {
+    let (px, py) = (nx + 2, ny + 2);
+    let mut out = Vec::with_capacity(px * (ny - 1) * 4);
+    for kx in 0..px {
+        for iy in 0..ny - 1 {
+            out.extend(row_cubic_of(&coeffs[kx * py + iy..kx * py + iy + 4]).map(&to));
+        }
+    }
+    out
 }

@@ -21,33 +21,37 @@ use std::time::{Duration, Instant};
 use types::*;
 use wgpu::util::DeviceExt;
 
+use super::Precision;
 pub use crate::constants::MAX_BUDGET;
 use crate::error::{Error, Result};
 use crate::kernel::{initial_state, Dynamics, Outcome, Status};
 use crate::problem::{Params, Problem};
 use crate::scenario::{Form, Model, MAX_VEHICLES};
 
-/// A kernel's variant for n vehicles after `#import` expansion and unrolling (done and
-/// validated by build.rs).
+/// A kernel's variant (`$p` is "f32" or "f64") for n vehicles after `#import` expansion and
+/// unrolling (done and validated by build.rs).
 macro_rules! kernel_variant {
-    ($stem:literal, $n:expr) => {
+    ($stem:literal, $p:literal, $n:expr) => {
         match $n {
-            1 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv1.wgsl")),
-            2 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv2.wgsl")),
-            3 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv3.wgsl")),
-            4 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv4.wgsl")),
-            5 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv5.wgsl")),
-            6 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv6.wgsl")),
-            7 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv7.wgsl")),
-            _ => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".nv8.wgsl")),
+            1 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv1.wgsl")),
+            2 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv2.wgsl")),
+            3 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv3.wgsl")),
+            4 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv4.wgsl")),
+            5 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv5.wgsl")),
+            6 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv6.wgsl")),
+            7 => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv7.wgsl")),
+            _ => include_str!(concat!(env!("OUT_DIR"), "/", $stem, ".", $p, ".nv8.wgsl")),
         }
     };
 }
 pub(crate) use kernel_variant;
 
-/// The population kernel for n vehicles.
-pub fn integrate_wgsl(n: usize) -> &'static str {
-    kernel_variant!("integrate", n)
+/// The population kernel for n vehicles in precision `p`.
+pub fn integrate_wgsl(n: usize, p: Precision) -> &'static str {
+    match p {
+        Precision::F32 => kernel_variant!("integrate", "f32", n),
+        Precision::F64 => kernel_variant!("integrate", "f64", n),
+    }
 }
 
 /// How the work is split into dispatches.
@@ -89,10 +93,25 @@ struct Buffers {
     bind1: wgpu::BindGroup,
 }
 
+/// The terrain's row cubics on the device: an RGBA32F texture for the f32 kernels, a
+/// storage buffer of f64 for the f64 ones (shared/terrain_rows).
+enum TerrainRows {
+    Texture { _texture: wgpu::Texture, view: wgpu::TextureView },
+    Buffer(wgpu::Buffer),
+}
+
 struct TerrainTexture {
     key: u64,
-    _texture: wgpu::Texture,
-    view: wgpu::TextureView,
+    rows: TerrainRows,
+}
+
+impl TerrainTexture {
+    fn binding(&self) -> wgpu::BindingResource<'_> {
+        match &self.rows {
+            TerrainRows::Texture { view, .. } => wgpu::BindingResource::TextureView(view),
+            TerrainRows::Buffer(b) => b.as_entire_binding(),
+        }
+    }
 }
 
 /// Device, pipeline and reusable buffers.
@@ -103,6 +122,8 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     /// Seconds spent creating the shader module and pipeline.
     pub pipeline_seconds: f64,
+    /// What the kernels integrate in (f64 only where the adapter has SHADER_F64).
+    pub precision: Precision,
     pipeline_layout: wgpu::PipelineLayout,
     /// One pipeline per (vehicle count, LTP, terrain sampled): override constants of the
     /// kernel.
@@ -117,8 +138,21 @@ pub struct GpuContext {
 }
 
 /// Bindings 0 and 1 of group 0 in every kernel: the problem (uniform) and the terrain's row
-/// cubics (a read-only storage texture; see `upload_terrain`).
-pub(crate) fn problem_entries() -> [wgpu::BindGroupLayoutEntry; 2] {
+/// cubics (in f32 a read-only storage texture, in f64 a read-only storage buffer; see
+/// `upload_terrain`).
+pub(crate) fn problem_entries(precision: Precision) -> [wgpu::BindGroupLayoutEntry; 2] {
+    let rows = match precision {
+        Precision::F32 => wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::ReadOnly,
+            format: wgpu::TextureFormat::Rgba32Float,
+            view_dimension: wgpu::TextureViewDimension::D2,
+        },
+        Precision::F64 => wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+    };
     [
         wgpu::BindGroupLayoutEntry {
             binding: 0,
@@ -130,16 +164,7 @@ pub(crate) fn problem_entries() -> [wgpu::BindGroupLayoutEntry; 2] {
             },
             count: None,
         },
-        wgpu::BindGroupLayoutEntry {
-            binding: 1,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::StorageTexture {
-                access: wgpu::StorageTextureAccess::ReadOnly,
-                format: wgpu::TextureFormat::Rgba32Float,
-                view_dimension: wgpu::TextureViewDimension::D2,
-            },
-            count: None,
-        },
+        wgpu::BindGroupLayoutEntry { binding: 1, visibility: wgpu::ShaderStages::COMPUTE, ty: rows, count: None },
     ]
 }
 
@@ -182,17 +207,23 @@ impl GpuContext {
     /// Opens the adapter named by `WGPU_ADAPTER_NAME` (a case-insensitive substring, e.g.
     /// `llvmpipe`), else the default high-performance one.
     pub fn new() -> Result<Self> {
-        pollster::block_on(Self::new_async(None))
+        Self::open(Precision::F32, None)
+    }
+
+    /// As [`GpuContext::new`] with kernels in `precision`: f64 needs the adapter's
+    /// SHADER_F64 feature, and an adapter without it is `Error::Unsupported` naming it.
+    pub fn open(precision: Precision, limits: Option<wgpu::Limits>) -> Result<Self> {
+        pollster::block_on(Self::new_async(precision, limits))
     }
 
     /// As [`GpuContext::new`], the device opened with `limits` instead of the adapter's own
     /// (for example `wgpu::Limits::downlevel_defaults()`, what the weakest adapters offer):
     /// batches and the terrain texture are sized from these.
     pub fn with_limits(limits: wgpu::Limits) -> Result<Self> {
-        pollster::block_on(Self::new_async(Some(limits)))
+        Self::open(Precision::F32, Some(limits))
     }
 
-    async fn new_async(want: Option<wgpu::Limits>) -> Result<Self> {
+    async fn new_async(precision: Precision, want: Option<wgpu::Limits>) -> Result<Self> {
         quiet_display_servers();
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         if std::env::var_os("WGPU_BACKEND").is_none() {
@@ -224,10 +255,20 @@ impl GpuContext {
         };
         let info = adapter.get_info();
         let limits = want.unwrap_or_else(|| adapter.limits());
+        let features = match precision {
+            Precision::F32 => wgpu::Features::empty(),
+            Precision::F64 if adapter.features().contains(wgpu::Features::SHADER_F64) => wgpu::Features::SHADER_F64,
+            Precision::F64 => {
+                return Err(Error::Unsupported {
+                    what: format!("--precision f64 on {}", adapter_label(&info)),
+                    fix: "this adapter has no SHADER_F64 (Metal and GL never do); use --precision f32 on it, or --backend cpu for f64".into(),
+                })
+            }
+        };
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("noe"),
-                required_features: wgpu::Features::empty(),
+                required_features: features,
                 required_limits: limits.clone(),
                 ..Default::default()
             })
@@ -241,8 +282,8 @@ impl GpuContext {
         let layout0 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("problem"),
             entries: &[
-                problem_entries()[0],
-                problem_entries()[1],
+                problem_entries(precision)[0],
+                problem_entries(precision)[1],
                 storage_entry(2, true),
                 storage_entry(3, false),
                 storage_entry(4, false),
@@ -269,7 +310,7 @@ impl GpuContext {
         });
         let uniform = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("problem"),
-            size: std::mem::size_of::<GpuProblem>() as u64,
+            size: problem_size(precision) as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -279,6 +320,7 @@ impl GpuContext {
             info,
             limits,
             pipeline_seconds: 0.0,
+            precision,
             pipeline_layout: pl,
             pipelines: Default::default(),
             layout0,
@@ -307,7 +349,7 @@ impl GpuContext {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("integrate.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(integrate_wgsl(n))),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(integrate_wgsl(n, self.precision))),
         });
         let constants =
             [("LTP", ltp as u32 as f64), ("TERRAIN", terrain as u32 as f64), ("WG", self.workgroup() as f64)];
@@ -324,8 +366,9 @@ impl GpuContext {
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu(format!(
-                "{} rejected the kernel integrate.wgsl (NV = {n}, LTP = {ltp}, TERRAIN = {terrain}): {e}",
-                adapter_label(&self.info)
+                "{} rejected the kernel integrate.wgsl ({}, NV = {n}, LTP = {ltp}, TERRAIN = {terrain}): {e}",
+                adapter_label(&self.info),
+                self.precision.name()
             )));
         }
         // Pipeline creation is lazy on some drivers: wait for it so the timing is honest.
@@ -350,7 +393,8 @@ impl GpuContext {
     pub fn max_batch(&self) -> usize {
         let bind = self.limits.max_storage_buffer_binding_size as u64;
         let buf = self.limits.max_buffer_size;
-        let per = state_size(MAX_VEHICLES).max(ResultLayout::for_nv(MAX_VEHICLES).bytes()) as u64;
+        let p = self.precision;
+        let per = state_size(MAX_VEHICLES, p).max(ResultLayout::for_nv(MAX_VEHICLES, p).bytes()) as u64;
         (bind.min(buf) / per) as usize
     }
 
@@ -375,32 +419,55 @@ impl GpuContext {
             return Ok(());
         }
         let max = self.limits.max_texture_dimension_2d;
-        if w > max || h > max {
+        if self.precision == Precision::F32 && (w > max || h > max) {
             return Err(Error::Gpu(format!(
                 "the terrain grid needs a {w}×{h} texture but {} allows at most {max}×{max}; increase terrain.spacing or use --backend cpu",
                 self.info.name
             )));
         }
-        // The CPU f32 kernels' row cubics, texel for texel (the same layout).
-        let packed = &t.row_cubics_f32;
-        debug_assert_eq!(packed.len(), w as usize * ph * 4);
-        let texture = self.device.create_texture_with_data(
-            &self.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("terrain coefficients, four per texel"),
-                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba32Float,
-                usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
-            bytemuck::cast_slice(packed),
-        );
-        let view = texture.create_view(&Default::default());
-        self.terrain = Some(TerrainTexture { key, _texture: texture, view });
+        let rows = match self.precision {
+            Precision::F32 => {
+                // The CPU f32 kernels' row cubics, texel for texel (the same layout).
+                let packed = &t.row_cubics_f32;
+                debug_assert_eq!(packed.len(), w as usize * ph * 4);
+                let texture = self.device.create_texture_with_data(
+                    &self.queue,
+                    &wgpu::TextureDescriptor {
+                        label: Some("terrain coefficients, four per texel"),
+                        size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+                        mip_level_count: 1,
+                        sample_count: 1,
+                        dimension: wgpu::TextureDimension::D2,
+                        format: wgpu::TextureFormat::Rgba32Float,
+                        usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::COPY_DST,
+                        view_formats: &[],
+                    },
+                    wgpu::util::TextureDataOrder::LayerMajor,
+                    bytemuck::cast_slice(packed),
+                );
+                let view = texture.create_view(&Default::default());
+                TerrainRows::Texture { _texture: texture, view }
+            }
+            Precision::F64 => {
+                // Texture formats hold no f64: the same layout in a storage buffer.
+                let bytes = w as u64 * ph as u64 * 32;
+                let max = (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size);
+                if bytes > max {
+                    return Err(Error::Gpu(format!(
+                        "the terrain grid's f64 row cubics need {bytes} bytes but {} binds at most {max}; increase terrain.spacing, use --precision f32 or --backend cpu",
+                        self.info.name
+                    )));
+                }
+                let rows = t.row_cubics_f64();
+                let buffer = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("terrain row cubics (f64)"),
+                    contents: bytemuck::cast_slice(&rows),
+                    usage: wgpu::BufferUsages::STORAGE,
+                });
+                TerrainRows::Buffer(buffer)
+            }
+        };
+        self.terrain = Some(TerrainTexture { key, rows });
         self.buffers = None; // bind groups refer to the old view
         Ok(())
     }
@@ -420,25 +487,26 @@ impl GpuContext {
             d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         use wgpu::BufferUsages as U;
-        let init = mk("init", (cap * init_stride as usize * 16) as u64, U::STORAGE | U::COPY_DST);
-        let states = mk("states", (cap * state_size(nv)) as u64, U::STORAGE);
-        let rsize = (cap * ResultLayout::for_nv(nv).bytes()) as u64;
+        let p = self.precision;
+        let init = mk("init", (cap * init_stride as usize * 4 * real_bytes(p)) as u64, U::STORAGE | U::COPY_DST);
+        let states = mk("states", (cap * state_size(nv, p)) as u64, U::STORAGE);
+        let layout = ResultLayout::for_nv(nv, p);
+        let rsize = (cap * layout.bytes()) as u64;
         let results = mk("results", rsize, U::STORAGE | U::COPY_SRC);
         // The read-back goes through a staging buffer of at most PIECE results, piece by
         // piece, straight into the outcomes: host memory stays at the outcomes themselves,
         // not two more copies of every result (staging + a Vec<GpuResult>: 224 B/candidate).
-        let staging =
-            mk("staging", (cap.min(PIECE) * ResultLayout::for_nv(nv).bytes()) as u64, U::MAP_READ | U::COPY_DST);
+        let staging = mk("staging", (cap.min(PIECE) * layout.bytes()) as u64, U::MAP_READ | U::COPY_DST);
         let chunk_buf = mk("chunks", chunk_capacity as u64 * CHUNK_STRIDE, U::UNIFORM | U::COPY_DST);
         let running = mk("running", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let running_read = mk("running read-back", 4, U::MAP_READ | U::COPY_DST);
-        let view = &self.terrain.as_ref().expect("terrain uploaded first").view;
+        let rows = self.terrain.as_ref().expect("terrain uploaded first").binding();
         let bind0 = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("problem"),
             layout: &self.layout0,
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: self.uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(view) },
+                wgpu::BindGroupEntry { binding: 1, resource: rows },
                 wgpu::BindGroupEntry { binding: 2, resource: init.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 3, resource: states.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 4, resource: results.as_entire_binding() },
@@ -474,7 +542,8 @@ impl GpuContext {
         });
     }
 
-    /// Integrates a population (f32, costate form) and returns one outcome per candidate.
+    /// Integrates a population (costate form, in the context's precision) and returns one
+    /// outcome per candidate.
     pub fn evaluate(&mut self, pb: &Problem, pop: &[Params]) -> Result<Vec<Outcome>> {
         if pb.form != Form::Costate {
             return Err(Error::Unsupported {
@@ -492,15 +561,18 @@ impl GpuContext {
         let batch = self.max_batch().min(self.split.batch as usize).max(1);
         let mut out = Vec::with_capacity(pop.len());
         for part in pop.chunks(batch) {
-            self.evaluate_batch(pb, part, &mut out)?;
+            match self.precision {
+                Precision::F32 => self.evaluate_batch::<f32>(pb, part, &mut out)?,
+                Precision::F64 => self.evaluate_batch::<f64>(pb, part, &mut out)?,
+            }
         }
         Ok(out)
     }
 
     /// Appends the outcomes of one batch to `out` (one vector for all batches: 280 B per
     /// candidate once, not twice).
-    fn evaluate_batch(&mut self, pb: &Problem, pop: &[Params], out: &mut Vec<Outcome>) -> Result<()> {
-        let dy = Dynamics::<f32>::of(pb);
+    fn evaluate_batch<R: GpuReal>(&mut self, pb: &Problem, pop: &[Params], out: &mut Vec<Outcome>) -> Result<()> {
+        let dy = Dynamics::<R>::of(pb);
         let n = dy.n;
         let init_stride = n.div_ceil(2) as u32;
         let max_groups = self.limits.max_compute_workgroups_per_dimension.max(1);
@@ -513,26 +585,25 @@ impl GpuContext {
         // before the per-vehicle loops were unrolled and the event code moved out of the
         // step loop: passes of 600 steps cut some candidates mid-step).
         let budget = self.split.budget.clamp(1, MAX_BUDGET);
-        let mut prob = problem_uniform(pb, &dy, budget, init_stride);
+        let mut prob = R::block(pb, &dy, budget, init_stride);
         let pipeline = self.pipeline(n, pb.model == Model::Ltp, dy.needs_slope)?;
-        prob.count = pop.len() as u32;
 
-        // Initial costates in f32, packed two vehicles per vec4, built and uploaded PIECE
+        // Initial costates in the kernel's precision, packed two vehicles per vec4, built and uploaded PIECE
         // candidates at a time, so this vector does not grow with the population; each
         // submit hands that piece's wgpu staging copy to the queue.
         let b = self.buffers.as_ref().unwrap();
         let stride = init_stride as usize * 4;
-        let mut init = vec![0f32; pop.len().min(PIECE) * stride];
+        let mut init = vec![R::zero(); pop.len().min(PIECE) * stride];
         for (piece, part) in pop.chunks(PIECE).enumerate() {
             let init = &mut init[..part.len() * stride];
             for (k, p) in part.iter().enumerate() {
-                let y = initial_state::<f32>(&pb.geom, p, Form::Costate);
+                let y = initial_state::<R>(&pb.geom, p, Form::Costate);
                 for i in 0..n {
                     init[k * stride + 2 * i] = y[4 * i + 2];
                     init[k * stride + 2 * i + 1] = y[4 * i + 3];
                 }
             }
-            let offset = (piece * PIECE * stride * std::mem::size_of::<f32>()) as u64;
+            let offset = (piece * PIECE * stride * std::mem::size_of::<R>()) as u64;
             self.queue.write_buffer(&b.init, offset, bytemuck::cast_slice(init));
             self.queue.submit([]);
         }
@@ -554,7 +625,7 @@ impl GpuContext {
         let max_passes = steps + 16 * (n * n) as u64 + 16;
         let mut pass = 0u64;
         loop {
-            prob.first_pass = (pass == 0) as u32;
+            prob.set_pass(pop.len() as u32, pass == 0);
             // The first pass's encoding and dispatch are checked (an error scope): a limit
             // the dispatch breaks is an error naming the adapter; later passes repeat it.
             let scope = (pass == 0).then(|| self.device.push_error_scope(wgpu::ErrorFilter::Validation));
@@ -578,8 +649,9 @@ impl GpuContext {
             self.queue.submit([enc.finish()]);
             if let Some(e) = scope.and_then(|s| pollster::block_on(s.pop())) {
                 return Err(Error::Gpu(format!(
-                    "{} rejected the dispatch of integrate.wgsl (NV = {n}, {} candidates in chunks of {chunk}): {e}",
+                    "{} rejected the dispatch of integrate.wgsl ({}, NV = {n}, {} candidates in chunks of {chunk}): {e}",
                     adapter_label(&self.info),
+                    R::NAME,
                     pop.len()
                 )));
             }
@@ -603,7 +675,7 @@ impl GpuContext {
                 )));
             }
         }
-        let layout = ResultLayout::for_nv(n);
+        let layout = ResultLayout::for_nv(n, R::PRECISION);
         let size = layout.bytes() as u64;
         for start in (0..pop.len()).step_by(PIECE) {
             let bytes = (pop.len() - start).min(PIECE) as u64 * size;
@@ -615,9 +687,9 @@ impl GpuContext {
             self.wait()?;
             // Unmapped on every path: a staging buffer left mapped would fail the next batch.
             let converted = match slice.get_mapped_range() {
-                Ok(view) => bytemuck::cast_slice::<u8, u32>(&view)
-                    .chunks_exact(layout.words)
-                    .try_for_each(|r| outcome(&dy, &layout, r).map(|o| out.push(o))),
+                Ok(view) => view
+                    .chunks_exact(layout.bytes())
+                    .try_for_each(|r| outcome::<R>(&dy, &layout, r).map(|o| out.push(o))),
                 Err(e) => Err(Error::Gpu(format!("reading results back: {e}"))),
             };
             b.staging.unmap();
@@ -642,41 +714,13 @@ impl GpuContext {
 /// Candidates per upload and read-back piece (1.75 MiB of result staging).
 const PIECE: usize = 1 << 14;
 
-/// The uniform block from the f32 dynamics (the same rounding as the CPU f32 kernel).
-pub fn problem_uniform(pb: &Problem, dy: &Dynamics<f32>, budget: u32, init_stride: u32) -> GpuProblem {
-    let mut p: GpuProblem = bytemuck::Zeroable::zeroed();
-    p.n = dy.n as u32;
-    p.model = (dy.model == Model::Ltp) as u32;
-    p.needs_slope = dy.needs_slope as u32;
-    p.k = dy.k;
-    p.w = dy.w;
-    p.h_ref = dy.h_ref;
-    p.inv_h_scale = dy.inv_h_scale;
-    p.dt = pb.settings.dt as f32;
-    p.t_max = pb.settings.t_max as f32;
-    p.rc2 = (pb.settings.capture_radius * pb.settings.capture_radius) as f32;
-    let rcol = pb.settings.collision_radius as f32;
-    p.rcol2 = rcol * rcol;
-    p.inv_dx = dy.inv_dx;
-    p.inv_dy = dy.inv_dy;
-    p.umax = (pb.terrain.nx - 1) as f32;
-    p.vmax = (pb.terrain.ny - 1) as f32;
-    p.h_flat = pb.terrain.heights[0] as f32;
-    p.budget = budget;
-    p.init_stride = init_stride;
-    for i in 0..dy.n {
-        p.speed[i / 4][i % 4] = dy.speed[i];
-        p.veh[i] = [dy.target[i][0], dy.target[i][1], dy.start_grid[i][0], dy.start_grid[i][1]];
-        for j in 0..dy.n {
-            p.offs[MAX_VEHICLES * i + j] = [dy.start_offset[i][j][0], dy.start_offset[i][j][1], 0.0, 0.0];
-        }
-    }
-    p
-}
-
-fn outcome(dy: &Dynamics<f32>, layout: &ResultLayout, r: &[u32]) -> Result<Outcome> {
-    let f = |k: usize| f32::from_bits(r[k]) as f64;
-    let (status, steps) = (r[0], r[1]);
+/// One candidate's outcome from its `CandResult` bytes.
+fn outcome<R: GpuReal>(dy: &Dynamics<R>, layout: &ResultLayout, r: &[u8]) -> Result<Outcome> {
+    let word = |o: usize| bytemuck::pod_read_unaligned::<u32>(&r[o..o + 4]);
+    let real = |o: usize| bytemuck::pod_read_unaligned::<R>(&r[o..o + layout.real]).to_f64();
+    let (status, steps, arrived) = (word(0), word(4), word(8));
+    let b = layout.real;
+    let f = |k: usize| real(layout.min_sep + k * b);
     let status = Status::from_code(status).ok_or_else(|| {
         Error::Gpu(format!(
             "a candidate ended with status code {status:#x} after {steps} steps: the passes ran out (internal error)"
@@ -686,16 +730,16 @@ fn outcome(dy: &Dynamics<f32>, layout: &ResultLayout, r: &[u32]) -> Result<Outco
     let mut o = Outcome::new(n);
     o.status = status;
     o.steps = steps as u64;
-    o.min_separation = if n > 1 { f(3) } else { f64::INFINITY };
-    o.c1 = f(4);
-    o.c2 = f(5);
-    o.h_after_first_arrival = if f(7) == 1.0 { f(6) } else { f64::NAN };
+    o.min_separation = if n > 1 { f(0) } else { f64::INFINITY };
+    o.c1 = f(1);
+    o.c2 = f(2);
+    o.h_after_first_arrival = if f(4) == 1.0 { f(3) } else { f64::NAN };
     for i in 0..n {
-        o.arrival[i] = f(layout.arrival + i);
-        o.arrived[i] = (r[2] >> i) & 1 == 1;
-        o.miss[i] = f(layout.miss + i);
-        o.path_length[i] = f(layout.path + i);
-        let rel = [f(layout.final_xy + 2 * i), f(layout.final_xy + 2 * i + 1)];
+        o.arrival[i] = real(layout.arrival + i * b);
+        o.arrived[i] = (arrived >> i) & 1 == 1;
+        o.miss[i] = real(layout.miss + i * b);
+        o.path_length[i] = real(layout.path + i * b);
+        let rel = [real(layout.final_xy + 2 * i * b), real(layout.final_xy + (2 * i + 1) * b)];
         o.final_pos[i] = [dy.starts[i][0] + rel[0], dy.starts[i][1] + rel[1]];
     }
     Ok(o)

@@ -161,3 +161,59 @@ fn unroll(
     }
     Ok(())
 }
+
+/// The precision a kernel variant integrates in (its own enum: build.rs includes this file
+/// without the rest of the crate).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum KernelPrecision {
+    F32,
+    F64,
+}
+
+impl KernelPrecision {
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelPrecision::F32 => "f32",
+            KernelPrecision::F64 => "f64",
+        }
+    }
+
+    /// Machine epsilon (the CPU kernels' `T::epsilon()`), for the generated constants.
+    pub fn epsilon(self) -> f64 {
+        match self {
+            KernelPrecision::F32 => f32::EPSILON as f64,
+            KernelPrecision::F64 => f64::EPSILON,
+        }
+    }
+
+    /// The modules that make a kernel this precision: `shared/precision` (the type `real`
+    /// every shared module computes in) and `shared/terrain_rows` (how the terrain's row
+    /// cubics are bound at group 0, binding 1 and read). In f32 the row cubics are an
+    /// RGBA32F read-only storage texture (llvmpipe's fast image path); texture formats hold
+    /// no f64, so the f64 kernels read them from a storage buffer of `vec4<f64>`, row-major
+    /// with the texture's width (ny − 1 cells, `P.vmax`).
+    pub fn modules(self) -> [(&'static str, String); 2] {
+        match self {
+            KernelPrecision::F32 => [
+                ("shared/precision", "alias real = f32;\n".to_string()),
+                (
+                    "shared/terrain_rows",
+                    "@group(0) @binding(1) var terrain_tex: texture_storage_2d<rgba32float, read>;\n\n\
+                     fn terrain_row(col: i32, row: i32) -> vec4<real> {\n    \
+                     return textureLoad(terrain_tex, vec2<i32>(col, row));\n}\n"
+                        .to_string(),
+                ),
+            ],
+            KernelPrecision::F64 => [
+                ("shared/precision", "alias real = f64;\n".to_string()),
+                (
+                    "shared/terrain_rows",
+                    "@group(0) @binding(1) var<storage, read> terrain_rows: array<vec4<f64>>;\n\n\
+                     fn terrain_row(col: i32, row: i32) -> vec4<real> {\n    \
+                     return terrain_rows[u32(row) * u32(P.vmax) + u32(col)];\n}\n"
+                        .to_string(),
+                ),
+            ],
+        }
+    }
+}

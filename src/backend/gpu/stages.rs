@@ -6,7 +6,8 @@
 
 use std::borrow::Cow;
 
-use super::{problem_entries, problem_uniform, storage_entry, GpuContext};
+use super::types::GpuProblem;
+use super::{problem_entries, storage_entry, GpuContext, Precision};
 use crate::constants::MAX_VEHICLES;
 use crate::error::{Error, Result};
 use crate::kernel::{Dynamics, NS};
@@ -22,7 +23,7 @@ pub const EVENT_STEP: (usize, usize) = (2 * NS + 5, 2 * NS + 6 + 7 + 3 * MAX_VEH
 
 /// The stage kernel for n vehicles (expanded and validated by build.rs).
 pub fn stages_wgsl(n: usize) -> &'static str {
-    super::kernel_variant!("stages", n)
+    super::kernel_variant!("stages", "f32", n)
 }
 
 impl GpuContext {
@@ -37,12 +38,18 @@ impl GpuContext {
                 stride.0
             )));
         }
+        if self.precision != Precision::F32 {
+            return Err(Error::Unsupported {
+                what: format!("the stage kernel on a {} context", self.precision.name()),
+                fix: "its records are f32 words: open the context with GpuContext::new()".into(),
+            });
+        }
         self.upload_terrain(pb)?;
         let dy = Dynamics::<f32>::of(pb);
-        let prob = problem_uniform(pb, &dy, 1, 1);
+        let prob = GpuProblem::of(pb, &dy, 1, 1);
         self.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&prob));
         let d = &self.device;
-        let [problem, terrain] = problem_entries();
+        let [problem, terrain] = problem_entries(Precision::F32);
         let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("stages"),
             entries: &[problem, terrain, storage_entry(2, true), storage_entry(3, false)],
@@ -88,13 +95,13 @@ impl GpuContext {
             usage: U::MAP_READ | U::COPY_DST,
             mapped_at_creation: false,
         });
-        let view = &self.terrain.as_ref().expect("terrain uploaded").view;
+        let rows = self.terrain.as_ref().expect("terrain uploaded").binding();
         let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("stages"),
             layout: &layout,
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: self.uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(view) },
+                wgpu::BindGroupEntry { binding: 1, resource: rows },
                 wgpu::BindGroupEntry { binding: 2, resource: inbuf.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 3, resource: outbuf.as_entire_binding() },
             ],

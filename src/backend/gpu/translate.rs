@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 use naga::back::PipelineConstants;
 
-use super::integrate_wgsl;
 use super::stages::stages_wgsl;
+use super::{integrate_wgsl, Precision};
 use crate::constants::MAX_VEHICLES;
 use crate::error::{Error, Result};
 
@@ -20,19 +20,22 @@ pub struct Variant {
     pub nv: usize,
     pub ltp: bool,
     pub terrain: bool,
+    pub precision: Precision,
 }
 
 impl Variant {
-    /// Every variant the engine can build: each kernel × vehicle count × model × whether
-    /// the terrain is sampled. Precision is f32 only: the engine builds no f64 kernel
-    /// (`--precision f64 --backend gpu` is refused).
+    /// Every variant the engine can build: each kernel × precision × vehicle count × model
+    /// × whether the terrain is sampled. The population kernel is built in f32 and f64, the
+    /// stage-test kernel (f32 records) in f32.
     pub fn all() -> Vec<Variant> {
         let mut v = Vec::new();
-        for kernel in ["integrate", "stages"] {
+        for (kernel, precision) in
+            [("integrate", Precision::F32), ("integrate", Precision::F64), ("stages", Precision::F32)]
+        {
             for nv in 1..=MAX_VEHICLES {
                 for ltp in [false, true] {
                     for terrain in [false, true] {
-                        v.push(Variant { kernel, nv, ltp, terrain });
+                        v.push(Variant { kernel, nv, ltp, terrain, precision });
                     }
                 }
             }
@@ -42,17 +45,18 @@ impl Variant {
 
     pub fn stem(&self) -> String {
         format!(
-            "{}.nv{}.{}.{}.f32",
+            "{}.nv{}.{}.{}.{}",
             self.kernel,
             self.nv,
             if self.ltp { "ltp" } else { "simplified" },
-            if self.terrain { "terrain" } else { "flat" }
+            if self.terrain { "terrain" } else { "flat" },
+            self.precision.name()
         )
     }
 
     fn wgsl(&self) -> &'static str {
         match self.kernel {
-            "integrate" => integrate_wgsl(self.nv),
+            "integrate" => integrate_wgsl(self.nv, self.precision),
             _ => stages_wgsl(self.nv),
         }
     }
@@ -72,6 +76,25 @@ pub struct Written {
     pub variant: String,
     pub entry_points: Vec<String>,
     pub files: Vec<PathBuf>,
+    /// The drivers this variant is not written for, and why.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub not_for: Vec<String>,
+}
+
+/// Why the f64 variants have no GLSL and no MSL: wgpu offers SHADER_F64 on neither backend.
+const NO_F64: [&str; 2] = [
+    "GLSL ES 3.10: GLSL ES has no double type (wgpu's GL backend never offers SHADER_F64)",
+    "MSL 2.0: Metal has no double type (wgpu's Metal backend never offers SHADER_F64)",
+];
+
+/// HLSL shader model 5.1 (DX12's floor in wgpu; doubles are core there).
+fn hlsl(v: &Variant, m: &naga::Module, i: &naga::valid::ModuleInfo, entry: &str) -> Result<String> {
+    let mut hlsl = String::new();
+    let hopts = naga::back::hlsl::Options::default();
+    let hpopts =
+        naga::back::hlsl::PipelineOptions { entry_point: Some((naga::ShaderStage::Compute, entry.to_string())) };
+    naga::back::hlsl::Writer::new(&mut hlsl, &hopts, &hpopts).write(m, i, None).map_err(|e| fail(v, "HLSL 5.1", e))?;
+    Ok(hlsl)
 }
 
 fn fail(v: &Variant, what: &str, e: impl std::fmt::Display) -> Error {
@@ -79,7 +102,8 @@ fn fail(v: &Variant, what: &str, e: impl std::fmt::Display) -> Error {
 }
 
 /// Translates one variant into `dir` (created): `STEM.wgsl`, and per entry point
-/// `STEM.ENTRY.spv`, `.comp` (GLSL), `.hlsl` and `.metal`.
+/// `STEM.ENTRY.spv`, `.comp` (GLSL), `.hlsl` and `.metal` (f64: `.spv` and `.hlsl`, the
+/// drivers with doubles).
 pub fn translate(v: &Variant, dir: &Path, workgroup: u32) -> Result<Written> {
     use naga::valid::{Capabilities, ValidationFlags, Validator};
     let write = |name: &str, bytes: &[u8]| -> Result<PathBuf> {
@@ -89,7 +113,11 @@ pub fn translate(v: &Variant, dir: &Path, workgroup: u32) -> Result<Written> {
     };
     let src = v.wgsl();
     let module = naga::front::wgsl::parse_str(src).map_err(|e| fail(v, "naga IR", e.emit_to_string(src)))?;
-    let info = Validator::new(ValidationFlags::all(), Capabilities::default())
+    let caps = match v.precision {
+        Precision::F32 => Capabilities::default(),
+        Precision::F64 => Capabilities::FLOAT64,
+    };
+    let info = Validator::new(ValidationFlags::all(), caps)
         .validate(&module)
         .map_err(|e| fail(v, "naga IR (validation)", e.emit_to_string(src)))?;
     let mut files = vec![write(&format!("{}.wgsl", v.stem()), src.as_bytes())?];
@@ -112,6 +140,11 @@ pub fn translate(v: &Variant, dir: &Path, workgroup: u32) -> Result<Written> {
         )
         .map_err(|e| fail(v, "SPIR-V", e))?;
         files.push(write(&format!("{base}.spv"), bytemuck::cast_slice(&spv))?);
+        if v.precision == Precision::F64 {
+            // f64 runs where the adapter has SHADER_F64: Vulkan and DX12 only.
+            files.push(write(&format!("{base}.hlsl"), hlsl(v, &m, &i, &name)?.as_bytes())?);
+            continue;
+        }
         // GLSL ES 3.10: the GL backend's floor for compute.
         let mut glsl = String::new();
         let opts = naga::back::glsl::Options {
@@ -124,14 +157,7 @@ pub fn translate(v: &Variant, dir: &Path, workgroup: u32) -> Result<Written> {
             .and_then(|mut w| w.write().map(|_| ()))
             .map_err(|e| fail(v, "GLSL ES 3.10", e))?;
         files.push(write(&format!("{base}.comp"), glsl.as_bytes())?);
-        // HLSL shader model 5.1 (DX12's floor in wgpu).
-        let mut hlsl = String::new();
-        let hopts = naga::back::hlsl::Options::default();
-        let hpopts = naga::back::hlsl::PipelineOptions { entry_point: Some((stage, name.clone())) };
-        naga::back::hlsl::Writer::new(&mut hlsl, &hopts, &hpopts)
-            .write(&m, &i, None)
-            .map_err(|e| fail(v, "HLSL 5.1", e))?;
-        files.push(write(&format!("{base}.hlsl"), hlsl.as_bytes())?);
+        files.push(write(&format!("{base}.hlsl"), hlsl(v, &m, &i, &name)?.as_bytes())?);
         // MSL 2.0.
         let mopts = naga::back::msl::Options { lang_version: (2, 0), ..Default::default() };
         let mpopts =
@@ -139,7 +165,11 @@ pub fn translate(v: &Variant, dir: &Path, workgroup: u32) -> Result<Written> {
         let (msl, _) = naga::back::msl::write_string(&m, &i, &mopts, &mpopts).map_err(|e| fail(v, "MSL 2.0", e))?;
         files.push(write(&format!("{base}.metal"), msl.as_bytes())?);
     }
-    Ok(Written { variant: v.stem(), entry_points, files })
+    let not_for = match v.precision {
+        Precision::F32 => vec![],
+        Precision::F64 => NO_F64.iter().map(|s| s.to_string()).collect(),
+    };
+    Ok(Written { variant: v.stem(), entry_points, files, not_for })
 }
 
 /// Every variant into `dir`.
