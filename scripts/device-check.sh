@@ -2,7 +2,8 @@
 # The whole check on a machine with a GPU, in one run, into one JSON file:
 #   1. the GPU test executables (tests/gpu.rs, gpu_stages.rs, gpu_layout.rs, shaders.rs);
 #   2. `noe bench --json` at each of SIZES candidates for case 1 (flat, simplified) and LTP
-#      over hills, with each of DEVICE_BATCHES (the device's batch of the kernel);
+#      over hills, with each of DEVICE_BATCHES (the device's batch of the kernel), and case 1
+#      in f64 at 1048576;
 #   3. `noe plan` of every paper case and of a real-terrain scenario, --backend gpu and cpu.
 # It needs no Rust toolchain there: build here with `cargo build --release` and
 # `cargo test --release --no-run`, and it finds `noe` and the test executables under
@@ -74,6 +75,8 @@ for n in $sizes; do
     step "bench-hills-ltp-$n-batch$b" "$noe" bench scenarios/coordinated-arrival-hills.toml --backend gpu --model ltp --population "$n" --device-batch "$b" --steps "$steps" --repeat 1 --json
   done
 done
+# The f64 kernels where the adapter has SHADER_F64 (an error step where it has not).
+step "bench-case1-flat-f64-1048576" "$noe" bench scenarios/collision-avoidance.toml --backend gpu --precision f64 --population 1048576 --steps "$steps" --repeat 1 --json
 for sc in $plans $real; do
   for be in gpu cpu; do
     step "plan-$sc-$be" bash -c "'$noe' plan scenarios/$sc.toml --backend $be --quiet --out '$tmp/plan-$sc-$be' ${PLAN_ARGS:-} > /dev/null 2>&1; cat '$tmp/plan-$sc-$be/result.json'"

@@ -280,6 +280,8 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let set = OutputSet::begin(&a.out, report::PLAN_FILES)?;
     let mut ev = Evaluator::open_for(a.backend, Precision::F32, &pb, a.population as usize)?;
     let t0 = Instant::now();
+    // After the backend's calibration batch: only the plan's own steps count.
+    let steps_at_start = noe::backend::cpu::candidate_steps();
     let bar = if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.generations) };
     bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg}")?);
     bar.set_prefix("GA");
@@ -352,6 +354,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             seed: a.seed,
             select: a.select,
             seconds,
+            candidate_steps: noe::backend::cpu::candidate_steps() - steps_at_start,
         },
     )?;
     set.commit()?;

@@ -44,6 +44,9 @@ fn weak_repulsion_case1_is_solved_and_written() {
         assert!(x["alone_arrival_s"].as_f64().unwrap() > 0.0);
     }
     assert!(r["min_separation"].as_f64().unwrap() >= 30.0);
+    // Every evaluation flies at least a step (this case has no candidate that faults at t = 0).
+    let (evals, steps) = (r["evaluations"].as_u64().unwrap(), r["candidate_steps"].as_u64().unwrap());
+    assert!(evals > 0 && steps >= evals, "{evals} evaluations, {steps} candidate-steps");
     for f in ["trajectories.csv", "trajectories.geojson", "plot.svg"] {
         let text = std::fs::read_to_string(d.path().join(f)).unwrap();
         assert!(text.len() > 200, "{f} is nearly empty");
@@ -161,4 +164,24 @@ fn the_paper_form_plans_and_reports_its_singularity() {
     let r = result(d.path());
     assert_eq!(r["form"], "paper");
     assert_eq!(r["vehicles"].as_array().unwrap().len(), 2);
+}
+
+/// Four aircraft where every vehicle's flight time costs (K = 0.5 over a plane above h_ref):
+/// the optimum of J is smooth, and `--select cost` lands on it with the transversality
+/// condition after every arrival. Measured: |H| ≤ 1.6e-3 after each of the three arrivals on
+/// seeds 1 and 2, both at J = 79.236894; the bound 1e-2 is 1/100 of the running cost (1 per
+/// second), where an unconverged polish leaves 0.2–0.3 (crossing-four before the Newton steps).
+#[test]
+fn four_aircraft_reach_h_zero_after_every_arrival_where_the_optimum_is_smooth() {
+    let d = tempfile::tempdir().unwrap();
+    let sc = common::scenario_path("crossing-four-masked");
+    let o = plan_cpu(&sc, d.path(), 16384, 12, &["--seed", "1", "--select", "cost"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = result(d.path());
+    assert_eq!(r["feasible"], true);
+    let h: Vec<f64> = r["h_after_arrivals"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert_eq!(h.len(), 3, "{h:?}");
+    assert!(h.iter().all(|v| v.abs() < 1e-2), "H after the arrivals {h:?}");
+    let j = r["J"].as_f64().unwrap();
+    assert!((j - 79.236894).abs() < 1e-4, "J = {j}");
 }

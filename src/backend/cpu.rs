@@ -2,6 +2,8 @@
 //! chunk by chunk through the lane kernel (`kernel::lanes`), which gives the scalar kernel's
 //! results bit for bit.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use rayon::prelude::*;
 
 use crate::kernel::{initial_state, integrate, lanes, Dynamics, Outcome};
@@ -47,5 +49,21 @@ pub fn evaluate_scalar<T: Real>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
 
 /// One candidate in f64 through the scalar kernel (the polish's evaluation).
 pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
-    integrate(&Dynamics::<f64>::of(pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut ())
+    let o = integrate(&Dynamics::<f64>::of(pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut ());
+    STEPS.fetch_add(o.steps, Ordering::Relaxed);
+    o
+}
+
+/// RK4 steps of every candidate integrated through [`crate::backend::Evaluator::evaluate`] and
+/// [`evaluate_f64`] (the GA, the screen, the shooting and the polish) in this process.
+static STEPS: AtomicU64 = AtomicU64::new(0);
+
+/// The candidate-steps counter: a plan reports its growth over the run (`candidate_steps`;
+/// process-wide, so exact for the CLI, which runs one plan).
+pub fn candidate_steps() -> u64 {
+    STEPS.load(Ordering::Relaxed)
+}
+
+pub(crate) fn count_steps(outcomes: &[Outcome]) {
+    STEPS.fetch_add(outcomes.iter().map(|o| o.steps).sum(), Ordering::Relaxed);
 }

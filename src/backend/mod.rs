@@ -131,10 +131,12 @@ impl Evaluator {
 
     /// Evaluates every candidate, in order.
     pub fn evaluate(&mut self, pb: &Problem, pop: &[Params]) -> Result<Vec<Outcome>> {
-        match self {
-            Evaluator::Cpu(Precision::F64) => Ok(cpu::evaluate::<f64>(pb, pop)),
-            Evaluator::Cpu(Precision::F32) => Ok(cpu::evaluate::<f32>(pb, pop)),
-            Evaluator::Gpu(g) => g.evaluate(pb, pop),
-        }
+        let out = match self {
+            Evaluator::Cpu(Precision::F64) => cpu::evaluate::<f64>(pb, pop),
+            Evaluator::Cpu(Precision::F32) => cpu::evaluate::<f32>(pb, pop),
+            Evaluator::Gpu(g) => g.evaluate(pb, pop)?,
+        };
+        cpu::count_steps(&out);
+        Ok(out)
     }
 }

@@ -191,6 +191,8 @@ pub struct PlanReport<'a> {
     pub seed: u64,
     pub select: Select,
     pub seconds: f64,
+    /// RK4 steps of all candidates the run integrated (alone paths, GA, screen, polish).
+    pub candidate_steps: u64,
 }
 
 /// What [`write_plan`] made, beside the files: the summary for stdout.
@@ -282,6 +284,7 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "status": o.status.name(),
         "select": r.select,
         "evaluations": result.evaluations,
+        "candidate_steps": r.candidate_steps,
         "value_seeded": r.value_seeded,
         "fast_marching_seconds": r.fmm_seconds,
         "stopped": &result.stopped,

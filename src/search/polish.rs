@@ -4,7 +4,8 @@
 //! The unknowns are (s, ψ1, ψ2) and the misses are two equations, so the hitting extremals
 //! form curves in the box; coordinated arrival adds a third equation and leaves points. On a
 //! curve the selected cost (c1 for `--select paper`, J for `--select cost`) is minimised by
-//! nonlinear conjugate gradient (argmin: Polak–Ribière (PR+), More–Thuente line search under the
+//! nonlinear conjugate gradient (on hitting sets of two or more dimensions, three or more
+//! vehicles: Newton steps with a finite-difference Hessian, `newton_step`) (argmin: Polak–Ribière (PR+), More–Thuente line search under the
 //! strong Wolfe conditions) over the coordinates of the curve's tangent space; every cost
 //! evaluation first corrects its point back onto the targets (chord steps, Gauss–Newton as the
 //! fallback), so every point CG looks at hits both targets to 1e-8 ft and the cost it sees is
@@ -182,6 +183,91 @@ impl Gradient for OnManifold<'_> {
     }
 }
 
+/// Step of the finite-difference Hessian on a chart (gene units, ~radians): the cost's noise
+/// (~1e-10) over its square is 1e-4, against curvatures of 1e1–1e3 per rad².
+const HESSIAN_STEP: f64 = 1e-3;
+/// The Newton step's trust radius on a chart (gene units): its start, and its bounds. The
+/// hitting sets of several aircraft hold long, nearly flat valleys (crossing-four: curvature
+/// ~1 per rad², slopes ~0.4 per rad, and the minimum tenths of a radian away).
+const NEWTON_RADIUS: f64 = 0.1;
+const NEWTON_RADIUS_MAX: f64 = 1.0;
+const NEWTON_RADIUS_MIN: f64 = 1e-4;
+
+/// One Newton step on a chart of two or more dimensions, with a backtracking line search; the
+/// best point it evaluates is kept in `problem.best`. The gradient is the central difference
+/// of [`Gradient`] (h = 1e-6) and the Hessian the central second differences of the cost at
+/// [`HESSIAN_STEP`] (2 d² evaluations of the cost). Where the Hessian is not positive definite
+/// its eigenvalues are taken by magnitude, floored at 1e-6 of the largest, so the step still
+/// descends. Why not conjugate gradient here: on the hitting set of four aircraft (three
+/// dimensions) its restarted cycles, one per chart, crept along the valley and spent the
+/// evaluation budget at J 33.642 with H after the arrivals 0.20–0.27 (crossing-four, seed 1);
+/// these steps reach J 33.51–33.57 with H 0.01–0.09 (10 seeds), and on crossing-eight (seven
+/// dimensions) J 36.10 and 34.75 where conjugate gradient gave 36.36 and 34.78 (seeds 1, 2,
+/// in about the same time: 2 d² cost evaluations per Hessian, fewer charts). Not 0: there J's
+/// optimum sits where an arrival meets the last one, a kink of J (see the README, "N
+/// vehicles").
+fn newton_step(problem: &OnManifold<'_>, f0: f64, radius: &mut f64) {
+    let d = problem.chart.dims();
+    let Ok(g) = problem.gradient(&vec![0.0; d]) else { return };
+    let f = |z: &[f64]| problem.cost(&z.to_vec()).ok().filter(|v| *v < WALL);
+    let h = HESSIAN_STEP;
+    let mut hess = DMatrix::<f64>::zeros(d, d);
+    let at = |pairs: &[(usize, f64)]| {
+        let mut z = vec![0.0; d];
+        for &(k, v) in pairs {
+            z[k] += v;
+        }
+        z
+    };
+    for k in 0..d {
+        let (Some(p), Some(m)) = (f(&at(&[(k, h)])), f(&at(&[(k, -h)]))) else { return };
+        hess[(k, k)] = (p - 2.0 * f0 + m) / (h * h);
+        for l in 0..k {
+            let mut v = [0.0; 4];
+            for (slot, (a, b)) in [(h, h), (h, -h), (-h, h), (-h, -h)].into_iter().enumerate() {
+                let Some(c) = f(&at(&[(k, a), (l, b)])) else { return };
+                v[slot] = c;
+            }
+            let x = (v[0] - v[1] - v[2] + v[3]) / (4.0 * h * h);
+            hess[(k, l)] = x;
+            hess[(l, k)] = x;
+        }
+    }
+    let eig = hess.symmetric_eigen();
+    let top = eig.eigenvalues.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if !(top > 0.0) {
+        return;
+    }
+    let gv = DVector::from_vec(g.clone());
+    let q = &eig.eigenvectors;
+    let qg = q.transpose() * &gv;
+    let scaled = DVector::from_iterator(d, (0..d).map(|k| -qg[k] / eig.eigenvalues[k].abs().max(1e-6 * top)));
+    let mut step = q * scaled;
+    let norm = step.norm();
+    let capped = norm > *radius;
+    if capped {
+        step *= *radius / norm;
+    }
+    let slope = gv.dot(&step);
+    let mut alpha = 1.0;
+    for _ in 0..8 {
+        let z: Vec<f64> = step.iter().map(|v| alpha * v).collect();
+        if let Some(c) = f(&z) {
+            if c <= f0 + 1e-4 * alpha * slope {
+                // A trust radius carried over the charts: a capped full step that gained at
+                // least half its linear prediction doubles it, a backtrack halves it.
+                if alpha == 1.0 && capped && f0 - c >= 0.5 * -slope {
+                    *radius = (*radius * 2.0).min(NEWTON_RADIUS_MAX);
+                } else if alpha < 1.0 {
+                    *radius = (*radius * 0.5).max(NEWTON_RADIUS_MIN);
+                }
+                return;
+            }
+        }
+        alpha *= 0.5;
+    }
+}
+
 /// What the polish found.
 #[derive(Clone, Debug)]
 pub struct Polished {
@@ -204,6 +290,7 @@ pub fn polish(
     let mut active = Active::default();
     let unpolished = |evals| Polished { params: *p, outcome: evaluate_f64(pb, p), evaluations: evals + 1 };
     let Some(mut at) = shoot_to(pb, &genes(p), active, 30, &mut evals) else { return unpolished(evals) };
+    let mut radius = NEWTON_RADIUS;
     for _round in 0..rounds {
         if evals > EVAL_BUDGET || deadline.is_some_and(|d| std::time::Instant::now() >= d) {
             break;
@@ -234,16 +321,22 @@ pub fn polish(
             evals += counted.get();
             break;
         }
-        chart.basis *= (TRUST / slope).sqrt();
         let dims = chart.dims();
-        let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
-        // One cycle of Polak–Ribière+ (`dims` iterations, then the chart is re-taken, which
-        // restarts it: on a curve this is steepest descent with a Wolfe line search, which
-        // with a fresh tangent each step is all 1-D needs).
-        let solver = NonlinearConjugateGradient::new(MoreThuenteLineSearch::new(), PolakRibierePlus::new())
-            .restart_iters(dims as u64);
-        // An error here is the line search finding no descent: the slope is noise, done.
-        let _ = Executor::new(problem, solver).configure(|s| s.param(vec![0.0; dims]).max_iters(dims as u64)).run();
+        if dims >= 2 {
+            // Two or more dimensions: a Newton step on the chart (see `newton_step`).
+            let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
+            newton_step(&problem, f0, &mut radius);
+        } else {
+            chart.basis *= (TRUST / slope).sqrt();
+            let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
+            // One cycle of Polak–Ribière+ (`dims` iterations, then the chart is re-taken, which
+            // restarts it: on a curve this is steepest descent with a Wolfe line search, which
+            // with a fresh tangent each step is all 1-D needs).
+            let solver = NonlinearConjugateGradient::new(MoreThuenteLineSearch::new(), PolakRibierePlus::new())
+                .restart_iters(dims as u64);
+            // An error here is the line search finding no descent: the slope is noise, done.
+            let _ = Executor::new(problem, solver).configure(|s| s.param(vec![0.0; dims]).max_iters(dims as u64)).run();
+        }
         evals += counted.get();
         let Some((f, next)) = best.into_inner() else { break };
         if !(f < f0) {
