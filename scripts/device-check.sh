@@ -3,7 +3,7 @@
 #   1. the GPU test executables (tests/gpu.rs, gpu_stages.rs, gpu_layout.rs, shaders.rs);
 #   2. `noe bench --json` at each of SIZES candidates for case 1 (flat, simplified) and LTP
 #      over hills, with each of DEVICE_BATCHES (the device's batch of the kernel), and case 1
-#      in f64 at 1048576;
+#      in f64 at F64_SIZE (1048576);
 #   3. `noe plan` of every paper case and of a real-terrain scenario, --backend gpu and cpu.
 # It needs no Rust toolchain there: build here with `cargo build --release` and
 # `cargo test --release --no-run`, and it finds `noe` and the test executables under
@@ -12,7 +12,7 @@
 # and points VK_DRIVER_FILES at the NVIDIA ICD when there is one.
 #
 # Usage: scripts/device-check.sh [OUT.json]   (env: BIN_DIR, SIZES, DEVICE_BATCHES, STEPS,
-#        PLANS, REAL, SKIP_TESTS=1, PLAN_ARGS)
+#        F64_SIZE, PLANS, REAL, SKIP_TESTS=1, PLAN_ARGS)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-device-check.json}
@@ -21,6 +21,7 @@ noe=$bin_dir/noe
 sizes=${SIZES:-"65536 1048576 16777216"}
 batches=${DEVICE_BATCHES:-"262144 1048576"}
 steps=${STEPS:-1000}
+f64_size=${F64_SIZE:-1048576}
 plans=${PLANS:-"collision-avoidance passing coordinated-arrival-hills"}
 real=${REAL:-coordinated-arrival}
 start=$(date +%s)
@@ -76,7 +77,7 @@ for n in $sizes; do
   done
 done
 # The f64 kernels where the adapter has SHADER_F64 (an error step where it has not).
-step "bench-case1-flat-f64-1048576" "$noe" bench scenarios/collision-avoidance.toml --backend gpu --precision f64 --population 1048576 --steps "$steps" --repeat 1 --json
+step "bench-case1-flat-f64-$f64_size" "$noe" bench scenarios/collision-avoidance.toml --backend gpu --precision f64 --population "$f64_size" --steps "$steps" --repeat 1 --json
 for sc in $plans $real; do
   for be in gpu cpu; do
     step "plan-$sc-$be" bash -c "'$noe' plan scenarios/$sc.toml --backend $be --quiet --out '$tmp/plan-$sc-$be' ${PLAN_ARGS:-} > /dev/null 2>&1; cat '$tmp/plan-$sc-$be/result.json'"

@@ -100,12 +100,13 @@ enum TerrainRows {
     Buffer(wgpu::Buffer),
 }
 
-struct TerrainTexture {
+/// The terrain uploaded for one plan (known by `Terrain::id`).
+struct DeviceTerrain {
     key: u64,
     rows: TerrainRows,
 }
 
-impl TerrainTexture {
+impl DeviceTerrain {
     fn binding(&self) -> wgpu::BindingResource<'_> {
         match &self.rows {
             TerrainRows::Texture { view, .. } => wgpu::BindingResource::TextureView(view),
@@ -133,7 +134,7 @@ pub struct GpuContext {
     uniform: wgpu::Buffer,
     lost: Arc<AtomicBool>,
     buffers: Option<Buffers>,
-    terrain: Option<TerrainTexture>,
+    terrain: Option<DeviceTerrain>,
     pub split: Split,
 }
 
@@ -467,7 +468,7 @@ impl GpuContext {
                 TerrainRows::Buffer(buffer)
             }
         };
-        self.terrain = Some(TerrainTexture { key, rows });
+        self.terrain = Some(DeviceTerrain { key, rows });
         self.buffers = None; // bind groups refer to the old view
         Ok(())
     }
