@@ -54,6 +54,14 @@ pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
     o
 }
 
+/// Several candidates in f64 through the lane kernel (the polish's finite-difference
+/// points, evaluated together): the same outcomes as [`evaluate_f64`] on each, bit for bit.
+pub fn evaluate_f64_batch(pb: &Problem, ps: &[Params]) -> Vec<Outcome> {
+    let out = evaluate::<f64>(pb, ps);
+    count_steps(&out);
+    out
+}
+
 /// RK4 steps of every candidate integrated through [`crate::backend::Evaluator::evaluate`] and
 /// [`evaluate_f64`] (the GA, the screen, the shooting and the polish) in this process.
 static STEPS: AtomicU64 = AtomicU64::new(0);

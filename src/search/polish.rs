@@ -69,10 +69,7 @@ impl Chart {
     /// The chart at a point on the manifold, `None` where the manifold is a point there.
     /// `scale` multiplies the basis (a unit of z is then that many radians along it).
     fn at(pb: &Problem, x: &[f64], active: Active, evals: &mut u64) -> Option<Chart> {
-        let jac = jacobian(x, |y| {
-            *evals += 1;
-            in_box(y).then(|| residuals(pb, &evaluate_f64(pb, &from_genes(y)), active)).flatten()
-        })?;
+        let jac = jacobian(pb, x, active, evals)?;
         let (m, n) = jac.shape();
         if m >= n {
             return None;

@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::genes::{from_genes, genes, in_box};
 use super::objective::{charged_cost, lateness, separation_shortfall, Select};
-use crate::backend::cpu::evaluate_f64;
+use crate::backend::cpu::{evaluate_f64, evaluate_f64_batch};
 use crate::kernel::{Outcome, Status};
 use crate::problem::{Params, Problem};
 
@@ -100,7 +100,7 @@ pub fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &
         if norm(&r) < SHOOT_TOL {
             break;
         }
-        let jac = jacobian(&x, |y| eval(y, evals).map(|e| e.0))?;
+        let jac = jacobian(pb, &x, active, evals)?;
         let (m, nx) = (r.len(), x.len());
         let jjt = &jac * jac.transpose();
         let w = jjt.try_inverse()? * DVector::from_vec(r.clone());
@@ -127,15 +127,27 @@ pub fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &
 }
 
 /// Jacobian (rows: residuals) by central differences; 1e-6 balances truncation (h²) against
-/// f64 noise of the integration.
-pub fn jacobian(x: &[f64], mut f: impl FnMut(&[f64]) -> Option<Vec<f64>>) -> Option<DMatrix<f64>> {
+/// f64 noise of the integration. Its 2n points are integrated together through the f64 lane
+/// kernel (the scalar kernel's outcomes bit for bit, several at once); `evals` counts them.
+pub fn jacobian(pb: &Problem, x: &[f64], active: Active, evals: &mut u64) -> Option<DMatrix<f64>> {
     let h = 1e-6;
-    let mut cols = Vec::with_capacity(x.len());
+    let mut points = Vec::with_capacity(2 * x.len());
     for k in 0..x.len() {
         let (mut a, mut b) = (x.to_vec(), x.to_vec());
         a[k] += h;
         b[k] -= h;
-        let (ra, rb) = (f(&a)?, f(&b)?);
+        points.push(a);
+        points.push(b);
+    }
+    if !points.iter().all(|p| in_box(p)) {
+        return None;
+    }
+    let params: Vec<Params> = points.iter().map(|p| from_genes(p)).collect();
+    *evals += params.len() as u64;
+    let outs = evaluate_f64_batch(pb, &params);
+    let mut cols = Vec::with_capacity(x.len());
+    for pair in outs.chunks_exact(2) {
+        let (ra, rb) = (residuals(pb, &pair[0], active)?, residuals(pb, &pair[1], active)?);
         cols.push(DVector::from_iterator(ra.len(), ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h))));
     }
     Some(DMatrix::from_columns(&cols))
