@@ -30,7 +30,7 @@ use nalgebra::{DMatrix, DVector};
 use super::genes::{from_genes, genes, in_box};
 use super::objective::{charged_cost, selected_cost, Select};
 use super::shoot::{jacobian, residuals, shoot_to, violated, Active, Hit, SHOOT_TOL};
-use crate::backend::cpu::evaluate_f64;
+use crate::backend::cpu::{evaluate_f64, evaluate_f64_batch};
 use crate::kernel::Outcome;
 use crate::problem::{Params, Problem};
 
@@ -112,7 +112,74 @@ impl Chart {
         }
         shoot_to(pb, &x, active, 8, evals)
     }
+
+    /// [`Chart::hit`] at several points at once: the same chord steps point by point, each
+    /// round's evaluations integrated together through the f64 lane kernel (bit for bit the
+    /// scalar kernel), so every point ends where `hit` would and `evals` grows by the same sum.
+    fn hit_many(&self, pb: &Problem, zs: &[Vec<f64>], active: Active, evals: &mut u64) -> Vec<Option<Hit>> {
+        // A block of lanes flying two or three candidates is slower than the scalar kernel
+        // flying them in turn (a one-dimensional gradient's two points: case 1 took 3.4 s
+        // instead of 2.9 s).
+        if zs.len() < BATCH_MIN {
+            return zs.iter().map(|z| self.hit(pb, z, active, evals)).collect();
+        }
+        let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut xs: Vec<Vec<f64>> = zs
+            .iter()
+            .map(|z| {
+                let dz = &self.basis * DVector::from_column_slice(z);
+                self.base.iter().zip(dz.iter()).map(|(b, d)| b + d).collect()
+            })
+            .collect();
+        let mut last = vec![f64::INFINITY; zs.len()];
+        let mut out: Vec<Option<Option<Hit>>> = vec![None; zs.len()];
+        // Points whose chord steps stalled: Gauss–Newton from where they stopped.
+        let mut fallback = vec![false; zs.len()];
+        for _ in 0..12 {
+            let mut flying = Vec::new();
+            for k in 0..zs.len() {
+                if out[k].is_none() && !fallback[k] {
+                    if in_box(&xs[k]) {
+                        flying.push(k);
+                    } else {
+                        out[k] = Some(None);
+                    }
+                }
+            }
+            if flying.is_empty() {
+                break;
+            }
+            let params: Vec<Params> = flying.iter().map(|&k| from_genes(&xs[k])).collect();
+            *evals += params.len() as u64;
+            for (&k, o) in flying.iter().zip(evaluate_f64_batch(pb, &params)) {
+                let Some(r) = residuals(pb, &o, active) else {
+                    fallback[k] = true;
+                    continue;
+                };
+                let n = norm(&r);
+                if n < SHOOT_TOL {
+                    out[k] = Some(Some(Hit { x: xs[k].clone(), outcome: o }));
+                } else if n > 0.5 * last[k] {
+                    fallback[k] = true;
+                } else {
+                    last[k] = n;
+                    let dx = &self.pinv * DVector::from_vec(r);
+                    xs[k].iter_mut().zip(dx.iter()).for_each(|(a, d)| *a -= d);
+                }
+            }
+        }
+        out.into_iter()
+            .zip(xs)
+            .map(|(done, x)| match done {
+                Some(h) => h,
+                None => shoot_to(pb, &x, active, 8, evals),
+            })
+            .collect()
+    }
 }
+
+/// Fewest points [`Chart::hit_many`] integrates together (fewer go one by one).
+const BATCH_MIN: usize = 4;
 
 /// The selected cost over the coordinates z of a chart of the hitting manifold. Inactive
 /// inequalities a trial point breaks are charged quadratically, so the line search backs off
@@ -154,6 +221,32 @@ impl CostFunction for OnManifold<'_> {
     }
 }
 
+impl OnManifold<'_> {
+    /// [`CostFunction::cost`] at several points, shot back onto the manifold together
+    /// ([`Chart::hit_many`]); the best point is updated in the points' order, as calls one by
+    /// one would. The budget is checked once, before the batch.
+    fn costs(&self, zs: &[Vec<f64>]) -> std::result::Result<Vec<f64>, argmin::core::Error> {
+        if self.evals.get() > self.limit {
+            return Err(argmin::core::Error::msg("the polish's evaluation budget is spent"));
+        }
+        let mut evals = 0;
+        let hits = self.chart.hit_many(self.pb, zs, self.active, &mut evals);
+        self.evals.set(self.evals.get() + evals);
+        let mut best = self.best.borrow_mut();
+        Ok(hits
+            .into_iter()
+            .map(|hit| {
+                let Some(hit) = hit else { return WALL };
+                let f = charged_cost(self.pb, &hit.outcome, self.select);
+                if best.as_ref().is_none_or(|(b, _)| f < *b) {
+                    *best = Some((f, hit));
+                }
+                f
+            })
+            .collect())
+    }
+}
+
 impl Gradient for OnManifold<'_> {
     type Param = Vec<f64>;
     type Gradient = Vec<f64>;
@@ -162,11 +255,17 @@ impl Gradient for OnManifold<'_> {
         // hit the targets to 1e-8 ft, so the cost carries ~1e-10 of noise, 1e-4 in the slope.
         let h = 1e-6;
         let mut g = vec![0.0; z.len()];
+        let mut points = Vec::with_capacity(2 * z.len());
         for k in 0..z.len() {
             let (mut a, mut b) = (z.clone(), z.clone());
             a[k] += h;
             b[k] -= h;
-            let (fa, fb) = (self.cost(&a)?, self.cost(&b)?);
+            points.push(a);
+            points.push(b);
+        }
+        let f = self.costs(&points)?;
+        for k in 0..z.len() {
+            let (fa, fb) = (f[2 * k], f[2 * k + 1]);
             // Where the manifold ends within h (a shot fails), one-sided; both: no slope,
             // which stops CG there.
             g[k] = match (fa < WALL, fb < WALL) {
@@ -216,15 +315,26 @@ fn newton_step(problem: &OnManifold<'_>, f0: f64, radius: &mut f64) {
         }
         z
     };
+    // Every point of the stencil in one batch, in the order k, then l < k.
+    let corners = [(h, h), (h, -h), (-h, h), (-h, -h)];
+    let mut points = Vec::with_capacity(2 * d * d);
     for k in 0..d {
-        let (Some(p), Some(m)) = (f(&at(&[(k, h)])), f(&at(&[(k, -h)]))) else { return };
+        points.push(at(&[(k, h)]));
+        points.push(at(&[(k, -h)]));
+        for l in 0..k {
+            points.extend(corners.iter().map(|&(a, b)| at(&[(k, a), (l, b)])));
+        }
+    }
+    let Ok(values) = problem.costs(&points) else { return };
+    if values.iter().any(|v| !(*v < WALL)) {
+        return;
+    }
+    let mut next = values.into_iter();
+    for k in 0..d {
+        let (p, m) = (next.next().unwrap(), next.next().unwrap());
         hess[(k, k)] = (p - 2.0 * f0 + m) / (h * h);
         for l in 0..k {
-            let mut v = [0.0; 4];
-            for (slot, (a, b)) in [(h, h), (h, -h), (-h, h), (-h, -h)].into_iter().enumerate() {
-                let Some(c) = f(&at(&[(k, a), (l, b)])) else { return };
-                v[slot] = c;
-            }
+            let v: Vec<f64> = next.by_ref().take(4).collect();
             let x = (v[0] - v[1] - v[2] + v[3]) / (4.0 * h * h);
             hess[(k, l)] = x;
             hess[(l, k)] = x;
