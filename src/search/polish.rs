@@ -87,42 +87,28 @@ impl Chart {
         self.basis.ncols()
     }
 
+    /// The point of the manifold at chart coordinates z (see [`Chart::hit_many`]).
     fn hit(&self, pb: &Problem, z: &[f64], active: Active, evals: &mut u64) -> Option<Hit> {
-        let dz = &self.basis * DVector::from_column_slice(z);
-        let mut x: Vec<f64> = self.base.iter().zip(dz.iter()).map(|(b, d)| b + d).collect();
-        let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let mut last = f64::INFINITY;
-        for _ in 0..12 {
-            if !in_box(&x) {
-                return None;
-            }
-            *evals += 1;
-            let o = evaluate_f64(pb, &from_genes(&x));
-            let Some(r) = residuals(pb, &o, active) else { break };
-            let n = norm(&r);
-            if n < SHOOT_TOL {
-                return Some(Hit { x, outcome: o });
-            }
-            if n > 0.5 * last {
-                break;
-            }
-            last = n;
-            let dx = &self.pinv * DVector::from_vec(r);
-            x.iter_mut().zip(dx.iter()).for_each(|(a, d)| *a -= d);
-        }
-        shoot_to(pb, &x, active, 8, evals)
+        self.hit_many(pb, &[z.to_vec()], active, evals).pop().flatten()
     }
 
-    /// [`Chart::hit`] at several points at once: the same chord steps point by point, each
-    /// round's evaluations integrated together through the f64 lane kernel (bit for bit the
-    /// scalar kernel), so every point ends where `hit` would and `evals` grows by the same sum.
+    /// The points of the manifold at chart coordinates zs: x = base + basis·z corrected by
+    /// chord steps (the residual times the pseudo-inverse at base) until it hits to
+    /// `SHOOT_TOL`, Gauss–Newton (`shoot_to`) from where the chord steps stall; `None` where a
+    /// step leaves the box or the shot fails. Each round's evaluations of all points go
+    /// together through the f64 lane kernel (bit for bit the scalar kernel), so a point ends
+    /// where it would alone and `evals` grows by the same sum.
     fn hit_many(&self, pb: &Problem, zs: &[Vec<f64>], active: Active, evals: &mut u64) -> Vec<Option<Hit>> {
         // A block of lanes flying two or three candidates is slower than the scalar kernel
         // flying them in turn (a one-dimensional gradient's two points: case 1 took 3.4 s
         // instead of 2.9 s).
-        if zs.len() < BATCH_MIN {
-            return zs.iter().map(|z| self.hit(pb, z, active, evals)).collect();
-        }
+        let batch = |ps: &[Params]| -> Vec<Outcome> {
+            if zs.len() < BATCH_MIN {
+                ps.iter().map(|p| evaluate_f64(pb, p)).collect()
+            } else {
+                evaluate_f64_batch(pb, ps)
+            }
+        };
         let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut xs: Vec<Vec<f64>> = zs
             .iter()
@@ -151,7 +137,7 @@ impl Chart {
             }
             let params: Vec<Params> = flying.iter().map(|&k| from_genes(&xs[k])).collect();
             *evals += params.len() as u64;
-            for (&k, o) in flying.iter().zip(evaluate_f64_batch(pb, &params)) {
+            for (&k, o) in flying.iter().zip(batch(&params)) {
                 let Some(r) = residuals(pb, &o, active) else {
                     fallback[k] = true;
                     continue;
