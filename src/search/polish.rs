@@ -283,9 +283,10 @@ const NEWTON_RADIUS_MIN: f64 = 1e-4;
 /// descends. Why not conjugate gradient here: on the hitting set of four aircraft (three
 /// dimensions) its restarted cycles, one per chart, crept along the valley and spent the
 /// evaluation budget at J 33.642 with H after the arrivals 0.20–0.27 (crossing-four, seed 1);
-/// these steps reach J 33.51–33.57 with H 0.01–0.09 (10 seeds), and on crossing-eight (seven
-/// dimensions) J 36.10 and 34.75 where conjugate gradient gave 36.36 and 34.78 (seeds 1, 2,
-/// in about the same time: 2 d² cost evaluations per Hessian, fewer charts). Not 0: there J's
+/// these steps reach J 33.51–33.57 with H 0.01–0.09 (10 seeds). On crossing-eight (seven
+/// dimensions) neither wins: seed 1 on lavapipe 36.10 against conjugate gradient's 36.36, on
+/// the CPU 34.60 against 34.52, seed 2 on the CPU 34.75 against 34.68, in about the same
+/// time (2 d² cost evaluations per Hessian, fewer charts). H is not 0 there: J's
 /// optimum sits where an arrival meets the last one, a kink of J (see the README, "N
 /// vehicles").
 fn newton_step(problem: &OnManifold<'_>, f0: f64, radius: &mut f64) {
