@@ -45,7 +45,7 @@ fn gpu_struct_sizes_match_wgsl() {
                 ("Problem", problem_size(p)),
                 ("Chunk", std::mem::size_of::<GpuChunk>()),
                 ("CandState", state_size(nv, p)),
-                ("CandResult", ResultLayout::for_nv(nv, p).bytes()),
+                ("CandResult", ResultLayout::for_nv(nv, p).bytes),
             ] {
                 let (span, members) = layout_of(nv, p, name);
                 assert_eq!(span as usize, size, "{name}, {what}: WGSL {span} bytes, Rust {size}; members {members:?}");

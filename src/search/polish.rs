@@ -1,15 +1,17 @@
 //! The polish (PROBLEM.md §8): from a GA candidate, shoot onto the hitting extremals and
 //! minimise the selected cost along them, in f64 on the CPU.
 //!
-//! The unknowns are (s, ψ1, ψ2) and the misses are two equations, so the hitting extremals
-//! form curves in the box; coordinated arrival adds a third equation and leaves points. On a
-//! curve the selected cost (c1 for `--select paper`, J for `--select cost`) is minimised by
-//! nonlinear conjugate gradient (on hitting sets of two or more dimensions, three or more
-//! vehicles: Newton steps with a finite-difference Hessian, `newton_step`) (argmin: Polak–Ribière (PR+), More–Thuente line search under the
-//! strong Wolfe conditions) over the coordinates of the curve's tangent space; every cost
-//! evaluation first corrects its point back onto the targets (chord steps, Gauss–Newton as the
-//! fallback), so every point CG looks at hits both targets to 1e-8 ft and the cost it sees is
-//! the exact c1 or J, not a penalty mixture. The tangent space is re-taken where CG stops until it no longer moves.
+//! For two vehicles the unknowns are (s, ψ1, ψ2) and the misses are two equations, so the
+//! hitting extremals form curves in the box; coordinated arrival adds a third equation and
+//! leaves points (N vehicles: 2N − 1 unknowns, a hitting set of N − 1 − gaps dimensions). On
+//! a curve the selected cost (c1 for `--select paper`, J for `--select cost`) is minimised by
+//! nonlinear conjugate gradient (argmin: Polak–Ribière (PR+), More–Thuente line search under
+//! the strong Wolfe conditions) over the coordinates of the curve's tangent space; on hitting
+//! sets of two or more dimensions by Newton steps with a finite-difference Hessian
+//! (`newton_step`). Every cost evaluation first corrects its point back onto the targets
+//! (chord steps, Gauss–Newton as the fallback), so every point the descent looks at hits the
+//! targets to 1e-8 ft and the cost it sees is the exact c1 or J, not a penalty mixture. The
+//! tangent space is re-taken where a step stops, until the point no longer moves.
 //!
 //! Inequalities (minimum separation, "vehicle 2 no later") are handled by an active set: a
 //! violated one becomes one more equation (held a hair inside: 1e-3 ft, 1e-4 s) and the

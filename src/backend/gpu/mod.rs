@@ -395,7 +395,7 @@ impl GpuContext {
         let bind = self.limits.max_storage_buffer_binding_size as u64;
         let buf = self.limits.max_buffer_size;
         let p = self.precision;
-        let per = state_size(MAX_VEHICLES, p).max(ResultLayout::for_nv(MAX_VEHICLES, p).bytes()) as u64;
+        let per = state_size(MAX_VEHICLES, p).max(ResultLayout::for_nv(MAX_VEHICLES, p).bytes) as u64;
         (bind.min(buf) / per) as usize
     }
 
@@ -492,12 +492,12 @@ impl GpuContext {
         let init = mk("init", (cap * init_stride as usize * 4 * real_bytes(p)) as u64, U::STORAGE | U::COPY_DST);
         let states = mk("states", (cap * state_size(nv, p)) as u64, U::STORAGE);
         let layout = ResultLayout::for_nv(nv, p);
-        let rsize = (cap * layout.bytes()) as u64;
+        let rsize = (cap * layout.bytes) as u64;
         let results = mk("results", rsize, U::STORAGE | U::COPY_SRC);
         // The read-back goes through a staging buffer of at most PIECE results, piece by
         // piece, straight into the outcomes: host memory stays at the outcomes themselves,
         // not two more copies of every result (staging + a Vec<GpuResult>: 224 B/candidate).
-        let staging = mk("staging", (cap.min(PIECE) * layout.bytes()) as u64, U::MAP_READ | U::COPY_DST);
+        let staging = mk("staging", (cap.min(PIECE) * layout.bytes) as u64, U::MAP_READ | U::COPY_DST);
         let chunk_buf = mk("chunks", chunk_capacity as u64 * CHUNK_STRIDE, U::UNIFORM | U::COPY_DST);
         let running = mk("running", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let running_read = mk("running read-back", 4, U::MAP_READ | U::COPY_DST);
@@ -677,7 +677,7 @@ impl GpuContext {
             }
         }
         let layout = ResultLayout::for_nv(n, R::PRECISION);
-        let size = layout.bytes() as u64;
+        let size = layout.bytes as u64;
         for start in (0..pop.len()).step_by(PIECE) {
             let bytes = (pop.len() - start).min(PIECE) as u64 * size;
             let mut enc = self.device.create_command_encoder(&Default::default());
@@ -688,9 +688,9 @@ impl GpuContext {
             self.wait()?;
             // Unmapped on every path: a staging buffer left mapped would fail the next batch.
             let converted = match slice.get_mapped_range() {
-                Ok(view) => view
-                    .chunks_exact(layout.bytes())
-                    .try_for_each(|r| outcome::<R>(&dy, &layout, r).map(|o| out.push(o))),
+                Ok(view) => {
+                    view.chunks_exact(layout.bytes).try_for_each(|r| outcome::<R>(&dy, &layout, r).map(|o| out.push(o)))
+                }
                 Err(e) => Err(Error::Gpu(format!("reading results back: {e}"))),
             };
             b.staging.unmap();

@@ -194,9 +194,6 @@ impl ResultLayout {
             bytes: (final_xy + 2 * nv * b).next_multiple_of(2 * b),
         }
     }
-    pub fn bytes(&self) -> usize {
-        self.bytes
-    }
 }
 
 /// Dynamic-offset stride of the chunk table (the WebGPU minimum alignment).
