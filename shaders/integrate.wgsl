@@ -15,6 +15,7 @@
 #import shared/refine
 #import shared/separation
 #import shared/apply
+#import shared/prune
 #import shared/event_step
 
 @group(0) @binding(2) var<storage, read> init: array<vec4<real>>;
@@ -128,14 +129,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // (Newton, bisection, roots: a dozen RK4 sub-steps) dwarfs a step. A lane whose step
     // holds an event leaves the loop; the event step below handles it once per pass. The
     // step is taken first and tested once: one exit per iteration, so the body runs under
-    // one mask.
+    // one mask. A hopeless flight (shared/prune.wgsl) leaves too; the event step ends it.
     var min_d2 = REAL_MAX;
     loop {
         let t = F.t_base + real(F.since) * P.dt;
         let rk = rk4(F.y, F.k, P.dt, F.alive);
         let ev = eval(rk.y, F.alive);
         let fits = F.status == STATUS_RUNNING && iters < P.budget && !(P.t_max - t < P.dt);
-        if (!fits || rk.fault != NO_FAULT || ev.fault != NO_FAULT || has_event(F.y, F.k, rk.y, ev.d, F.alive)) {
+        if (!fits || rk.fault != NO_FAULT || ev.fault != NO_FAULT || has_event(F.y, F.k, rk.y, ev.d, F.alive)
+            || hopeless(F.y, F.alive)) {
             break;
         }
         min_d2 = accept(rk.y, ev.d, min_d2);

@@ -14,6 +14,7 @@
 #import shared/refine
 #import shared/separation
 #import shared/apply
+#import shared/prune
 #import shared/event_step
 
 @group(0) @binding(2) var<storage, read> input: array<u32>;

@@ -147,6 +147,11 @@ pub struct PlanArgs {
     /// result.json's `stopped` say so.
     #[arg(long, value_name = "S", value_parser = positive_seconds)]
     pub time_limit: Option<f64>,
+    /// Integrate every GA candidate to its end: no early stop of the hopeless ones (those
+    /// whose cost so far plus a lower bound on their cost to go passes the previous
+    /// generation's median). The answer is the same; only the steps taken differ.
+    #[arg(long)]
+    pub no_prune: bool,
     /// Leave the value-function seeds out of the GA's first generation (the blind search,
     /// for comparison).
     #[arg(long)]

@@ -13,6 +13,9 @@ pub const STATUS_COLLIDED: u32 = 1;
 pub const STATUS_SINGULAR: u32 = 2;
 pub const STATUS_LEFT_TERRAIN: u32 = 3;
 pub const STATUS_TIMEOUT: u32 = 4;
+/// Stopped early: its cost so far plus a lower bound on its cost to go passed the batch's
+/// threshold (`kernel::prune`).
+pub const STATUS_PRUNED: u32 = 5;
 /// A candidate still flying (GPU state between passes).
 pub const STATUS_RUNNING: u32 = 0xffff_ffff;
 /// What the right-hand side reports when it is defined (a fault is a status code above).
@@ -63,6 +66,7 @@ pub fn wgsl(epsilon: f64) -> String {
     s += &u("STATUS_SINGULAR", STATUS_SINGULAR);
     s += &u("STATUS_LEFT_TERRAIN", STATUS_LEFT_TERRAIN);
     s += &u("STATUS_TIMEOUT", STATUS_TIMEOUT);
+    s += &u("STATUS_PRUNED", STATUS_PRUNED);
     s += &u("STATUS_RUNNING", STATUS_RUNNING);
     s += &u("NO_FAULT", NO_FAULT);
     s += &f("TIMEOUT_TOL", TIMEOUT_TOL);

@@ -296,6 +296,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         screen: a.screen as usize,
         patience: a.patience as usize,
         deadline: a.time_limit.map(|s| t0 + std::time::Duration::from_secs_f64(s)),
+        prune: !a.no_prune,
         homotopy: true,
     };
     // Each vehicle's value function (fast marching): its decoupled optimum seeds the GA.

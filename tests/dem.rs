@@ -594,6 +594,7 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
             screen: 16,
             patience: 4,
             deadline: None,
+            prune: true,
             homotopy: true,
         };
         let seeds: Vec<Vec<f64>> =

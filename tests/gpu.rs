@@ -349,3 +349,49 @@ fn downlevel_limits_shrink_the_batch_or_refuse_clearly() {
     let err = g.evaluate(&pb, &random_population(&pb.geom, 4, 1)).unwrap_err().to_string();
     assert!(err.contains("texture") && err.contains("terrain.spacing"), "{err}");
 }
+
+/// The early stop (`kernel::prune`) on the GPU against the CPU's f32 kernel, at a threshold
+/// of the 90th percentile of the finished flights' selected cost (most flights stop on the
+/// way, not at their start): the same flights stop (all but 1 %: a flight whose bound
+/// crosses the threshold within f32's last bits of it may stop one step apart), and the
+/// flights neither side stops agree to the f32 bound of `gpu_f32_matches_cpu_f64_and_f32`.
+#[test]
+fn the_early_stop_stops_the_same_flights_on_the_gpu() {
+    use noe::problem::Prune;
+    let Some(mut g) = gpu() else { return };
+    for (name, pb) in cases() {
+        let pop = random_population(&pb.geom, 1024, 23);
+        let free = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
+        let mut costs: Vec<f64> = free.iter().filter(|o| o.status == Status::Ok).map(|o| o.c1 + o.c2).collect();
+        costs.sort_by(f64::total_cmp);
+        let mut q = pb.clone();
+        let above = costs[costs.len() * 9 / 10];
+        q.settings.prune = Some(Prune { above, c2_weight: 1.0, rate: Prune::rates(&pb) });
+        let gpu = g.evaluate(&q, &pop).unwrap();
+        let cpu = noe::backend::cpu::evaluate::<f32>(&q, &pop);
+        let pruned = |v: &[Outcome]| v.iter().filter(|o| o.status == Status::Pruned).count();
+        let on_the_way = cpu.iter().filter(|o| o.status == Status::Pruned && o.steps > 0).count();
+        let apart =
+            gpu.iter().zip(&cpu).filter(|(a, b)| (a.status == Status::Pruned) != (b.status == Status::Pruned)).count();
+        eprintln!(
+            "{name}: {} pruned on the GPU, {} on the CPU ({on_the_way} after their start), {apart} apart",
+            pruned(&gpu),
+            pruned(&cpu)
+        );
+        assert!(on_the_way > 0, "{name}: nothing pruned on the way");
+        assert!(apart * 100 <= pop.len(), "{name}: {apart} flights pruned on one side only");
+        // Where both finished, the usual comparison (a pruned side is left out as a collision).
+        let both: Vec<bool> =
+            gpu.iter().zip(&cpu).map(|(a, b)| a.status != Status::Pruned && b.status != Status::Pruned).collect();
+        let tol = Tol { arrival: 0.01, miss_abs: 0.1, miss_rel_path: 2e-5, sep: 0.1 };
+        let c64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
+        compare(
+            &format!("{name}-pruned"),
+            &pop,
+            &beyond_f32_left_out(&gpu, &both),
+            &beyond_f32_left_out(&cpu, &both),
+            &c64,
+            &tol,
+        );
+    }
+}

@@ -25,7 +25,9 @@ macro_rules! problem_offsets {
     ($ty:ty) => {
         [
             ("budget", std::mem::offset_of!($ty, budget)),
+            ("prune", std::mem::offset_of!($ty, prune)),
             ("speed", std::mem::offset_of!($ty, speed)),
+            ("prune_rate2", std::mem::offset_of!($ty, prune_rate2)),
             ("veh", std::mem::offset_of!($ty, veh)),
             ("offs", std::mem::offset_of!($ty, offs)),
         ]

@@ -499,3 +499,71 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
         assert!(statuses.len() >= 2, "the sample should mix outcomes: {statuses:?}");
     }
 }
+
+/// The early stop (`kernel::prune`) at thresholds of the finished flights' median and 90th
+/// percentile of the selected cost:
+/// the lane kernel and the scalar kernel stop the same flights at the same step (bit for bit,
+/// f32 and f64); every flight it stops would have ended with a GA objective above the
+/// threshold (the bound is a lower bound); every flight it does not stop ends exactly as
+/// without it; and it stops some, saving steps.
+#[test]
+fn the_early_stop_only_stops_flights_that_end_above_the_threshold() {
+    use noe::problem::Prune;
+    use noe::search::{objective, Select};
+    let cases = vec![
+        ("case1", load("collision-avoidance", Default::default())),
+        ("case2", load("passing", Default::default())),
+        ("hills-ltp", hills()),
+        ("hills-4-ltp", from_text(&hills_with(4), Overrides { model: Some(Model::Ltp), ..Default::default() })),
+    ];
+    for (name, pb) in cases {
+        let pop = random_population(&pb.geom, 403, 5);
+        let mut stopped_on_the_way = 0;
+        for (select, quantile) in [(Select::Paper, 0.5), (Select::Cost, 0.5), (Select::Paper, 0.9), (Select::Cost, 0.9)]
+        {
+            let free = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
+            let mut costs: Vec<f64> = free
+                .iter()
+                .filter(|o| o.status == Status::Ok)
+                .map(|o| noe::search::objective::selected_cost(o, select))
+                .collect();
+            costs.sort_by(f64::total_cmp);
+            let above = costs[(costs.len() as f64 * quantile) as usize];
+            let mut q = pb.clone();
+            let c2_weight = if select == Select::Cost { 1.0 } else { 0.0 };
+            q.settings.prune = Some(Prune { above, c2_weight, rate: Prune::rates(&pb) });
+            let a32 = noe::backend::cpu::evaluate::<f32>(&q, &pop);
+            let b32 = noe::backend::cpu::evaluate_scalar::<f32>(&q, &pop);
+            let a64 = noe::backend::cpu::evaluate::<f64>(&q, &pop);
+            let b64 = noe::backend::cpu::evaluate_scalar::<f64>(&q, &pop);
+            let free64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
+            let (mut pruned, mut on_the_way) = (0, 0);
+            for k in 0..pop.len() {
+                assert!(a32[k].same_bits(&b32[k]), "{name} f32 #{k}: {:?} vs {:?}", a32[k], b32[k]);
+                assert!(a64[k].same_bits(&b64[k]), "{name} f64 #{k}: {:?} vs {:?}", a64[k], b64[k]);
+                for (with, without) in [(&a32[k], &free[k]), (&a64[k], &free64[k])] {
+                    if with.status == Status::Pruned {
+                        pruned += 1;
+                        on_the_way += (with.steps > 0) as usize;
+                        let f = objective(&pb, without, select);
+                        assert!(f > above, "{name} #{k}: pruned, but its objective {f} is below {above}: {without:?}");
+                        // (Equal when what was left was an event that takes no step: t_max, a fault.)
+                        assert!(with.steps <= without.steps, "{name} #{k}");
+                    } else {
+                        assert!(with.same_bits(without), "{name} #{k}: not pruned, yet {with:?} vs {without:?}");
+                    }
+                }
+            }
+            let saved: u64 = free.iter().map(|o| o.steps).sum::<u64>() - a32.iter().map(|o| o.steps).sum::<u64>();
+            eprintln!(
+                "{name} {select:?} q{quantile}: threshold {above:.3}, {pruned} of {} flights pruned ({on_the_way} after their start), {saved} f32 steps saved",
+                2 * pop.len()
+            );
+            assert!(pruned > 0, "{name} {select:?}: {above} stopped nothing");
+            stopped_on_the_way += on_the_way;
+        }
+        // Some thresholds stop every flight at its start (case 1's c1: short flights with large
+        // misses finish cheap); the others stop flights on the way.
+        assert!(stopped_on_the_way > 0, "{name}: no flight stopped after its start");
+    }
+}

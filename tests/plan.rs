@@ -185,3 +185,55 @@ fn four_aircraft_reach_h_zero_after_every_arrival_where_the_optimum_is_smooth() 
     let j = r["J"].as_f64().unwrap();
     assert!((j - 79.236894).abs() < 1e-4, "J = {j}");
 }
+
+/// The GA's early stop changes no ranking: with it and without it every generation ranks the
+/// same candidates the same way (each objective above the previous generation's threshold
+/// ranks last either way), so the islands, the history and everything after them are equal;
+/// with it some flights stop early and fewer steps are taken.
+#[test]
+fn the_early_stop_gives_the_same_ga_with_fewer_steps() {
+    use noe::backend::{BackendKind, Evaluator, Precision};
+    use noe::search::{ga, Options, Select};
+    let cases = [
+        ("case1", common::load("collision-avoidance", Default::default())),
+        ("hills-ltp", common::from_text(common::HILLS_LTP, Default::default())),
+    ];
+    let mut total = 0;
+    for (name, pb) in cases {
+        for select in [Select::Paper, Select::Cost] {
+            let run = |prune: bool| {
+                let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+                let opts = Options {
+                    seed: 3,
+                    population: 2048,
+                    generations: 20,
+                    select,
+                    polish: 2,
+                    ga_coarsen: 8,
+                    islands: 8,
+                    screen: 16,
+                    patience: 0,
+                    deadline: None,
+                    prune,
+                    homotopy: false,
+                };
+                let mut coarse = pb.clone();
+                coarse.settings.dt *= 8.0;
+                ga::evolve(&coarse, &mut ev, &opts, &[], &mut |_| {}).unwrap()
+            };
+            let (with, without) = (run(true), run(false));
+            assert_eq!(with.history, without.history, "{name} {select:?}");
+            assert_eq!(with.evaluations, without.evaluations, "{name} {select:?}");
+            for (a, b) in with.ranked.iter().zip(&without.ranked) {
+                for (x, y) in a.iter().zip(b) {
+                    assert!(x.0.to_bits() == y.0.to_bits() && x.1 == y.1, "{name} {select:?}: {x:?} vs {y:?}");
+                }
+            }
+            eprintln!("{name} {select:?}: {} flights pruned, steps {} -> {}", with.pruned, without.steps, with.steps);
+            assert_eq!(without.pruned, 0);
+            total += with.pruned;
+            assert!(with.steps <= without.steps);
+        }
+    }
+    assert!(total > 0, "nothing pruned in any case");
+}

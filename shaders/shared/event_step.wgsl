@@ -1,11 +1,15 @@
 // The event step of one flight (mirrors `Flight::event_step`, src/kernel/integrate.rs),
 // taken by the population kernel once per pass and by the stage tests.
 
-// In stages: t_max; the RK4 step (a fault
+// In stages: the early stop; t_max; the RK4 step (a fault
 // ends the flight, leaving the grid located inside the step); the earliest arrival located
 // and refined; the separation up to it; then the collision, the arrival or the whole step.
 fn event_step() {
     let t = F.t_base + real(F.since) * P.dt;
+    if (hopeless(F.y, F.alive)) {
+        finish(F.y, t, STATUS_PRUNED);
+        return;
+    }
     let remaining = P.t_max - t;
     if (remaining <= P.dt * TIMEOUT_TOL) {
         finish(F.y, min(t, P.t_max), STATUS_TIMEOUT);

@@ -41,11 +41,18 @@ struct Problem {
     umax: real,
     vmax: real,
     h_flat: real,
+    // The early stop (shared/prune.wgsl): the threshold, the weight of c2 in the selected cost.
+    prune_above: real,
+    prune_c2: real,
     budget: u32,
     first_pass: u32,
     init_stride: u32,
+    // 1 when the batch has an early stop.
+    prune: u32,
     // Vehicle i's speed in speed[i / 4][i % 4].
     speed: array<vec4<real>, 2>,
+    // Vehicle i's squared lower-bound rate of cost to go per unit of range, likewise.
+    prune_rate2: array<vec4<real>, 2>,
     // Per vehicle: (target.x − start.x, target.y − start.y, start u, start v).
     veh: array<vec4<real>, MAXV>,
     // start_i − start_j in .xy at index MAXV i + j.

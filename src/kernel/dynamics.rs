@@ -108,6 +108,8 @@ pub struct Dynamics<'a, T> {
     pub needs_slope: bool,
     /// f64 copies for reports.
     pub starts: [[f64; 2]; MAX_VEHICLES],
+    /// The batch's early stop (`kernel::prune`), when it has one.
+    pub prune: Option<super::prune::PruneBound<T>>,
 }
 
 impl<'a, T: Real> Dynamics<'a, T> {
@@ -137,6 +139,7 @@ impl<'a, T: Real> Dynamics<'a, T> {
             vmax: T::c((terrain.ny - 1) as f64),
             needs_slope: !terrain.is_flat && (pb.model == Model::Ltp || s.cost.k != 0.0),
             starts: [[0.0; 2]; MAX_VEHICLES],
+            prune: pb.settings.prune.as_ref().map(super::prune::PruneBound::of),
         };
         for (i, v) in s.vehicles.iter().enumerate() {
             d.speed[i] = T::c(v.speed);

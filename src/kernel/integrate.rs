@@ -22,7 +22,7 @@ impl<T: Real> Flight<T> {
     /// for events only, and one copy serves every shape it is compiled for.
     #[inline(never)]
     pub fn step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
-        if self.until.is_some_and(|u| self.ln.since[0] <= u) {
+        if self.until.is_some_and(|u| self.ln.since[0] <= u) && !self.hopeless(dy) {
             let shape = dy.shape();
             let mut s = Scratch::<T, 1>::new();
             let mut plain = [true];
@@ -41,7 +41,15 @@ impl<T: Real> Flight<T> {
         self.event_step(dy, set, rec);
     }
 
-    /// The event step, in stages: t_max; the RK4 step (a fault ends the flight, leaving the
+    /// Whether the flight is hopeless under the batch's early stop (`kernel::prune`).
+    #[inline(always)]
+    pub fn hopeless(&self, dy: &Dynamics<T>) -> bool {
+        dy.prune
+            .as_ref()
+            .is_some_and(|b| super::prune::hopeless(b, dy.n, &dy.target, |j| self.ln.y[j][0], |i| self.ln.act[i][0]))
+    }
+
+    /// The event step, in stages: the early stop; t_max; the RK4 step (a fault ends the flight, leaving the
     /// grid located inside the step); the earliest arrival located and refined; the
     /// separation up to it; then the collision, the arrival or the whole step applied.
     #[inline(never)]
@@ -49,6 +57,9 @@ impl<T: Real> Flight<T> {
         self.merge_separation();
         let (y, k, act) = (self.y(), self.k(), self.active());
         let t = self.t(set);
+        if self.hopeless(dy) {
+            return self.finish(dy, &y, t, Status::Pruned);
+        }
         let remaining = set.t_max - t;
         if remaining <= set.dt * TIMEOUT_TOL {
             return self.finish(dy, &y, t.min(set.t_max), Status::Timeout);

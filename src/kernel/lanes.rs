@@ -227,6 +227,14 @@ fn run_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings, shape:
         for l in 0..L {
             plain[l] = live[l] & (ln.since[l] <= until[l]);
         }
+        // A hopeless lane (`kernel::prune`) goes to its flight, whose event step ends it.
+        if let Some(b) = &dy.prune {
+            for l in 0..L {
+                if plain[l] && super::prune::hopeless(b, shape.n, &dy.target, |j| ln.y[j][l], |i| ln.act[i][l]) {
+                    plain[l] = false;
+                }
+            }
+        }
         if plain.iter().any(|&p| p) {
             step(dy, shape, set, &ln, &mut s, &mut plain);
         }

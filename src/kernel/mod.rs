@@ -16,6 +16,7 @@
 //! | [`refine`] | `shared/refine.wgsl` | `refine_arrival` |
 //! | [`separation`] | `shared/separation.wgsl` | `separation` |
 //! | [`apply`] | `shared/apply.wgsl` | `apply_collision`, `apply_arrival`, `apply_step`, `finish` |
+//! | [`prune`] | `shared/prune.wgsl` | `hopeless` |
 //! | [`integrate`] | `integrate.wgsl` | plain steps, then `event_step` |
 //! | [`outcome`] | `shared/types.wgsl` (`CandResult`) | what a candidate ends with |
 //!
@@ -30,6 +31,7 @@ pub mod integrate;
 pub mod lanes;
 pub mod locate;
 pub mod outcome;
+pub mod prune;
 pub mod refine;
 pub mod separation;
 pub mod state;

@@ -2,7 +2,9 @@
 //! `CandResult` in shaders/shared/types.wgsl).
 
 use super::dynamics::Fault;
-use crate::constants::{STATUS_COLLIDED, STATUS_LEFT_TERRAIN, STATUS_OK, STATUS_SINGULAR, STATUS_TIMEOUT};
+use crate::constants::{
+    STATUS_COLLIDED, STATUS_LEFT_TERRAIN, STATUS_OK, STATUS_PRUNED, STATUS_SINGULAR, STATUS_TIMEOUT,
+};
 use crate::scenario::MAX_VEHICLES;
 
 /// How a candidate's flight ended.
@@ -19,6 +21,9 @@ pub enum Status {
     LeftTerrain,
     /// t_max passed before every vehicle arrived.
     Timeout,
+    /// Stopped early: its cost so far plus a lower bound on its cost to go passed the
+    /// batch's threshold, so it ranks below every finished candidate (`kernel::prune`).
+    Pruned,
 }
 
 impl Status {
@@ -29,6 +34,7 @@ impl Status {
             Status::Singular => "singular",
             Status::LeftTerrain => "left_terrain",
             Status::Timeout => "timeout",
+            Status::Pruned => "pruned",
         }
     }
     /// Numeric code shared with the WGSL kernels (`src/constants.rs`).
@@ -39,10 +45,11 @@ impl Status {
             Status::Singular => STATUS_SINGULAR,
             Status::LeftTerrain => STATUS_LEFT_TERRAIN,
             Status::Timeout => STATUS_TIMEOUT,
+            Status::Pruned => STATUS_PRUNED,
         }
     }
     pub fn from_code(c: u32) -> Option<Self> {
-        [Status::Ok, Status::Collided, Status::Singular, Status::LeftTerrain, Status::Timeout]
+        [Status::Ok, Status::Collided, Status::Singular, Status::LeftTerrain, Status::Timeout, Status::Pruned]
             .into_iter()
             .find(|s| s.code() == c)
     }

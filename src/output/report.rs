@@ -285,6 +285,7 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "select": r.select,
         "evaluations": result.evaluations,
         "candidate_steps": r.candidate_steps,
+        "pruned": result.pruned,
         "value_seeded": r.value_seeded,
         "fast_marching_seconds": r.fmm_seconds,
         "stopped": &result.stopped,

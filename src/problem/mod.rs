@@ -30,6 +30,38 @@ pub struct Settings {
     pub t_max: f64,
     pub capture_radius: f64,
     pub collision_radius: f64,
+    /// The early stop of hopeless candidates (`kernel::prune`); `None` integrates every
+    /// candidate to its end.
+    pub prune: Option<Prune>,
+}
+
+/// A batch's early stop: a candidate stops (status `pruned`) once its selected cost so far,
+/// c1 + `c2_weight`·c2, plus `rate[i]` times the range of any vehicle i still flying exceeds
+/// `above`. With [`Prune::rates`] that sum is a lower bound on the GA's objective of the
+/// finished flight, so a pruned candidate is one that would have ranked above `above`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Prune {
+    pub above: f64,
+    pub c2_weight: f64,
+    pub rate: [f64; crate::constants::MAX_VEHICLES],
+}
+
+impl Prune {
+    /// Lower-bound rates of cost to go per unit of range: while vehicle i flies, the cost
+    /// density (its time part shared by all) is at least the problem's least density L_min
+    /// (`density::least_density`), and it flies at least (r − m)/V_i more seconds to arrive
+    /// with miss m (its ground speed is at most its airspeed in both models); the GA charges
+    /// a miss at ≥ 1 per unit, so with rate = L_min/V_i ≤ 1, cost so far + rate·r is below
+    /// the objective. The 0.9 covers the B-spline's overshoot of the lowest sample and RK4's
+    /// quadrature error.
+    pub fn rates(pb: &Problem) -> [f64; crate::constants::MAX_VEHICLES] {
+        let least = density::least_density(&pb.scenario, &pb.terrain).density.max(0.0);
+        let mut rate = [0.0; crate::constants::MAX_VEHICLES];
+        for (r, v) in rate.iter_mut().zip(&pb.scenario.vehicles) {
+            *r = (0.9 * least / v.speed).min(1.0);
+        }
+        rate
+    }
 }
 
 impl Settings {
@@ -39,6 +71,7 @@ impl Settings {
             t_max: s.integration.t_max,
             capture_radius: s.integration.capture_radius,
             collision_radius: s.integration.collision_radius,
+            prune: None,
         }
     }
 }

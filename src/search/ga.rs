@@ -7,11 +7,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::genes::{from_genes, is_share, wrap};
-use super::objective::objective;
+use super::objective::{objective, Select};
 use super::{Options, Progress};
 use crate::backend::Evaluator;
 use crate::error::Result;
-use crate::problem::{Params, Problem};
+use crate::problem::{Params, Problem, Prune};
 
 /// What the GA ends with: each island's members, scored and sorted best first; the
 /// evaluations spent; the best objective after each generation.
@@ -21,6 +21,9 @@ pub struct Islands {
     pub history: Vec<f64>,
     /// Why the GA stopped before its last generation, if it did.
     pub stopped: Option<String>,
+    /// RK4 steps its flights took, and how many of them the early stop ended.
+    pub steps: u64,
+    pub pruned: u64,
 }
 
 /// Heading spread (radians) and relative share spread of the perturbed copies of a seed.
@@ -47,6 +50,7 @@ pub fn evolve(
     let mut evaluations = 0u64;
     let mut history = Vec::new();
     let mut stopped = None;
+    let (mut steps, mut pruned) = (0u64, 0u64);
     // Islands: the population is split into groups that evolve apart (selection and
     // crossover within a group, no migration), so each group settles in its own basin and a
     // minority basin holding the optimum is not swept away by a larger one (case 1 has two,
@@ -73,19 +77,39 @@ pub fn evolve(
     }
     // Each island's members, scored and sorted best first.
     let mut ranked: Vec<Vec<(f64, Vec<f64>)>> = Vec::new();
+    // The early stop's rates (a scan of the grid: once) and the generation's threshold.
+    let rates = Prune::rates(pb);
+    let c2_weight = match opts.select {
+        Select::Paper => 0.0,
+        Select::Cost => 1.0,
+    };
+    let mut above = f64::INFINITY;
     for gen in 0..opts.generations.max(1) {
         let params: Vec<Params> = pop.iter().map(|g| from_genes(g)).collect();
-        let outs = ev.evaluate(coarse, &params)?;
+        let outs = if opts.prune && above.is_finite() {
+            let mut q = coarse.clone();
+            q.settings.prune = Some(Prune { above, c2_weight, rate: rates });
+            ev.evaluate(&q, &params)?
+        } else {
+            ev.evaluate(coarse, &params)?
+        };
         evaluations += params.len() as u64;
+        steps += outs.iter().map(|o| o.steps).sum::<u64>();
+        pruned += outs.iter().filter(|o| o.status == crate::kernel::Status::Pruned).count() as u64;
+        // Every objective above the threshold ranks last, pruned or not, in the order of the
+        // population (a stable sort): so the ranking, and everything after it, is the same
+        // with the early stop and without it.
+        let capped = |v: f64| if v > above { f64::INFINITY } else { v };
         ranked = bounds
             .iter()
             .map(|&(lo, hi)| {
                 let mut r: Vec<(f64, Vec<f64>)> =
-                    (lo..hi).map(|k| (objective(coarse, &outs[k], opts.select), pop[k].clone())).collect();
+                    (lo..hi).map(|k| (capped(objective(coarse, &outs[k], opts.select)), pop[k].clone())).collect();
                 r.sort_by(|a, b| a.0.total_cmp(&b.0));
                 r
             })
             .collect();
+        above = threshold(&ranked);
         let best = ranked.iter().map(|r| r[0].0).fold(f64::INFINITY, f64::min);
         history.push(best);
         progress(Progress::Generation(gen + 1, opts.generations, best));
@@ -141,7 +165,27 @@ pub fn evolve(
         }
         pop = next;
     }
-    Ok(Islands { ranked, evaluations, history, stopped })
+    Ok(Islands { ranked, evaluations, history, stopped, steps, pruned })
+}
+
+/// The share of each island that keeps its ranking in the next generation: the early stop's
+/// threshold is the worst island's objective at this rank. Tournament selection (the best of
+/// three uniform ranks) draws below it with probability (1 − KEEP)³ = 1/8.
+pub const KEEP: f64 = 0.5;
+
+/// The next generation's early-stop threshold (`kernel::prune`): the largest over islands of
+/// the objective at rank KEEP; ∞ (no early stop) when that is an unfinished flight's (≥ 1e6,
+/// `objective`), whose ranking by miss the GA still needs.
+pub fn threshold(ranked: &[Vec<(f64, Vec<f64>)>]) -> f64 {
+    let t = ranked
+        .iter()
+        .map(|r| r[((r.len() as f64 * KEEP) as usize).min(r.len() - 1)].0)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if t < 1e6 {
+        t
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// Random genes over the box: shares uniform on the simplex, headings uniform on the circle.

@@ -46,6 +46,9 @@ pub struct Options {
     /// When the search answers with the best found so far (`--time-limit`): the GA stops
     /// at the next generation, the screen and the polish at their next round.
     pub deadline: Option<std::time::Instant>,
+    /// Whether the GA stops hopeless candidates early (`kernel::prune`); the answer is the
+    /// same either way, only the steps differ.
+    pub prune: bool,
     /// Whether an infeasible search goes on with the homotopies (in W, then in the
     /// terrain's roughness); off inside them.
     pub homotopy: bool,
@@ -70,6 +73,8 @@ pub struct Plan {
     pub outcome: Outcome,
     pub feasible: bool,
     pub evaluations: u64,
+    /// GA flights the early stop ended (`kernel::prune`).
+    pub pruned: u64,
     /// Best shooting cost after each generation.
     pub history: Vec<f64>,
     /// Where the search stopped short of its full budget, and why.
@@ -95,7 +100,7 @@ pub fn plan(
     // Seeds of another vehicle count (none are made so, but a caller could) are left out.
     let seeds_in: Vec<Vec<f64>> =
         seeds.iter().filter(|g| g.len() == 2 * pb.scenario.vehicles.len() - 1).cloned().collect();
-    let ga::Islands { ranked, mut evaluations, history, stopped } =
+    let ga::Islands { ranked, mut evaluations, history, stopped, pruned, .. } =
         ga::evolve(&coarse, ev, opts, &seeds_in, &mut progress)?;
     let mut stopped: Vec<String> = stopped.into_iter().collect();
     // The seeds themselves are screened first, whatever the GA made of them.
@@ -195,5 +200,14 @@ pub fn plan(
             (params, outcome) = (p, o);
         }
     }
-    Ok(Plan { params, feasible: feasible(pb, &outcome), outcome, evaluations, history, stopped, smoothing_reached })
+    Ok(Plan {
+        params,
+        feasible: feasible(pb, &outcome),
+        outcome,
+        evaluations,
+        pruned,
+        history,
+        stopped,
+        smoothing_reached,
+    })
 }

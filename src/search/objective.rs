@@ -39,10 +39,14 @@ pub fn gap_errors<'a>(pb: &'a Problem, o: &'a Outcome) -> impl Iterator<Item = f
 /// The objective the GA ranks by: misses (linear plus a small quadratic part), the
 /// separation shortfall, coordinated-arrival and ordering terms, plus the selected cost.
 /// Outcomes that did not arrive get a large constant plus their misses, so the GA still sees
-/// a slope.
+/// a slope; pruned ones (`kernel::prune`) get ∞.
 pub fn objective(pb: &Problem, o: &Outcome, select: Select) -> f64 {
     let n = o.n;
     let misses: f64 = o.miss[..n].iter().sum();
+    // A pruned flight ranks below every finished one (its cost passed the threshold).
+    if o.status == Status::Pruned {
+        return f64::INFINITY;
+    }
     if o.status != Status::Ok {
         return 1e6 + misses;
     }

@@ -15,7 +15,7 @@ use crate::scenario::Model;
 use super::Precision;
 
 /// `Problem` (uniform) in precision `$r`. WGSL aligns `speed` (an array of vec4) to 16 bytes
-/// in f32 and 32 in f64: `pad` holds the f64 block's 28 bytes before it, which repr(C) would
+/// in f32 and 32 in f64: `pad` holds the 4 (f32) or 8 (f64) bytes before it, which repr(C) would
 /// not insert (its arrays align to their scalar).
 macro_rules! problem_block {
     ($name:ident, $r:ty, $pad:literal) => {
@@ -39,12 +39,17 @@ macro_rules! problem_block {
             pub umax: $r,
             pub vmax: $r,
             pub h_flat: $r,
+            pub prune_above: $r,
+            pub prune_c2: $r,
             pub budget: u32,
             pub first_pass: u32,
             pub init_stride: u32,
+            pub prune: u32,
             pub pad: [u32; $pad],
             /// Vehicle i's speed at [i / 4][i % 4].
             pub speed: [[$r; 4]; 2],
+            /// Vehicle i's squared early-stop rate (`kernel::prune`) at [i / 4][i % 4].
+            pub prune_rate2: [[$r; 4]; 2],
             pub veh: [[$r; 4]; MAX_VEHICLES],
             /// start_i − start_j at MAX_VEHICLES · i + j.
             pub offs: [[$r; 4]; MAX_VEHICLES * MAX_VEHICLES],
@@ -82,6 +87,14 @@ macro_rules! problem_block {
                 p.h_flat = c(pb.terrain.heights[0]);
                 p.budget = budget;
                 p.init_stride = init_stride;
+                if let Some(b) = &dy.prune {
+                    p.prune = 1;
+                    p.prune_above = b.above;
+                    p.prune_c2 = b.c2_weight;
+                    for i in 0..dy.n {
+                        p.prune_rate2[i / 4][i % 4] = b.rate2[i];
+                    }
+                }
                 for i in 0..dy.n {
                     p.speed[i / 4][i % 4] = dy.speed[i];
                     p.veh[i] = [dy.target[i][0], dy.target[i][1], dy.start_grid[i][0], dy.start_grid[i][1]];
@@ -96,8 +109,8 @@ macro_rules! problem_block {
     };
 }
 
-problem_block!(GpuProblem, f32, 0);
-problem_block!(GpuProblem64, f64, 7);
+problem_block!(GpuProblem, f32, 1);
+problem_block!(GpuProblem64, f64, 2);
 
 /// What a pass changes in the problem block.
 pub trait ProblemBlock: Pod {
