@@ -41,7 +41,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Plan: each vehicle's value function by fast marching seeds a genetic algorithm over the
-    /// N − 1 costate shares and N headings, CG polish in f64, the answer chosen as --select
+    /// N − 1 costate shares and N headings, Newton polish in f64, the answer chosen as --select
     /// says; writes result.json, trajectories.csv/.geojson, plot.svg/.png and value-N.png.
     #[command(after_help = AFTER_HELP)]
     Plan(PlanArgs),
@@ -116,14 +116,17 @@ pub struct PlanArgs {
     pub backend: Backend,
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Candidates per generation.
-    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u64).range(8..))]
-    pub population: u64,
+    /// Candidates per generation. Default: sized from the problem, ~1e6 candidate-steps per
+    /// generation (×64 on a hardware GPU) over the mean flight's steps at the GA's dt, a power
+    /// of two from 4096 (16384 past two vehicles) to 65536; result.json says which.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(8..))]
+    pub population: Option<u64>,
     /// Generations of the GA (each one batch of --population candidates).
     #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     pub generations: u64,
     /// Distinct screened candidates polished in f64: c1 or J minimised along the hitting curve
-    /// by conjugate gradient, every trial shot back onto the targets.
+    /// by Newton steps, every trial shot back onto the targets (each a few rounds, the best two
+    /// of one or two vehicles then to the end).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub polish: u64,
     /// The GA's population is split into N islands that evolve apart, so that several basins

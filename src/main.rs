@@ -275,11 +275,25 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     report_h_ref(&pb);
     // The GA holds each candidate's genes twice (the population and its ranking) beside its
     // outcome and parameters.
-    check_memory("--population", a.population, per_candidate(2 * (24 + 8 * 2 * noe::scenario::MAX_VEHICLES)))?;
+    let per = per_candidate(2 * (24 + 8 * 2 * noe::scenario::MAX_VEHICLES));
+    if let Some(p) = a.population {
+        check_memory("--population", p, per)?;
+    }
     // An --out that cannot take the outputs fails before any work.
     let set = OutputSet::begin(&a.out, report::PLAN_FILES)?;
-    let mut ev = Evaluator::open_for(a.backend, Precision::F32, &pb, a.population as usize)?;
+    let mut ev = Evaluator::open_for(a.backend, Precision::F32, &pb, a.population.unwrap_or(16384) as usize)?;
     let t0 = Instant::now();
+    // Without --population, the size from the problem (the mean flight's steps at the GA's dt).
+    let (population, mean_flight_steps) = match a.population {
+        Some(p) => (p as usize, None),
+        None => {
+            let mut coarse = pb.clone();
+            coarse.settings.dt *= a.ga_coarsen as f64;
+            let (p, mean) = noe::search::budget::population(&coarse, ev.is_hardware_gpu());
+            check_memory("the sized population", p as u64, per)?;
+            (p, Some(mean))
+        }
+    };
     // After the backend's calibration batch: only the plan's own steps count.
     let steps_at_start = noe::backend::cpu::candidate_steps();
     let bar = if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.generations) };
@@ -287,7 +301,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     bar.set_prefix("GA");
     let opts = Options {
         seed: a.seed,
-        population: a.population as usize,
+        population,
         generations: a.generations as usize,
         select: a.select,
         polish: a.polish as usize,
@@ -356,6 +370,8 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             select: a.select,
             seconds,
             candidate_steps: noe::backend::cpu::candidate_steps() - steps_at_start,
+            population,
+            mean_flight_steps,
         },
     )?;
     set.commit()?;

@@ -122,6 +122,11 @@ impl Evaluator {
         }
     }
 
+    /// Whether populations run on a GPU that is not a software adapter.
+    pub fn is_hardware_gpu(&self) -> bool {
+        matches!(self, Evaluator::Gpu(g) if g.info.device_type != wgpu::DeviceType::Cpu)
+    }
+
     pub fn precision(&self) -> Precision {
         match self {
             Evaluator::Cpu(p) => *p,

@@ -193,6 +193,10 @@ pub struct PlanReport<'a> {
     pub seconds: f64,
     /// RK4 steps of all candidates the run integrated (alone paths, GA, screen, polish).
     pub candidate_steps: u64,
+    /// The GA's population, and the mean flight's steps it was sized from (`None`: given by
+    /// --population).
+    pub population: usize,
+    pub mean_flight_steps: Option<f64>,
 }
 
 /// What [`write_plan`] made, beside the files: the summary for stdout.
@@ -286,6 +290,8 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "evaluations": result.evaluations,
         "candidate_steps": r.candidate_steps,
         "pruned": result.pruned,
+        "population": r.population,
+        "population_sized_from_mean_flight_steps": r.mean_flight_steps,
         "value_seeded": r.value_seeded,
         "fast_marching_seconds": r.fmm_seconds,
         "stopped": &result.stopped,
@@ -335,6 +341,14 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
             o.c1 + o.c2
         );
     }
-    let _ = writeln!(s, "{} evaluations in {:.1} s on {}", result.evaluations, r.seconds, r.adapter);
+    let sized = match r.mean_flight_steps {
+        Some(m) => format!("sized from {m:.0} steps a flight"),
+        None => "--population".to_string(),
+    };
+    let _ = writeln!(
+        s,
+        "{} evaluations (population {}, {sized}) in {:.1} s on {}",
+        result.evaluations, r.population, r.seconds, r.adapter
+    );
     Ok(Written { summary: s })
 }

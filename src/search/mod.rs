@@ -1,10 +1,11 @@
 //! The optimizer (PROBLEM.md §6, §8): a genetic algorithm over the compact box (s, ψ1, ψ2) in
 //! islands that evolve apart, each generation one batch on the chosen evaluator; a screen that
 //! shoots distinct GA candidates onto the targets and ranks them by the selected cost there;
-//! then the best of them polished in f64 on the CPU along the hitting curve (`polish`: argmin's
-//! nonlinear CG with a More–Thuente line search). The answer is chosen among the polished
+//! then the best of them polished in f64 on the CPU along the hitting set (`polish`: Newton
+//! steps on its charts; every seed a few rounds, the best two to the end). The answer is chosen among the polished
 //! candidates as `--select` says; a continuation in W is the fallback when none is feasible.
 
+pub mod budget;
 pub mod continuation;
 pub mod ga;
 pub mod genes;
@@ -20,6 +21,11 @@ use crate::problem::{Params, Problem};
 use genes::{distance, from_genes};
 pub use objective::{feasible, objective, Select};
 use polish::{polish, ROUNDS};
+
+/// Rounds of the polish every seed takes before the best go on (see `plan`).
+pub const SCOUT_ROUNDS: usize = 3;
+/// Seeds of one or two vehicles polished to the end.
+pub const FINISHED: usize = 2;
 use shoot::screen;
 
 #[derive(Clone, Copy, Debug)]
@@ -153,31 +159,56 @@ pub fn plan(
             starts.push(g.clone());
         }
     }
-    // Each seed is shot and polished independently, in parallel; the results are taken in
-    // seed order, so the answer does not depend on the thread count.
-    // Progress is reported as each polish finishes (from whichever thread ran it).
-    progress(Progress::Polish(0, starts.len()));
-    let polished: Vec<(Params, Outcome, u64)> = {
+    // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show
+    // its basin; the FINISHED best of them by score go on to ROUNDS (a full polish costs
+    // ~40× a scouting one, and seeds in a worse basin stay worse). Each polish runs
+    // independently, in parallel; the results are taken in seed order, so the answer does
+    // not depend on the thread count. Progress is reported as each polish finishes.
+    let score = |o: &Outcome| objective(pb, o, opts.select) + if feasible(pb, o) { 0.0 } else { 1e9 };
+    // Past two vehicles every seed is polished to the end (the Newton polish on a hitting set
+    // of N − 1 dimensions is where those cases find their J; they polish 16/N seeds).
+    let finished = if n > 2 { starts.len() } else { FINISHED.min(starts.len()) };
+    let total = starts.len() + finished;
+    progress(Progress::Polish(0, total));
+    let done = std::sync::Mutex::new((0usize, &mut progress));
+    let run = |seeds: &[Params], rounds: usize| -> Vec<(Params, Outcome, u64)> {
         use rayon::prelude::*;
-        let done = std::sync::Mutex::new((0usize, &mut progress));
-        starts
+        seeds
             .par_iter()
-            .map(|g| {
-                let r = polish(pb, &from_genes(g), opts.select, ROUNDS, opts.deadline);
+            .map(|p| {
+                let r = polish(pb, p, opts.select, rounds, opts.deadline);
                 let mut d = done.lock().unwrap_or_else(|e| e.into_inner());
                 d.0 += 1;
                 let k = d.0;
-                (d.1)(Progress::Polish(k, starts.len()));
+                (d.1)(Progress::Polish(k, total));
                 (r.params, r.outcome, r.evaluations)
             })
             .collect()
     };
+    let mut polished = run(&starts.iter().map(|g| from_genes(g)).collect::<Vec<_>>(), SCOUT_ROUNDS);
+    let mut order: Vec<usize> = (0..polished.len()).collect();
+    order.sort_by(|&a, &b| score(&polished[a].1).total_cmp(&score(&polished[b].1)));
+    let mut go_on: Vec<usize> = Vec::new();
+    for &k in &order {
+        let g = genes::genes(&polished[k].0);
+        if go_on.len() < finished && go_on.iter().all(|&j| distance(&genes::genes(&polished[j].0), &g) > 1e-6) {
+            go_on.push(k);
+        }
+    }
+    let more = run(&go_on.iter().map(|&k| polished[k].0).collect::<Vec<_>>(), ROUNDS);
+    for (&k, (p, o, e)) in go_on.iter().zip(more) {
+        polished[k].2 += e;
+        if score(&o) <= score(&polished[k].1) {
+            (polished[k].0, polished[k].1) = (p, o);
+        }
+    }
+    drop(done);
     let mut best: Option<(f64, Params, Outcome)> = None;
     for (p, o, e) in polished {
         evaluations += e;
-        let score = objective(pb, &o, opts.select) + if feasible(pb, &o) { 0.0 } else { 1e9 };
-        if best.as_ref().is_none_or(|b| score < b.0) {
-            best = Some((score, p, o));
+        let s = score(&o);
+        if best.as_ref().is_none_or(|b| s < b.0) {
+            best = Some((s, p, o));
         }
     }
     let (_, mut params, mut outcome) = best.expect("at least one candidate");

@@ -4,11 +4,10 @@
 //! For two vehicles the unknowns are (s, ψ1, ψ2) and the misses are two equations, so the
 //! hitting extremals form curves in the box; coordinated arrival adds a third equation and
 //! leaves points (N vehicles: 2N − 1 unknowns, a hitting set of N − 1 − gaps dimensions). On
-//! a curve the selected cost (c1 for `--select paper`, J for `--select cost`) is minimised by
-//! nonlinear conjugate gradient (argmin: Polak–Ribière (PR+), More–Thuente line search under
-//! the strong Wolfe conditions) over the coordinates of the curve's tangent space; on hitting
-//! sets of two or more dimensions by Newton steps with a finite-difference Hessian
-//! (`newton_step`). Every cost evaluation first corrects its point back onto the targets
+//! the hitting set the selected cost (c1 for `--select paper`, J for `--select cost`) is
+//! minimised by Newton steps over the coordinates of its tangent space, with a
+//! finite-difference Hessian and a trust radius (`newton_step`; the cost and its gradient are
+//! argmin's `CostFunction` and `Gradient`). Every cost evaluation first corrects its point back onto the targets
 //! (chord steps, Gauss–Newton as the fallback), so every point the descent looks at hits the
 //! targets to 1e-8 ft and the cost it sees is the exact c1 or J, not a penalty mixture. The
 //! tangent space is re-taken where a step stops, until the point no longer moves.
@@ -23,10 +22,7 @@
 
 use std::cell::{Cell, RefCell};
 
-use argmin::core::{CostFunction, Executor, Gradient};
-use argmin::solver::conjugategradient::beta::PolakRibierePlus;
-use argmin::solver::conjugategradient::NonlinearConjugateGradient;
-use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::core::{CostFunction, Gradient};
 use nalgebra::{DMatrix, DVector};
 
 use super::genes::{from_genes, genes, in_box};
@@ -36,14 +32,11 @@ use crate::backend::cpu::{evaluate_f64, evaluate_f64_batch};
 use crate::kernel::Outcome;
 use crate::problem::{Params, Problem};
 
-/// The first step of each line search moves about this far along the manifold (radians):
-/// small enough that the chord correction converges from it in a few evaluations.
-const TRUST: f64 = 0.01;
 /// The polish stops where the slope of the cost along the manifold (per radian) is below
 /// this times the cost: ~5e-4 /rad on case 1's J ≈ 48, moving the answer by ~1e-6 rad and
 /// its cost by ~1e-10 (the curvature is ~1e3 /rad²); the slope's own noise is ~1e-4.
 const GTOL: f64 = 1e-5;
-/// Rounds of (chart, one CG cycle) the plan allows each polish.
+/// Rounds of (chart, one Newton step) the plan allows each polish.
 pub const ROUNDS: usize = 40;
 /// Evaluations after which a polish takes no further round. Where the cost has no interior
 /// minimum along the curve (case 1 at W = 1000: c1 → 20.000 s only as vehicle 1's path
@@ -192,8 +185,8 @@ impl CostFunction for OnManifold<'_> {
     type Output = f64;
     fn cost(&self, z: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
         if self.evals.get() > self.limit {
-            // Ends the CG run (an error is taken as "no further descent"); the best point
-            // seen is kept.
+            // Ends the round (an error is taken as "no further descent"); the best point seen
+            // is kept.
             return Err(argmin::core::Error::msg("the polish's evaluation budget is spent"));
         }
         let mut evals = 0;
@@ -255,7 +248,7 @@ impl Gradient for OnManifold<'_> {
         for k in 0..z.len() {
             let (fa, fb) = (f[2 * k], f[2 * k + 1]);
             // Where the manifold ends within h (a shot fails), one-sided; both: no slope,
-            // which stops CG there.
+            // which stops the polish there.
             g[k] = match (fa < WALL, fb < WALL) {
                 (true, true) => (fa - fb) / (2.0 * h),
                 (true, false) => (fa - self.cost(z)?) / h,
@@ -277,12 +270,15 @@ const NEWTON_RADIUS: f64 = 0.1;
 const NEWTON_RADIUS_MAX: f64 = 1.0;
 const NEWTON_RADIUS_MIN: f64 = 1e-4;
 
-/// One Newton step on a chart of two or more dimensions, with a backtracking line search; the
-/// best point it evaluates is kept in `problem.best`. The gradient is the central difference
-/// of [`Gradient`] (h = 1e-6) and the Hessian the central second differences of the cost at
+/// One Newton step on a chart, with a backtracking line search; the best point it evaluates
+/// is kept in `problem.best`. The gradient `g` is the central difference of [`Gradient`]
+/// (h = 1e-6) and the Hessian the central second differences of the cost at
 /// [`HESSIAN_STEP`] (2 d² evaluations of the cost). Where the Hessian is not positive definite
 /// its eigenvalues are taken by magnitude, floored at 1e-6 of the largest, so the step still
-/// descends. Why not conjugate gradient here: on the hitting set of four aircraft (three
+/// descends. Why not argmin's nonlinear conjugate gradient (PR+, More–Thuente), which this
+/// polish used before: on the hitting curve of two aircraft it takes ~750 evaluations where
+/// these steps take ~150 for the same J (to 1e-9 on case 1: 48.350343465 either way); on the
+/// hitting set of four aircraft (three
 /// dimensions) its restarted cycles, one per chart, crept along the valley and spent the
 /// evaluation budget at J 33.642 with H after the arrivals 0.20–0.27 (crossing-four, seed 1);
 /// these steps reach J 33.51–33.57 with H 0.01–0.09 (10 seeds). On crossing-eight (seven
@@ -291,9 +287,8 @@ const NEWTON_RADIUS_MIN: f64 = 1e-4;
 /// time (2 d² cost evaluations per Hessian, fewer charts). H is not 0 there: J's
 /// optimum sits where an arrival meets the last one, a kink of J (see the README, "N
 /// vehicles").
-fn newton_step(problem: &OnManifold<'_>, f0: f64, radius: &mut f64) {
+fn newton_step(problem: &OnManifold<'_>, f0: f64, g: &[f64], radius: &mut f64) {
     let d = problem.chart.dims();
-    let Ok(g) = problem.gradient(&vec![0.0; d]) else { return };
     let f = |z: &[f64]| problem.cost(&z.to_vec()).ok().filter(|v| *v < WALL);
     let h = HESSIAN_STEP;
     let mut hess = DMatrix::<f64>::zeros(d, d);
@@ -334,7 +329,7 @@ fn newton_step(problem: &OnManifold<'_>, f0: f64, radius: &mut f64) {
     if !(top > 0.0) {
         return;
     }
-    let gv = DVector::from_vec(g.clone());
+    let gv = DVector::from_column_slice(g);
     let q = &eig.eigenvectors;
     let qg = q.transpose() * &gv;
     let scaled = DVector::from_iterator(d, (0..d).map(|k| -qg[k] / eig.eigenvalues[k].abs().max(1e-6 * top)));
@@ -373,7 +368,7 @@ pub struct Polished {
 }
 
 /// Shoots a candidate onto the hitting manifold and minimises the selected cost along it
-/// (see the module comment), taking at most `rounds` rounds (each: a chart, one CG cycle).
+/// (see the module comment), taking at most `rounds` rounds (each: a chart, one Newton step).
 /// A `deadline` ends it between rounds with the best point so far.
 pub fn polish(
     pb: &Problem,
@@ -399,40 +394,21 @@ pub fn polish(
             }
             continue;
         }
-        let Some(mut chart) = Chart::at(pb, &at.x, active, &mut evals) else { break };
+        let Some(chart) = Chart::at(pb, &at.x, active, &mut evals) else { break };
         let limit = HARD_BUDGET.saturating_sub(evals);
         let counted = Cell::new(0);
         let best = RefCell::new(None);
         let f0 = selected_cost(&at.outcome, select);
-        // Scale the chart so that a unit step of steepest descent moves ~TRUST radians: the
-        // line search starts from a step of 1, and a first trial far off the manifold costs
-        // a failed shot.
-        let slope = {
-            let problem = OnManifold { pb, select, active, chart: chart.clone(), evals: &counted, limit, best: &best };
-            problem.gradient(&vec![0.0; chart.dims()]).map(|g| g.iter().map(|v| v * v).sum::<f64>().sqrt())
-        };
-        let slope = slope.unwrap_or(0.0);
+        let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
+        let g = problem.gradient(&vec![0.0; problem.chart.dims()]).unwrap_or_default();
+        let slope = g.iter().map(|v| v * v).sum::<f64>().sqrt();
         // Stationary along the manifold (to the noise of the central differences): done.
         if !(slope > GTOL * f0.abs().max(1.0)) {
             evals += counted.get();
             break;
         }
-        let dims = chart.dims();
-        if dims >= 2 {
-            // Two or more dimensions: a Newton step on the chart (see `newton_step`).
-            let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
-            newton_step(&problem, f0, &mut radius);
-        } else {
-            chart.basis *= (TRUST / slope).sqrt();
-            let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
-            // One cycle of Polak–Ribière+ (`dims` iterations, then the chart is re-taken, which
-            // restarts it: on a curve this is steepest descent with a Wolfe line search, which
-            // with a fresh tangent each step is all 1-D needs).
-            let solver = NonlinearConjugateGradient::new(MoreThuenteLineSearch::new(), PolakRibierePlus::new())
-                .restart_iters(dims as u64);
-            // An error here is the line search finding no descent: the slope is noise, done.
-            let _ = Executor::new(problem, solver).configure(|s| s.param(vec![0.0; dims]).max_iters(dims as u64)).run();
-        }
+        newton_step(&problem, f0, &g, &mut radius);
+        drop(problem);
         evals += counted.get();
         let Some((f, next)) = best.into_inner() else { break };
         if !(f < f0) {
