@@ -119,7 +119,13 @@ impl Terrain {
             coeffs[kx * py..(kx + 1) * py].copy_from_slice(&outy);
         }
         let is_flat = heights.iter().all(|&h| h == heights[0]);
-        let row_cubics_f32 = row_cubics(&coeffs, nx, ny, |m| m as f32);
+        // Coefficients below 1e-12 of the largest height are flushed to zero in f32: over flat
+        // ground such as the sea the prefilter leaves geometric tails (~1e-30 … 1e-40) whose
+        // products are subnormal, and x86 takes ~100× longer on every operation with a
+        // subnormal operand (dted-islands: 1.8 M against 26 M candidate-steps/s); GPUs flush
+        // them anyway. Each is 1e-5 of f32's resolution of that height.
+        let tiny = 1e-12 * heights.iter().fold(1.0f64, |a, h| a.max(h.abs()));
+        let row_cubics_f32 = row_cubics(&coeffs, nx, ny, |m| if m.abs() < tiny { 0.0 } else { m as f32 });
         Ok(Terrain {
             x0,
             y0,
