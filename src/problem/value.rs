@@ -341,3 +341,45 @@ pub fn decoupled_genes(pb: &super::Problem, fields: &[ValueField]) -> Option<Vec
     g.extend(psi);
     Some(g)
 }
+
+/// Heading offsets (radians) of the alternative-route seeds: a fan about each vehicle's
+/// descent of its value function, out to about ±70°, where a neighbouring valley's route
+/// leaves the start (±35° found dted-islands' best route, not mountain-white's).
+pub const FAN: [f64; 6] = [-1.2, -0.8, -0.4, 0.4, 0.8, 1.2];
+
+/// The decoupled candidate (`decoupled_genes`) and its alternative routes: each vehicle's
+/// heading turned by the offsets of [`FAN`], every combination for two vehicles (49 seeds),
+/// one vehicle at a time beyond (1 + 6N), so the GA's first generation and the screen start
+/// in the basins of routes down other valleys too, not only the steepest descent's. On flat
+/// ground (T the distance, one route) only the decoupled candidate.
+pub fn route_seeds(pb: &super::Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
+    let Some(base) = decoupled_genes(pb, fields) else { return Vec::new() };
+    if pb.terrain.is_flat {
+        return vec![base];
+    }
+    let n = pb.scenario.vehicles.len();
+    let wrap = |a: f64| (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
+    let mut out = vec![base.clone()];
+    if n == 2 {
+        for &a in &offsets {
+            for &b in &offsets {
+                if a != 0.0 || b != 0.0 {
+                    let mut g = base.clone();
+                    g[1] = wrap(g[1] + a);
+                    g[2] = wrap(g[2] + b);
+                    out.push(g);
+                }
+            }
+        }
+    } else {
+        for i in 0..n {
+            for &a in &FAN {
+                let mut g = base.clone();
+                g[n - 1 + i] = wrap(g[n - 1 + i] + a);
+                out.push(g);
+            }
+        }
+    }
+    out
+}
