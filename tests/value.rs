@@ -93,3 +93,36 @@ fn the_seed_heading_points_down_the_gradient() {
         assert!((t - want).abs() < 2e-3 * want, "vehicle {i}: T {t} vs {want}");
     }
 }
+
+/// The alternative-route seeds: over hills, the decoupled candidate first, then every
+/// combination of the fan's heading offsets for two vehicles (one vehicle at a time for four),
+/// shares unchanged; on flat ground the decoupled candidate alone.
+#[test]
+fn route_seeds_fan_the_headings_about_the_decoupled_candidate() {
+    use noe::problem::value::{decoupled_genes, fields, route_seeds, FAN};
+    let turned = |a: f64, b: f64| (a - b + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
+    for (text, n) in [(common::HILLS_LTP.to_string(), 2), (common::hills_with(4), 4)] {
+        let pb = common::from_text(&text, Default::default());
+        let f = fields(&pb);
+        let base = decoupled_genes(&pb, &f).expect("a decoupled candidate over the hills");
+        let seeds = route_seeds(&pb, &f);
+        let want = if n == 2 { offsets.len() * offsets.len() } else { 1 + FAN.len() * n };
+        assert_eq!(seeds.len(), want, "{n} vehicles");
+        assert_eq!(seeds[0], base);
+        for g in &seeds {
+            assert_eq!(g[..n - 1], base[..n - 1], "shares unchanged");
+            let moved: Vec<f64> = (0..n).map(|i| turned(g[n - 1 + i], base[n - 1 + i])).collect();
+            assert!(moved.iter().all(|d| offsets.iter().any(|o| (d - o).abs() < 1e-12)), "{moved:?}");
+            if n > 2 {
+                assert!(moved.iter().filter(|d| d.abs() > 0.0).count() <= 1, "{moved:?}");
+            }
+        }
+        let distinct: std::collections::BTreeSet<Vec<u64>> =
+            seeds.iter().map(|g| g.iter().map(|v| v.to_bits()).collect()).collect();
+        assert_eq!(distinct.len(), seeds.len(), "the seeds are distinct");
+    }
+    let flat = common::load("collision-avoidance", Default::default());
+    let f = fields(&flat);
+    assert_eq!(route_seeds(&flat, &f), vec![decoupled_genes(&flat, &f).unwrap()]);
+}

@@ -2,8 +2,9 @@
 //! islands that evolve apart, each generation one batch on the chosen evaluator; a screen that
 //! shoots distinct GA candidates onto the targets and ranks them by the selected cost there;
 //! then the best of them polished in f64 on the CPU along the hitting set (`polish`: Newton
-//! steps on its charts; every seed a few rounds, the best two to the end). The answer is chosen among the polished
-//! candidates as `--select` says; a continuation in W is the fallback when none is feasible.
+//! steps on its charts; every seed a few rounds, the best two to the end). The answer is
+//! chosen among the polished candidates as `--select` says; continuations in W and in the
+//! terrain's roughness are the fallback when none is feasible.
 
 pub mod budget;
 pub mod continuation;
@@ -21,12 +22,12 @@ use crate::problem::{Params, Problem};
 use genes::{distance, from_genes};
 pub use objective::{feasible, objective, Select};
 use polish::{polish, ROUNDS};
+use shoot::screen;
 
 /// Rounds of the polish every seed takes before the best go on (see `plan`).
 pub const SCOUT_ROUNDS: usize = 3;
 /// Seeds of one or two vehicles polished to the end.
 pub const FINISHED: usize = 2;
-use shoot::screen;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Options {
@@ -160,8 +161,9 @@ pub fn plan(
         }
     }
     // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show
-    // its basin; the FINISHED best of them by score go on to ROUNDS (a full polish costs
-    // ~40× a scouting one, and seeds in a worse basin stay worse). Each polish runs
+    // its basin; the FINISHED best of them by score go on, up to ROUNDS (for two vehicles
+    // this gave the same J as polishing all eight to the end on both paper cases, seeds
+    // 1–6, in about half the polish's time). Each polish runs
     // independently, in parallel; the results are taken in seed order, so the answer does
     // not depend on the thread count. Progress is reported as each polish finishes.
     let score = |o: &Outcome| objective(pb, o, opts.select) + if feasible(pb, o) { 0.0 } else { 1e9 };
