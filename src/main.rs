@@ -318,7 +318,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let fields = noe::problem::value::fields(&pb);
     let fmm_seconds = t_fmm.elapsed().as_secs_f64();
     let seeds: Vec<Vec<f64>> =
-        if a.no_value_seeds { Vec::new() } else { noe::problem::value::route_seeds(&pb, &fields) };
+        if a.no_value_seeds { Vec::new() } else { noe::search::genes::route_seeds(&pb, &fields) };
     let result = optimize::plan(&pb, &mut ev, &opts, &seeds, |p| match p {
         Progress::Generation(g, _, best) => {
             bar.set_position(g as u64);

@@ -99,7 +99,8 @@ fn the_seed_heading_points_down_the_gradient() {
 /// shares unchanged; on flat ground the decoupled candidate alone.
 #[test]
 fn route_seeds_fan_the_headings_about_the_decoupled_candidate() {
-    use noe::problem::value::{decoupled_genes, fields, route_seeds, FAN};
+    use noe::problem::value::{decoupled_genes, fields};
+    use noe::search::genes::{route_seeds, FAN};
     let turned =
         |a: f64, b: f64| (a - b + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();

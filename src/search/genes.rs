@@ -1,11 +1,12 @@
 //! The search's coordinates (PROBLEM.md §6, §10): a candidate's genes are its first n − 1
 //! costate shares, then its n headings — (s, ψ1, ψ2) for two vehicles, ψ alone for one —
 //! wrapped onto the GA box (shares on the open simplex, angles on the circle), and the
-//! distance between two of them.
+//! distance between two of them; and the seeds the value functions give (`route_seeds`).
 
 use std::f64::consts::PI;
 
-use crate::problem::Params;
+use crate::problem::value::{decoupled_genes, ValueField};
+use crate::problem::{Params, Problem};
 
 /// The vehicle count of a genome (2n − 1 genes).
 pub fn vehicles(g: &[f64]) -> usize {
@@ -60,4 +61,45 @@ pub fn in_box(x: &[f64]) -> bool {
     let n = vehicles(x);
     let s = &x[..n - 1];
     s.iter().all(|&v| v > 0.0 && v < 1.0) && (n <= 2 || s.iter().sum::<f64>() < 1.0)
+}
+
+/// Heading offsets (radians) of the alternative-route seeds: a fan about each vehicle's
+/// descent of its value function, out to about ±70°, where a neighbouring valley's route
+/// leaves the start (±35° found dted-islands' best route, not mountain-white's).
+pub const FAN: [f64; 6] = [-1.2, -0.8, -0.4, 0.4, 0.8, 1.2];
+
+/// The decoupled candidate ([`decoupled_genes`]) and its alternative routes: each vehicle's
+/// heading turned by the offsets of [`FAN`], every combination for two vehicles (49 seeds),
+/// one vehicle at a time beyond (1 + 6N), so the GA's first generation and the screen start
+/// in the basins of routes down other valleys too, not only the steepest descent's. On flat
+/// ground (T the distance, one route) only the decoupled candidate.
+pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
+    let Some(base) = decoupled_genes(pb, fields) else { return Vec::new() };
+    if pb.terrain.is_flat {
+        return vec![base];
+    }
+    let n = pb.scenario.vehicles.len();
+    let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
+    let mut out = vec![base.clone()];
+    if n == 2 {
+        for &a in &offsets {
+            for &b in &offsets {
+                if a != 0.0 || b != 0.0 {
+                    let mut g = base.clone();
+                    g[1] = wrap(g[1] + a);
+                    g[2] = wrap(g[2] + b);
+                    out.push(g);
+                }
+            }
+        }
+    } else {
+        for i in 0..n {
+            for &a in &FAN {
+                let mut g = base.clone();
+                g[n - 1 + i] = wrap(g[n - 1 + i] + a);
+                out.push(g);
+            }
+        }
+    }
+    out
 }

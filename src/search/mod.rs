@@ -163,7 +163,7 @@ pub fn plan(
     // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show
     // its basin; the FINISHED best of them by score go on, up to ROUNDS (for two vehicles
     // this gave the same J as polishing all eight to the end on both paper cases, seeds
-    // 1–6, in about half the polish's time). Each polish runs
+    // 1–6, the screen and polish taking 0.9 s instead of 1.5 s on case 1). Each polish runs
     // independently, in parallel; the results are taken in seed order, so the answer does
     // not depend on the thread count. Progress is reported as each polish finishes.
     let score = |o: &Outcome| objective(pb, o, opts.select) + if feasible(pb, o) { 0.0 } else { 1e9 };

@@ -276,8 +276,9 @@ const NEWTON_RADIUS_MIN: f64 = 1e-4;
 /// [`HESSIAN_STEP`] (2 d² evaluations of the cost). Where the Hessian is not positive definite
 /// its eigenvalues are taken by magnitude, floored at 1e-6 of the largest, so the step still
 /// descends. Why not argmin's nonlinear conjugate gradient (PR+, More–Thuente), which this
-/// polish used before: on the hitting curve of two aircraft it takes ~750 evaluations where
-/// these steps take ~150 for the same J (to 1e-9 on case 1: 48.350343465 either way); on the
+/// polish used before: on the hitting curve of two aircraft these steps reach the same J
+/// (case 1: 48.350343465 either way) in half the time (case 1 `--select cost`, population
+/// 4096, staged polish: screen and polish 0.93 s with CG, 0.45 s with these steps); on the
 /// hitting set of four aircraft (three
 /// dimensions) its restarted cycles, one per chart, crept along the valley and spent the
 /// evaluation budget at J 33.642 with H after the arrivals 0.20–0.27 (crossing-four, seed 1);
