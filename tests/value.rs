@@ -94,37 +94,69 @@ fn the_seed_heading_points_down_the_gradient() {
     }
 }
 
-/// The alternative-route seeds: over hills, the decoupled candidate first, then every
-/// combination of the fan's heading offsets for two vehicles (one vehicle at a time for four),
-/// shares unchanged; on flat ground the decoupled candidate alone.
+/// The alternative-route seeds: over hills, a block per base — the decoupled candidate, then
+/// for each vehicle arriving last its decoupled optimum with the others on their masking-only
+/// (`Early`) or alone headings — each block its base and then every combination of the fan's
+/// heading offsets for two vehicles (one vehicle at a time for four), shares unchanged; the
+/// bases' shares are each vehicle's own density at its start over L0; on flat ground the
+/// bases alone.
 #[test]
-fn route_seeds_fan_the_headings_about_the_decoupled_candidate() {
-    use noe::problem::value::{decoupled_genes, fields};
-    use noe::search::genes::{route_seeds, FAN};
+fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
+    use noe::problem::value::{decoupled_genes, decoupled_genes_with_last, fields, fields_as, Role};
+    use noe::search::genes::{distance, route_seeds, FAN};
     let turned =
         |a: f64, b: f64| (a - b + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
     for (text, n) in [(common::HILLS_LTP.to_string(), 2), (common::hills_with(4), 4)] {
         let pb = common::from_text(&text, Default::default());
         let f = fields(&pb);
-        let base = decoupled_genes(&pb, &f).expect("a decoupled candidate over the hills");
+        let early = fields_as(&pb, Role::Early);
+        let mut bases = vec![decoupled_genes(&pb, &f).expect("a decoupled candidate over the hills")];
+        for last in 0..n {
+            for heading in [Role::Early, Role::Last] {
+                let g = decoupled_genes_with_last(&pb, &f, &early, last, heading).expect("a candidate");
+                if bases.iter().all(|b| distance(b, &g) > 1e-9) {
+                    bases.push(g);
+                }
+            }
+        }
+        assert!(bases.len() > n, "{n} vehicles: the roles give distinct bases ({})", bases.len());
+        // The role shares: s_i L0 is vehicle i's own density at its start.
+        let cost = &pb.scenario.cost;
+        let fhat: Vec<f64> = pb
+            .scenario
+            .vehicles
+            .iter()
+            .map(|v| (pb.terrain.height(v.start[0], v.start[1]).unwrap() - cost.h_ref) / cost.h_scale)
+            .collect();
+        let l0 = (1.0 - cost.k) + cost.k * fhat.iter().sum::<f64>();
+        let g = decoupled_genes_with_last(&pb, &f, &early, n - 1, Role::Early).unwrap();
+        for i in 0..n - 1 {
+            let want = (cost.k * fhat[i]).max(1e-2 * (1.0 - cost.k)) / l0;
+            assert!((g[i] - want).abs() < 1e-12 * (1.0 + want), "share {i}: {} vs {want}", g[i]);
+        }
+        let per_base = if n == 2 { offsets.len() * offsets.len() } else { 1 + FAN.len() * n };
         let seeds = route_seeds(&pb, &f);
-        let want = if n == 2 { offsets.len() * offsets.len() } else { 1 + FAN.len() * n };
-        assert_eq!(seeds.len(), want, "{n} vehicles");
-        assert_eq!(seeds[0], base);
-        for g in &seeds {
-            assert_eq!(g[..n - 1], base[..n - 1], "shares unchanged");
-            let moved: Vec<f64> = (0..n).map(|i| turned(g[n - 1 + i], base[n - 1 + i])).collect();
-            assert!(moved.iter().all(|d| offsets.iter().any(|o| (d - o).abs() < 1e-12)), "{moved:?}");
-            if n > 2 {
-                assert!(moved.iter().filter(|d| d.abs() > 0.0).count() <= 1, "{moved:?}");
+        assert_eq!(seeds.len(), per_base * bases.len(), "{n} vehicles");
+        for (block, base) in seeds.chunks(per_base).zip(&bases) {
+            assert_eq!(&block[0], base);
+            for g in block {
+                assert_eq!(g[..n - 1], base[..n - 1], "shares unchanged");
+                let moved: Vec<f64> = (0..n).map(|i| turned(g[n - 1 + i], base[n - 1 + i])).collect();
+                assert!(moved.iter().all(|d| offsets.iter().any(|o| (d - o).abs() < 1e-12)), "{moved:?}");
+                if n > 2 {
+                    assert!(moved.iter().filter(|d| d.abs() > 0.0).count() <= 1, "{moved:?}");
+                }
             }
         }
         let distinct: std::collections::BTreeSet<Vec<u64>> =
             seeds.iter().map(|g| g.iter().map(|v| v.to_bits()).collect()).collect();
         assert_eq!(distinct.len(), seeds.len(), "the seeds are distinct");
     }
+    // Flat ground: the bases only, the decoupled candidate first.
     let flat = common::load("collision-avoidance", Default::default());
     let f = fields(&flat);
-    assert_eq!(route_seeds(&flat, &f), vec![decoupled_genes(&flat, &f).unwrap()]);
+    let seeds = route_seeds(&flat, &f);
+    assert_eq!(seeds[0], decoupled_genes(&flat, &f).unwrap());
+    assert!(seeds.len() <= 5, "{seeds:?}");
 }

@@ -230,13 +230,14 @@ impl ValueField {
         model: Model,
         speed: f64,
         target: [f64; 2],
+        role: Role,
     ) -> ValueField {
         let (nx, ny) = (terrain.nx, terrain.ny);
         let mut slow = vec![0.0; nx * ny];
         for ix in 0..nx {
             for iy in 0..ny {
                 let k = ix * ny + iy;
-                let l = cost.density(terrain.heights[k]);
+                let l = role.density(cost, terrain.heights[k]);
                 let v = match model {
                     Model::Simplified => speed,
                     // The interpolant's slope at the node, as the kernels see it.
@@ -314,13 +315,46 @@ impl ValueField {
     }
 }
 
-/// Every vehicle's value function over the problem's grid (in parallel).
+/// Which part of the cost a vehicle pays (PROBLEM.md §7): the time term (1 − K) runs to the
+/// *last* arrival, each masking term K f̂ to its own vehicle's. So the vehicle that arrives
+/// last pays L = (1 − K) + K f̂ for its flight, one that arrives before it only K f̂ (its own
+/// arrival time does not move the time term), and at W = 0 the decoupled optimum has the
+/// last vehicle on its `Last` value function and every other on its `Early` one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Last,
+    Early,
+}
+
+/// The least `Early` density, as a fraction of 1 − K (or of 1 at K = 1): K f̂ is 0 at
+/// h_ref, and fast marching needs a positive slowness.
+const EARLY_FLOOR: f64 = 1e-2;
+
+impl Role {
+    pub fn density(self, cost: &crate::scenario::Cost, h: f64) -> f64 {
+        match self {
+            Role::Last => cost.density(h),
+            Role::Early => {
+                let floor = EARLY_FLOOR * if cost.k < 1.0 { 1.0 - cost.k } else { 1.0 };
+                (cost.density(h) - (1.0 - cost.k)).max(floor)
+            }
+        }
+    }
+}
+
+/// Every vehicle's value function over the problem's grid (in parallel): the cost-to-go of
+/// a vehicle alone, which is the `Last` role's.
 pub fn fields(pb: &super::Problem) -> Vec<ValueField> {
+    fields_as(pb, Role::Last)
+}
+
+/// Every vehicle's value function in one role (in parallel).
+pub fn fields_as(pb: &super::Problem, role: Role) -> Vec<ValueField> {
     use rayon::prelude::*;
     pb.scenario
         .vehicles
         .par_iter()
-        .map(|v| ValueField::of_vehicle(&pb.terrain, &pb.scenario.cost, pb.model, v.speed, v.target))
+        .map(|v| ValueField::of_vehicle(&pb.terrain, &pb.scenario.cost, pb.model, v.speed, v.target, role))
         .collect()
 }
 
@@ -335,6 +369,37 @@ pub fn decoupled_genes(pb: &super::Problem, fields: &[ValueField]) -> Option<Vec
         psi.push(f.heading(&pb.terrain, pb.model, v.start)?);
         let h = pb.terrain.height(v.start[0], v.start[1])?;
         l.push(pb.scenario.cost.density(h));
+    }
+    let sum: f64 = l.iter().sum();
+    let mut g: Vec<f64> = l[..n - 1].iter().map(|li| li / sum).collect();
+    g.extend(psi);
+    Some(g)
+}
+
+/// The decoupled optimum at W = 0 with vehicle `last` arriving last (PROBLEM.md §7, [`Role`]):
+/// the Hamiltonian is 0 for each vehicle's own part of the cost — |λj| Vj = (1 − K) + K f̂j
+/// for the last, |λi| Vi = K f̂i for the others — so the shares are those densities at the
+/// starts over L0 = (1 − K) + K Σ f̂ (they sum to 1). The last vehicle heads down its `Last`
+/// field; the others down the field of `early_heading`: `Early` (their masking-only optimum)
+/// or `Last` (the alone route, which an early vehicle often keeps where its valley is low
+/// anyway). `None` where a gradient is not finite.
+pub fn decoupled_genes_with_last(
+    pb: &super::Problem,
+    last_fields: &[ValueField],
+    early_fields: &[ValueField],
+    last: usize,
+    early_heading: Role,
+) -> Option<Vec<f64>> {
+    let n = pb.scenario.vehicles.len();
+    let cost = &pb.scenario.cost;
+    let mut psi = Vec::with_capacity(n);
+    let mut l = Vec::with_capacity(n);
+    for (i, v) in pb.scenario.vehicles.iter().enumerate() {
+        let role = if i == last { Role::Last } else { Role::Early };
+        let heading = if i == last { Role::Last } else { early_heading };
+        let f = if heading == Role::Last { &last_fields[i] } else { &early_fields[i] };
+        psi.push(f.heading(&pb.terrain, pb.model, v.start)?);
+        l.push(role.density(cost, pb.terrain.height(v.start[0], v.start[1])?));
     }
     let sum: f64 = l.iter().sum();
     let mut g: Vec<f64> = l[..n - 1].iter().map(|li| li / sum).collect();

@@ -5,7 +5,7 @@
 
 use std::f64::consts::PI;
 
-use crate::problem::value::{decoupled_genes, ValueField};
+use crate::problem::value::{decoupled_genes, decoupled_genes_with_last, fields_as, Role, ValueField};
 use crate::problem::{Params, Problem};
 
 /// The vehicle count of a genome (2n − 1 genes).
@@ -68,36 +68,55 @@ pub fn in_box(x: &[f64]) -> bool {
 /// leaves the start (±35° found dted-islands' best route, not mountain-white's).
 pub const FAN: [f64; 6] = [-1.2, -0.8, -0.4, 0.4, 0.8, 1.2];
 
-/// The decoupled candidate ([`decoupled_genes`]) and its alternative routes: each vehicle's
-/// heading turned by the offsets of [`FAN`], every combination for two vehicles (49 seeds),
-/// one vehicle at a time beyond (1 + 6N), so the GA's first generation and the screen start
-/// in the basins of routes down other valleys too, not only the steepest descent's. On flat
-/// ground (T the distance, one route) only the decoupled candidate.
+/// The decoupled candidates and their alternative routes. The bases: the decoupled candidate
+/// of [`decoupled_genes`] (every vehicle on its alone field) and, for each vehicle j, the
+/// decoupled optimum with j arriving last ([`decoupled_genes_with_last`]: the others on their
+/// masking-only fields, with the shares that go with them). Each base's headings are then
+/// turned by the offsets of [`FAN`], every combination for two vehicles (49 per base), one
+/// vehicle at a time beyond (1 + 6N), so the GA's first generation and the screen start in
+/// the basins of routes down other valleys too, not only the steepest descent's. On flat
+/// ground (T the distance, one route) only the bases.
 pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
-    let Some(base) = decoupled_genes(pb, fields) else { return Vec::new() };
-    if pb.terrain.is_flat {
-        return vec![base];
-    }
+    let Some(first) = decoupled_genes(pb, fields) else { return Vec::new() };
     let n = pb.scenario.vehicles.len();
-    let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
-    let mut out = vec![base.clone()];
-    if n == 2 {
-        for &a in &offsets {
-            for &b in &offsets {
-                if a != 0.0 || b != 0.0 {
-                    let mut g = base.clone();
-                    g[1] = wrap(g[1] + a);
-                    g[2] = wrap(g[2] + b);
-                    out.push(g);
+    let mut bases = vec![first];
+    if n > 1 {
+        let early = fields_as(pb, Role::Early);
+        for last in 0..n {
+            for heading in [Role::Early, Role::Last] {
+                if let Some(g) = decoupled_genes_with_last(pb, fields, &early, last, heading) {
+                    if bases.iter().all(|b| distance(b, &g) > 1e-9) {
+                        bases.push(g);
+                    }
                 }
             }
         }
-    } else {
-        for i in 0..n {
-            for &a in &FAN {
-                let mut g = base.clone();
-                g[n - 1 + i] = wrap(g[n - 1 + i] + a);
-                out.push(g);
+    }
+    if pb.terrain.is_flat {
+        return bases;
+    }
+    let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
+    let mut out = Vec::new();
+    for base in &bases {
+        out.push(base.clone());
+        if n == 2 {
+            for &a in &offsets {
+                for &b in &offsets {
+                    if a != 0.0 || b != 0.0 {
+                        let mut g = base.clone();
+                        g[1] = wrap(g[1] + a);
+                        g[2] = wrap(g[2] + b);
+                        out.push(g);
+                    }
+                }
+            }
+        } else {
+            for i in 0..n {
+                for &a in &FAN {
+                    let mut g = base.clone();
+                    g[n - 1 + i] = wrap(g[n - 1 + i] + a);
+                    out.push(g);
+                }
             }
         }
     }
