@@ -336,6 +336,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     // Alone paths: each vehicle on its own (one unknown, ψ), over the same grid, from the
     // heading down its value function's gradient (a small GA beside it, as before).
     let mut alone = Vec::new();
+    let t_alone = Instant::now();
     if pb.scenario.vehicles.len() > 1 {
         for i in 0..pb.scenario.vehicles.len() {
             let single = pb.alone(i)?;
@@ -360,6 +361,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             alone: &alone,
             fields: &fields,
             fmm_seconds,
+            alone_seconds: t_alone.elapsed().as_secs_f64(),
             value_seeded: !seeds.is_empty(),
             backend: ev.backend(),
             adapter: ev.adapter(),

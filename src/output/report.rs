@@ -184,6 +184,8 @@ pub struct PlanReport<'a> {
     /// Each vehicle's value function, and the seconds fast marching took for all.
     pub fields: &'a [crate::problem::value::ValueField],
     pub fmm_seconds: f64,
+    /// Wall seconds of the alone paths.
+    pub alone_seconds: f64,
     /// Whether the GA started from the value functions' seed.
     pub value_seeded: bool,
     pub backend: &'a str,
@@ -294,6 +296,13 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "population_sized_from_mean_flight_steps": r.mean_flight_steps,
         "value_seeded": r.value_seeded,
         "fast_marching_seconds": r.fmm_seconds,
+        "phase_seconds": {
+            "ga": result.phases.ga,
+            "screen": result.phases.screen,
+            "polish": result.phases.polish,
+            "homotopy": result.phases.homotopy,
+            "alone": r.alone_seconds,
+        },
         "stopped": &result.stopped,
         "smoothing": pb.scenario.smoothing,
         "smoothing_reached": result.smoothing_reached.map(|r| match r {

@@ -90,6 +90,18 @@ pub struct Plan {
     /// which it followed a feasible extremal (0: the scenario's own terrain), or `None` when
     /// even its coarsest terrain gave none.
     pub smoothing_reached: Option<Option<f64>>,
+    /// Wall seconds of each phase.
+    pub phases: Phases,
+}
+
+/// Wall seconds of a plan's phases (result.json `phase_seconds`).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Phases {
+    pub ga: f64,
+    pub screen: f64,
+    pub polish: f64,
+    /// The continuations in W and in the terrain's roughness (0 when not run).
+    pub homotopy: f64,
 }
 
 /// Runs the GA (its first island started from `seeds`, genes such as
@@ -107,8 +119,17 @@ pub fn plan(
     // Seeds of another vehicle count (none are made so, but a caller could) are left out.
     let seeds_in: Vec<Vec<f64>> =
         seeds.iter().filter(|g| g.len() == 2 * pb.scenario.vehicles.len() - 1).cloned().collect();
+    let clock = std::time::Instant::now();
+    let mut phases = Phases::default();
+    let lap = |into: &mut f64, since: &mut f64| {
+        let now = clock.elapsed().as_secs_f64();
+        *into += now - *since;
+        *since = now;
+    };
+    let mut since = 0.0;
     let ga::Islands { ranked, mut evaluations, history, stopped, pruned, .. } =
         ga::evolve(&coarse, ev, opts, &seeds_in, &mut progress)?;
+    lap(&mut phases.ga, &mut since);
     let mut stopped: Vec<String> = stopped.into_iter().collect();
     // The seeds themselves are screened first, whatever the GA made of them.
     // Screening: up to `screen` distinct candidates (each island's best, then the next best of
@@ -146,6 +167,7 @@ pub fn plan(
         on_manifold.extend(r);
     }
     on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
+    lap(&mut phases.screen, &mut since);
     // The polished: the best distinct shot points, then (when shots failed) the GA's picks.
     let mut starts: Vec<Vec<f64>> = Vec::new();
     // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
@@ -217,6 +239,7 @@ pub fn plan(
     if opts.past_deadline() {
         stopped.push("the polish was cut short by --time-limit: the answer is the best found so far".into());
     }
+    lap(&mut phases.polish, &mut since);
     if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() {
         let inner = Options { homotopy: false, ..*opts };
         if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, &inner, seeds)? {
@@ -233,7 +256,9 @@ pub fn plan(
             (params, outcome) = (p, o);
         }
     }
+    lap(&mut phases.homotopy, &mut since);
     Ok(Plan {
+        phases,
         params,
         feasible: feasible(pb, &outcome),
         outcome,

@@ -16,6 +16,9 @@ use crate::problem::{Params, Problem};
 pub const SHOOT_TOL: f64 = 1e-8;
 /// An active separation constraint is held this far inside (scenario length units).
 const SEPARATION_MARGIN: f64 = 1e-3;
+/// How far (scenario length units) a miss may exceed twice its cross-track distance before
+/// the arrival is taken as no closest approach (`residuals`): far below a required miss.
+const NOT_A_CLOSEST_APPROACH: f64 = 1e-3;
 /// An active ordering constraint is held this far inside (seconds).
 const ORDER_MARGIN: f64 = 1e-4;
 
@@ -38,8 +41,16 @@ pub struct Active {
 
 /// The equations of the hitting extremals: signed misses (ft), the coordinated-arrival gaps
 /// and the active inequalities, all in length units (times × the later vehicle's speed).
+/// `None` for a flight that did not end well, and for one with an arrival that is no closest
+/// approach: the signed miss is the cross-track distance, which is ± the miss where the
+/// range has a smooth minimum (r ⟂ v); where the range turns at a kink instead (a vehicle
+/// with a tiny costate whipping round a second after its start), the cross-track distance
+/// can be 0 at a miss of miles, a false hit.
 pub fn residuals(pb: &Problem, o: &Outcome, active: Active) -> Option<Vec<f64>> {
     if o.status != Status::Ok {
+        return None;
+    }
+    if (0..o.n).any(|i| o.miss[i] > 2.0 * o.cross_track[i].abs() + NOT_A_CLOSEST_APPROACH) {
         return None;
     }
     let rq = &pb.scenario.requirements;
