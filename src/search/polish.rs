@@ -310,33 +310,42 @@ fn newton_step(problem: &OnManifold<'_>, f0: f64, g: &[f64], radius: &mut f64) {
             points.extend(corners.iter().map(|&(a, b)| at(&[(k, a), (l, b)])));
         }
     }
-    let Ok(values) = problem.costs(&points) else { return };
-    if values.iter().any(|v| !(*v < WALL)) {
-        return;
-    }
-    let mut next = values.into_iter();
-    for k in 0..d {
-        let (p, m) = (next.next().unwrap(), next.next().unwrap());
-        hess[(k, k)] = (p - 2.0 * f0 + m) / (h * h);
-        for l in 0..k {
-            let v: Vec<f64> = next.by_ref().take(4).collect();
-            let x = (v[0] - v[1] - v[2] + v[3]) / (4.0 * h * h);
-            hess[(k, l)] = x;
-            hess[(l, k)] = x;
-        }
-    }
-    let eig = hess.symmetric_eigen();
-    let top = eig.eigenvalues.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    if !(top > 0.0) {
-        return;
-    }
     let gv = DVector::from_column_slice(g);
-    let q = &eig.eigenvectors;
-    let qg = q.transpose() * &gv;
-    let scaled = DVector::from_iterator(d, (0..d).map(|k| -qg[k] / eig.eigenvalues[k].abs().max(1e-6 * top)));
-    let mut step = q * scaled;
+    // Without a Hessian (a stencil point that does not shoot back onto the manifold, or a
+    // curvature of zero), a steepest-descent step to the trust radius.
+    let descent = || -gv.clone() * (*radius / gv.norm().max(1e-300));
+    let mut newton = || -> Option<DVector<f64>> {
+        let values = problem.costs(&points).ok()?;
+        if values.iter().any(|v| !(*v < WALL)) {
+            return None;
+        }
+        let mut next = values.into_iter();
+        for k in 0..d {
+            let (p, m) = (next.next()?, next.next()?);
+            hess[(k, k)] = (p - 2.0 * f0 + m) / (h * h);
+            for l in 0..k {
+                let v: Vec<f64> = next.by_ref().take(4).collect();
+                let x = (v[0] - v[1] - v[2] + v[3]) / (4.0 * h * h);
+                hess[(k, l)] = x;
+                hess[(l, k)] = x;
+            }
+        }
+        let eig = hess.clone().symmetric_eigen();
+        let top = eig.eigenvalues.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if !(top > 0.0) {
+            return None;
+        }
+        let q = &eig.eigenvectors;
+        let qg = q.transpose() * &gv;
+        let scaled = DVector::from_iterator(d, (0..d).map(|k| -qg[k] / eig.eigenvalues[k].abs().max(1e-6 * top)));
+        Some(q * scaled)
+    };
+    let mut step = match newton() {
+        Some(s) => s,
+        None => descent(),
+    };
     let norm = step.norm();
-    let capped = norm > *radius;
+    let capped = norm > *radius * (1.0 + 1e-12);
     if capped {
         step *= *radius / norm;
     }
