@@ -606,3 +606,47 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
         assert!(o.miss[0] <= 1.0 && o.miss[1] <= 1.0, "{model:?}: {:?}", o.miss);
     }
 }
+
+/// The alone search scans its one unknown (`search::scan`): over a real mountain tile every
+/// seed gives the same alone path, it arrives, and its cost is T(start) to within the
+/// isotropic LTP ground speed's error, (1 + |∇h|²)^(1/4) − 1: 2.2 % at a slope of 0.3.
+#[test]
+fn the_alone_scan_gives_one_answer_for_every_seed_near_the_value_function() {
+    if !have_shared() {
+        return;
+    }
+    use noe::backend::{BackendKind, Evaluator, Precision};
+    use noe::search::{plan, Options, Select};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    std::env::set_current_dir(&root).unwrap();
+    let pb = noe::problem::Problem::load(&root.join("scenarios/mountain-white.toml"), Default::default()).unwrap();
+    let fields = noe::problem::value::fields(&pb);
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    for i in 0..2 {
+        let single = pb.alone(i).unwrap();
+        let start = pb.scenario.vehicles[i].start;
+        let t_start = fields[i].at(start[0], start[1]);
+        let mut c1 = Vec::new();
+        for seed in [1, 2] {
+            let opts = Options {
+                seed,
+                population: 256,
+                generations: 12,
+                select: Select::Cost,
+                polish: 2,
+                ga_coarsen: 8,
+                islands: 8,
+                screen: 8,
+                patience: 4,
+                deadline: None,
+                prune: true,
+                homotopy: true,
+            };
+            let r = plan(&single, &mut ev, &opts, &[], |_| {}).unwrap();
+            assert!(r.feasible && r.outcome.arrived[0], "vehicle {i} seed {seed}: {:?}", r.outcome);
+            c1.push(r.outcome.c1);
+        }
+        assert_eq!(c1[0].to_bits(), c1[1].to_bits(), "vehicle {i}: {c1:?}");
+        assert!((c1[0] / t_start - 1.0).abs() < 0.022, "vehicle {i}: c1 {} against T(start) {t_start}", c1[0]);
+    }
+}

@@ -13,6 +13,7 @@ pub mod genes;
 pub mod objective;
 pub mod polish;
 pub mod roughness;
+pub mod scan;
 pub mod shoot;
 
 use crate::backend::Evaluator;
@@ -28,6 +29,8 @@ use shoot::screen;
 pub const SCOUT_ROUNDS: usize = 3;
 /// Seeds of one or two vehicles polished to the end.
 pub const FINISHED: usize = 2;
+/// Basins of a one-vehicle scan screened.
+pub const SCAN_SCREENED: usize = 32;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Options {
@@ -127,8 +130,15 @@ pub fn plan(
         *since = now;
     };
     let mut since = 0.0;
-    let ga::Islands { ranked, mut evaluations, history, stopped, pruned, .. } =
-        ga::evolve(&coarse, ev, opts, &seeds_in, &mut progress)?;
+    let n = pb.scenario.vehicles.len();
+    // One vehicle: the scan of its one unknown replaces the GA (`scan`).
+    let ga::Islands { ranked, mut evaluations, history, stopped, pruned, .. } = if n == 1 {
+        let (basins, evaluations) = scan::basins(&coarse, ev, opts)?;
+        let history = basins.first().map(|b| b.0).into_iter().collect();
+        ga::Islands { ranked: vec![basins], evaluations, history, stopped: None, steps: 0, pruned: 0 }
+    } else {
+        ga::evolve(&coarse, ev, opts, &seeds_in, &mut progress)?
+    };
     lap(&mut phases.ga, &mut since);
     let mut stopped: Vec<String> = stopped.into_iter().collect();
     // The seeds themselves are screened first, whatever the GA made of them.
@@ -138,7 +148,8 @@ pub fn plan(
     // near the hitting set the GA's ranking still mixes misses with cost.
     let mut picked: Vec<Vec<f64>> = seeds_in;
     let mut cursor = vec![0usize; ranked.len()];
-    let want = opts.screen.max(opts.polish).max(1);
+    // One vehicle: every basin of the scan (up to SCAN_SCREENED; its shots are cheap).
+    let want = if n == 1 { SCAN_SCREENED } else { opts.screen.max(opts.polish).max(1) };
     while picked.len() < want && cursor.iter().zip(&ranked).any(|(&c, r)| c < r.len()) {
         for (i, r) in ranked.iter().enumerate() {
             while cursor[i] < r.len() {
@@ -172,7 +183,6 @@ pub fn plan(
     let mut starts: Vec<Vec<f64>> = Vec::new();
     // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
     // two vehicles, fewer seeds are polished (16/n, at least 2).
-    let n = pb.scenario.vehicles.len();
     let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
     for g in on_manifold.iter().map(|(_, g)| g).chain(picked.iter()) {
         if starts.len() == polish_seeds {
