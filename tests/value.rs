@@ -160,3 +160,60 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
     assert_eq!(seeds[0], decoupled_genes(&flat, &f).unwrap());
     assert!(seeds.len() <= 5, "{seeds:?}");
 }
+
+/// At W = 0 the optimum of J decouples by arrival role (PROBLEM.md §7): the time term runs to
+/// the last arrival, so transversality at the early vehicle's arrival zeroes its own part of
+/// H, |λᵢ|Vᵢ = K f̂ᵢ, and its share at t = 0 is K f̂ᵢ(start) / L0 — the share the role seeds
+/// (`decoupled_genes_with_last`) start from. Checked on the polished plan over the hills.
+#[test]
+fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
+    use noe::backend::{BackendKind, Evaluator, Precision};
+    use noe::search::{genes::route_seeds, plan, Options, Select};
+    // The hills' second route moved west of the first (300 ft apart or more), from the
+    // flank of the hills (K f̂ = 0.2 there): no separation constraint binds, so the optimum is
+    // the smooth decoupled one.
+    let text = common::HILLS_LTP.replacen(
+        "start = [500.0, 1700.0]\ntarget = [1000.0, 740.0]",
+        "start = [500.0, 1100.0]\ntarget = [150.0, 200.0]",
+        1,
+    );
+    assert_ne!(text, common::HILLS_LTP);
+    let pb = common::from_text(&text, Default::default()).with_w(0.0);
+    let seeds = route_seeds(&pb, &noe::problem::value::fields(&pb));
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let opts = Options {
+        seed: 1,
+        population: 2048,
+        generations: 12,
+        select: Select::Cost,
+        polish: 4,
+        ga_coarsen: 8,
+        islands: 8,
+        screen: 16,
+        patience: 4,
+        deadline: None,
+        prune: true,
+        homotopy: false,
+    };
+    let r = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();
+    let o = &r.outcome;
+    assert!(r.feasible, "{o:?}");
+    let early = if o.arrival[0] < o.arrival[1] { 0 } else { 1 };
+    let cost = &pb.scenario.cost;
+    let fhat: Vec<f64> = pb
+        .scenario
+        .vehicles
+        .iter()
+        .map(|v| (pb.terrain.height(v.start[0], v.start[1]).unwrap() - cost.h_ref) / cost.h_scale)
+        .collect();
+    let l0 = (1.0 - cost.k) + cost.k * fhat.iter().sum::<f64>();
+    let want = cost.k * fhat[early] / l0;
+    let got = r.params.share(early);
+    println!(
+        "early vehicle {early}: share {got:.6} against K f̂ / L0 = {want:.6}; H after the first arrival {:.2e}",
+        o.h_after_first_arrival
+    );
+    // The polish stops with H ~1e-3 after the first arrival, which is the early vehicle's own
+    // H, so its share is off by ~H/L0 (measured 0.6 %): 2 % holds that with room.
+    assert!((got - want).abs() < 0.02 * want, "early vehicle {early}: share {got} against {want}");
+}
