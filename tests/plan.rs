@@ -65,7 +65,7 @@ fn the_same_seed_gives_the_same_result() {
         assert!(o.status.code().is_some());
         let mut r = result(d.path());
         // The run's timings are the only fields allowed to differ.
-        for timing in ["seconds", "fast_marching_seconds"] {
+        for timing in ["seconds", "fast_marching_seconds", "phase_seconds"] {
             r.as_object_mut().unwrap().remove(timing);
         }
         r

@@ -209,10 +209,14 @@ fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     let l0 = (1.0 - cost.k) + cost.k * fhat.iter().sum::<f64>();
     let want = cost.k * fhat[early] / l0;
     let got = r.params.share(early);
+    // PROBLEM.md §11's shares Lᵢ(0) / Σ Lⱼ(0) (each vehicle on its alone cost) are farther off.
+    let alone_density = |i: usize| (1.0 - cost.k) + cost.k * fhat[i];
+    let section_11 = alone_density(early) / (alone_density(0) + alone_density(1));
     println!(
-        "early vehicle {early}: share {got:.6} against K f̂ / L0 = {want:.6}; H after the first arrival {:.2e}",
+        "early vehicle {early}: share {got:.6} against K f̂ / L0 = {want:.6} (§11's {section_11:.6}); H after the first arrival {:.2e}",
         o.h_after_first_arrival
     );
+    assert!((got - want).abs() < (got - section_11).abs(), "{got} nearer §11's {section_11} than {want}");
     // The polish stops with H ~1e-3 after the first arrival, which is the early vehicle's own
     // H, so its share is off by ~H/L0 (measured 0.6 %): 2 % holds that with room.
     assert!((got - want).abs() < 0.02 * want, "early vehicle {early}: share {got} against {want}");

@@ -358,9 +358,11 @@ pub fn fields_as(pb: &super::Problem, role: Role) -> Vec<ValueField> {
         .collect()
 }
 
-/// The decoupled optimum (PROBLEM.md §11) as genes: each vehicle's heading down −∇T at its
-/// start and shares si = Li(0) / Σj Lj(0) (each Hi = 0 at W = 0). `None` where a start's
-/// gradient is not finite.
+/// PROBLEM.md §11's decoupled candidate as genes: each vehicle's heading down −∇T (its alone
+/// field) at its start and shares si = Li(0) / Σj Lj(0). With the time term run to the last
+/// arrival (§7) that is no optimum at W = 0 — the shares there are the roles' (see
+/// [`decoupled_genes_with_last`], and the W = 0 test in tests/value.rs) — but its headings are
+/// the alone routes, kept as one more seed. `None` where a start's gradient is not finite.
 pub fn decoupled_genes(pb: &super::Problem, fields: &[ValueField]) -> Option<Vec<f64>> {
     let n = pb.scenario.vehicles.len();
     let mut psi = Vec::with_capacity(n);

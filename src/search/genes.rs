@@ -71,7 +71,7 @@ pub const FAN: [f64; 6] = [-1.2, -0.8, -0.4, 0.4, 0.8, 1.2];
 /// The decoupled candidates and their alternative routes. The bases: the decoupled candidate
 /// of [`decoupled_genes`] (every vehicle on its alone field) and, for each vehicle j, the
 /// decoupled optimum with j arriving last ([`decoupled_genes_with_last`]: the others on their
-/// masking-only fields, with the shares that go with them). Each base's headings are then
+/// masking-only fields or on their alone headings, with the role shares). Each base's headings are then
 /// turned by the offsets of [`FAN`], every combination for two vehicles (49 per base), one
 /// vehicle at a time beyond (1 + 6N), so the GA's first generation and the screen start in
 /// the basins of routes down other valleys too, not only the steepest descent's. On flat

@@ -1,5 +1,6 @@
 //! The optimizer (PROBLEM.md §6, §8): a genetic algorithm over the compact box (s, ψ1, ψ2) in
-//! islands that evolve apart, each generation one batch on the chosen evaluator; a screen that
+//! islands that evolve apart, each generation one batch on the chosen evaluator (one vehicle
+//! alone: a scan of its heading instead, `scan`); a screen that
 //! shoots distinct GA candidates onto the targets and ranks them by the selected cost there;
 //! then the best of them polished in f64 on the CPU along the hitting set (`polish`: Newton
 //! steps on its charts; every seed a few rounds, the best two to the end). The answer is
