@@ -1,5 +1,7 @@
 //! DEM readers on the real files of ../shared/terrain (read in place, never copied).
 
+mod common;
+
 use std::path::PathBuf;
 
 fn shared(rel: &str) -> PathBuf {
@@ -616,7 +618,7 @@ fn the_alone_scan_gives_one_answer_for_every_seed_near_the_value_function() {
         return;
     }
     use noe::backend::{BackendKind, Evaluator, Precision};
-    use noe::search::{plan, Options, Select};
+    use noe::search::{plan, Select};
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     std::env::set_current_dir(&root).unwrap();
     let pb = noe::problem::Problem::load(&root.join("scenarios/mountain-white.toml"), Default::default()).unwrap();
@@ -628,20 +630,7 @@ fn the_alone_scan_gives_one_answer_for_every_seed_near_the_value_function() {
         let t_start = fields[i].at(start[0], start[1]);
         let mut c1 = Vec::new();
         for seed in [1, 2] {
-            let opts = Options {
-                seed,
-                population: 256,
-                generations: 12,
-                select: Select::Cost,
-                polish: 2,
-                ga_coarsen: 8,
-                islands: 8,
-                screen: 8,
-                patience: 4,
-                deadline: None,
-                prune: true,
-                homotopy: true,
-            };
+            let opts = common::search_options(seed, 256, 12, Select::Cost, 2, 8, true);
             let r = plan(&single, &mut ev, &opts, &[], |_| {}).unwrap();
             assert!(r.feasible && r.outcome.arrived[0], "vehicle {i} seed {seed}: {:?}", r.outcome);
             c1.push(r.outcome.c1);

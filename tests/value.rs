@@ -123,13 +123,7 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
         assert!(bases.len() > n, "{n} vehicles: the roles give distinct bases ({})", bases.len());
         // The role shares: s_i L0 is vehicle i's own density at its start.
         let cost = &pb.scenario.cost;
-        let fhat: Vec<f64> = pb
-            .scenario
-            .vehicles
-            .iter()
-            .map(|v| (pb.terrain.height(v.start[0], v.start[1]).unwrap() - cost.h_ref) / cost.h_scale)
-            .collect();
-        let l0 = (1.0 - cost.k) + cost.k * fhat.iter().sum::<f64>();
+        let (fhat, l0) = common::start_masking(&pb);
         let g = decoupled_genes_with_last(&pb, &f, &early, n - 1, Role::Early).unwrap();
         for i in 0..n - 1 {
             let want = (cost.k * fhat[i]).max(1e-2 * (1.0 - cost.k)) / l0;
@@ -168,7 +162,7 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
 #[test]
 fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     use noe::backend::{BackendKind, Evaluator, Precision};
-    use noe::search::{genes::route_seeds, plan, Options, Select};
+    use noe::search::{genes::route_seeds, plan, Select};
     // The hills' second route moved west of the first (300 ft apart or more), from the
     // flank of the hills (K f̂ = 0.2 there): no separation constraint binds, so the optimum is
     // the smooth decoupled one.
@@ -181,32 +175,13 @@ fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     let pb = common::from_text(&text, Default::default()).with_w(0.0);
     let seeds = route_seeds(&pb, &noe::problem::value::fields(&pb));
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
-    let opts = Options {
-        seed: 1,
-        population: 2048,
-        generations: 12,
-        select: Select::Cost,
-        polish: 4,
-        ga_coarsen: 8,
-        islands: 8,
-        screen: 16,
-        patience: 4,
-        deadline: None,
-        prune: true,
-        homotopy: false,
-    };
+    let opts = common::search_options(1, 2048, 12, Select::Cost, 4, 16, false);
     let r = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();
     let o = &r.outcome;
     assert!(r.feasible, "{o:?}");
     let early = if o.arrival[0] < o.arrival[1] { 0 } else { 1 };
     let cost = &pb.scenario.cost;
-    let fhat: Vec<f64> = pb
-        .scenario
-        .vehicles
-        .iter()
-        .map(|v| (pb.terrain.height(v.start[0], v.start[1]).unwrap() - cost.h_ref) / cost.h_scale)
-        .collect();
-    let l0 = (1.0 - cost.k) + cost.k * fhat.iter().sum::<f64>();
+    let (fhat, l0) = common::start_masking(&pb);
     let want = cost.k * fhat[early] / l0;
     let got = r.params.share(early);
     // PROBLEM.md §11's shares Lᵢ(0) / Σ Lⱼ(0) (each vehicle on its alone cost) are farther off.

@@ -106,3 +106,44 @@ pub fn hills_with(n: usize) -> String {
     }
     s
 }
+
+/// The masking heights f̂ at the vehicles' starts, and L0 = (1 − K) + K Σ f̂ (no collision
+/// term): what the role shares are made of.
+pub fn start_masking(pb: &Problem) -> (Vec<f64>, f64) {
+    let cost = &pb.scenario.cost;
+    let fhat: Vec<f64> = pb
+        .scenario
+        .vehicles
+        .iter()
+        .map(|v| (pb.terrain.height(v.start[0], v.start[1]).unwrap() - cost.h_ref) / cost.h_scale)
+        .collect();
+    let l0 = (1.0 - cost.k) + cost.k * fhat.iter().sum::<f64>();
+    (fhat, l0)
+}
+
+/// Search options for a plan in a test: 8 islands, GA at 8 × dt, a screen of `screen`, the
+/// early stop on, patience 4, no deadline.
+pub fn search_options(
+    seed: u64,
+    population: usize,
+    generations: usize,
+    select: noe::search::Select,
+    polish: usize,
+    screen: usize,
+    homotopy: bool,
+) -> noe::search::Options {
+    noe::search::Options {
+        seed,
+        population,
+        generations,
+        select,
+        polish,
+        ga_coarsen: 8,
+        islands: 8,
+        screen,
+        patience: 4,
+        deadline: None,
+        prune: true,
+        homotopy,
+    }
+}
