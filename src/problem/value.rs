@@ -364,18 +364,22 @@ pub fn fields_as(pb: &super::Problem, role: Role) -> Vec<ValueField> {
 /// [`decoupled_genes_with_last`], and the W = 0 test in tests/value.rs) — but its headings are
 /// the alone routes, kept as one more seed. `None` where a start's gradient is not finite.
 pub fn decoupled_genes(pb: &super::Problem, fields: &[ValueField]) -> Option<Vec<f64>> {
-    let n = pb.scenario.vehicles.len();
-    let mut psi = Vec::with_capacity(n);
-    let mut l = Vec::with_capacity(n);
+    let mut psi = Vec::new();
+    let mut l = Vec::new();
     for (v, f) in pb.scenario.vehicles.iter().zip(fields) {
         psi.push(f.heading(&pb.terrain, pb.model, v.start)?);
         let h = pb.terrain.height(v.start[0], v.start[1])?;
         l.push(pb.scenario.cost.density(h));
     }
-    let sum: f64 = l.iter().sum();
-    let mut g: Vec<f64> = l[..n - 1].iter().map(|li| li / sum).collect();
+    Some(genes_of(&l, psi))
+}
+
+/// Genes from each vehicle's density at its start (shares: each over their sum) and headings.
+fn genes_of(densities: &[f64], psi: Vec<f64>) -> Vec<f64> {
+    let sum: f64 = densities.iter().sum();
+    let mut g: Vec<f64> = densities[..densities.len() - 1].iter().map(|li| li / sum).collect();
     g.extend(psi);
-    Some(g)
+    g
 }
 
 /// The decoupled optimum at W = 0 with vehicle `last` arriving last (PROBLEM.md §7, [`Role`]):
@@ -392,10 +396,9 @@ pub fn decoupled_genes_with_last(
     last: usize,
     early_heading: Role,
 ) -> Option<Vec<f64>> {
-    let n = pb.scenario.vehicles.len();
     let cost = &pb.scenario.cost;
-    let mut psi = Vec::with_capacity(n);
-    let mut l = Vec::with_capacity(n);
+    let mut psi = Vec::new();
+    let mut l = Vec::new();
     for (i, v) in pb.scenario.vehicles.iter().enumerate() {
         let role = if i == last { Role::Last } else { Role::Early };
         let heading = if i == last { Role::Last } else { early_heading };
@@ -403,8 +406,7 @@ pub fn decoupled_genes_with_last(
         psi.push(f.heading(&pb.terrain, pb.model, v.start)?);
         l.push(role.density(cost, pb.terrain.height(v.start[0], v.start[1])?));
     }
-    let sum: f64 = l.iter().sum();
-    let mut g: Vec<f64> = l[..n - 1].iter().map(|li| li / sum).collect();
-    g.extend(psi);
-    Some(g)
+    // The role densities sum to L0 = (1 − K) + K Σ f̂ (one time term, the last's), up to the
+    // Early floor.
+    Some(genes_of(&l, psi))
 }
