@@ -8,6 +8,14 @@ fn shared(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/terrain").join(rel)
 }
 
+/// A project scenario over the real DEMs, loaded from the project root as the README says
+/// (its file path is root-relative).
+fn load_from_root(name: &str, o: noe::problem::Overrides) -> noe::problem::Problem {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    std::env::set_current_dir(&root).unwrap();
+    noe::problem::Problem::load(&root.join(format!("scenarios/{name}.toml")), o).unwrap()
+}
+
 /// The real DEMs live beside the checkout (../shared/terrain). Under CI=true they must be
 /// there; elsewhere a test without them is skipped with the reason printed.
 fn have_shared() -> bool {
@@ -471,9 +479,7 @@ fn geojson_on_real_terrain_is_lon_lat() {
     if !have_shared() {
         return;
     }
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    std::env::set_current_dir(&root).unwrap();
-    let pb = noe::problem::Problem::load(&root.join("scenarios/coordinated-arrival.toml"), Default::default()).unwrap();
+    let pb = load_from_root("coordinated-arrival", Default::default());
     let pt = |x: f64, y: f64| noe::kernel::TracePoint { t: 0.0, vehicle: 0, x, y, h: 700.0, psi: 0.0 };
     let paths = [noe::output::paths::Path2 {
         vehicle: 0,
@@ -576,14 +582,9 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
     }
     use noe::backend::{BackendKind, Evaluator, Precision};
     use noe::search::{plan, Options, Select};
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    std::env::set_current_dir(&root).unwrap();
     for model in [noe::scenario::Model::Simplified, noe::scenario::Model::Ltp] {
-        let pb = noe::problem::Problem::load(
-            &root.join("scenarios/coordinated-arrival.toml"),
-            noe::problem::Overrides { model: Some(model), ..Default::default() },
-        )
-        .unwrap();
+        let pb =
+            load_from_root("coordinated-arrival", noe::problem::Overrides { model: Some(model), ..Default::default() });
         let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
         let opts = Options {
             seed: 2,
@@ -619,9 +620,7 @@ fn the_alone_scan_gives_one_answer_for_every_seed_near_the_value_function() {
     }
     use noe::backend::{BackendKind, Evaluator, Precision};
     use noe::search::{plan, Select};
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    std::env::set_current_dir(&root).unwrap();
-    let pb = noe::problem::Problem::load(&root.join("scenarios/mountain-white.toml"), Default::default()).unwrap();
+    let pb = load_from_root("mountain-white", Default::default());
     let fields = noe::problem::value::fields(&pb);
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     for i in 0..2 {
