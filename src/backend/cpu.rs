@@ -75,3 +75,8 @@ pub fn candidate_steps() -> u64 {
 pub(crate) fn count_steps(outcomes: &[Outcome]) {
     STEPS.fetch_add(outcomes.iter().map(|o| o.steps).sum(), Ordering::Relaxed);
 }
+
+/// Steps integrated outside the batch evaluators (the segments of multiple shooting).
+pub(crate) fn candidate_steps_add(steps: u64) {
+    STEPS.fetch_add(steps, Ordering::Relaxed);
+}

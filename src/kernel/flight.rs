@@ -68,6 +68,47 @@ impl<T: Real> Flight<T> {
         f
     }
 
+    /// The flight resumed at time `t0` from state `y0` with the vehicles `active` still
+    /// flying, its outcome so far `out` (arrivals, separation, path lengths, steps) carried
+    /// on: a segment of multiple shooting (`search::multiple`). `Flight::start` is the case
+    /// t0 = 0, every vehicle flying, nothing flown.
+    pub fn resume(
+        dy: &Dynamics<T>,
+        set: &Settings,
+        y0: State<T>,
+        t0: f64,
+        active: [bool; MAX_VEHICLES],
+        out: Outcome,
+    ) -> Self {
+        let mut ln = Lanes::<T, 1>::empty();
+        ln.y = one_lane(&y0);
+        ln.act = active.map(|a| [a]);
+        for i in 0..MAX_VEHICLES {
+            ln.path[i] = [out.path_length[i]];
+        }
+        ln.steps = [out.steps];
+        let first_arrival_seen = out.arrived[..dy.n].iter().any(|&a| a);
+        let mut f = Flight {
+            ln,
+            out: Outcome { status: Status::Ok, ..out },
+            t_base: t0,
+            until: plain_until(t0, 0, set),
+            first_arrival_seen,
+            done: false,
+        };
+        match dy.eval(&y0, &active) {
+            Ok(e) => {
+                f.ln.k = one_lane(&e.d);
+                for i in 0..dy.n {
+                    let v = [e.d[4 * i], e.d[4 * i + 1]];
+                    f.ln.speed[i] = [(v[0] * v[0] + v[1] * v[1]).sqrt()];
+                }
+            }
+            Err(fault) => f.finish(dy, &y0, t0, Status::from_fault(fault)),
+        }
+        f
+    }
+
     /// Which vehicles still fly.
     #[inline(always)]
     pub fn active(&self) -> [bool; MAX_VEHICLES] {

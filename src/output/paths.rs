@@ -12,6 +12,15 @@ pub struct Path2 {
     pub points: Vec<TracePoint>,
 }
 
+/// Samples a plan's answer in f64: through its multiple-shooting nodes where it has them
+/// (rough ground, `search::multiple`), else the single shot of its parameters.
+pub fn trace_plan(pb: &Problem, plan: &crate::search::Plan, every: u64) -> Vec<TracePoint> {
+    match &plan.nodes {
+        Some(nodes) => nodes.trace(pb, &plan.params, every),
+        None => trace(pb, &plan.params, every),
+    }
+}
+
 /// Samples a candidate's trajectory in f64 (every `every` steps, and every arrival).
 pub fn trace(pb: &Problem, p: &Params, every: u64) -> Vec<TracePoint> {
     let mut tr = Trace::new(every);

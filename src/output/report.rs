@@ -5,7 +5,7 @@ use std::path::Path;
 
 use serde_json::json;
 
-use super::paths::{trace, Path2};
+use super::paths::{trace_plan, Path2};
 use crate::error::{Error, Result};
 use crate::files::{write_atomic, OutputSet};
 use crate::kernel::{Outcome, TracePoint};
@@ -214,7 +214,7 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
     let n = o.n;
     let names: Vec<&str> = pb.scenario.vehicles.iter().map(|v| v.name.as_str()).collect();
     let mut paths = Vec::new();
-    let pts = trace(pb, &result.params, 5);
+    let pts = trace_plan(pb, result, 5);
     for i in 0..n {
         paths.push(Path2 {
             vehicle: i,
@@ -224,7 +224,7 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         });
     }
     for (i, (single, a)) in r.alone.iter().enumerate() {
-        let mut p = trace(single, &a.params, 5);
+        let mut p = trace_plan(single, a, 5);
         for q in &mut p {
             q.vehicle = i;
         }
@@ -309,6 +309,13 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
             Some(extra) => json!({ "extra_sigma": extra, "on_scenario_terrain": extra == 0.0 }),
             None => json!({ "extra_sigma": null, "on_scenario_terrain": false }),
         }),
+        "multiple_shooting": result.nodes.as_ref().map(|nd| json!({
+            "segments": nd.times.len() + 1,
+            "node_times": &nd.times,
+            "nodes": nd,
+            "note": "the answer flies through these nodes; the single shot of params alone does not reproduce it over this terrain",
+        })),
+        "alone_multiple_shooting": r.alone.iter().map(|(_, a)| a.nodes.as_ref().map(|nd| nd.times.len() + 1)).collect::<Vec<_>>(),
         "seconds": r.seconds,
         "feasible": result.feasible,
     });
@@ -336,6 +343,13 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         }
         Some(None) => {
             let _ = writeln!(s, "note: the roughness homotopy found no plan even over its coarsest smoothed terrain");
+        }
+        Some(Some(_)) if result.nodes.is_some() => {
+            let nd = result.nodes.as_ref().map_or(0, |nd| nd.times.len() + 1);
+            let _ = writeln!(
+                s,
+                "note: solved over the scenario's terrain by multiple shooting ({nd} segments); result.json has the nodes"
+            );
         }
         _ => {}
     }

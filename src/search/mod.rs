@@ -11,6 +11,7 @@ pub mod budget;
 pub mod continuation;
 pub mod ga;
 pub mod genes;
+pub mod multiple;
 pub mod objective;
 pub mod polish;
 pub mod roughness;
@@ -96,6 +97,9 @@ pub struct Plan {
     pub smoothing_reached: Option<Option<f64>>,
     /// Wall seconds of each phase.
     pub phases: Phases,
+    /// The multiple-shooting nodes the answer flies through (`multiple`), where its single
+    /// shot does not reproduce it (rough ground); `None` for a single-shot answer.
+    pub nodes: Option<multiple::Nodes>,
 }
 
 /// Wall seconds of a plan's phases (result.json `phase_seconds`).
@@ -259,12 +263,13 @@ pub fn plan(
         }
     }
     let mut smoothing_reached = None;
+    let mut nodes = None;
     if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
         let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts })?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
-        if let Some((p, o)) = r.answer {
-            (params, outcome) = (p, o);
+        if let Some(a) = r.answer {
+            (params, outcome, nodes) = (a.params, a.outcome, a.nodes);
         }
     }
     lap(&mut phases.homotopy, &mut since);
@@ -278,5 +283,6 @@ pub fn plan(
         history,
         stopped,
         smoothing_reached,
+        nodes,
     })
 }

@@ -3,26 +3,37 @@
 //! its Hessian too), so over rough ground single shooting over a long flight is chaotic and
 //! the hitting set is too small to sample. Over the same terrain smoothed at a coarse scale it
 //! is wide: solve there (the same GA, seeded by that terrain's value functions, and polish),
-//! then halve the smoothing, shooting onto the targets from the previous answer at every step
-//! (a failed halving is retried at the geometric mean of the last σ reached and the failed
-//! one), down to the scenario's own terrain.
+//! then halve the smoothing, solving by multiple shooting (`multiple`) from the previous
+//! answer's nodes at every step (a failed halving is retried midway between the last σ
+//! reached and the failed one), down to the scenario's own terrain. Single shooting from the
+//! previous answer's parameters got davos to 341 ft of extra smoothing (the halving from
+//! there failed at every σ); multiple shooting gets it to the DEM.
 
 use std::sync::Arc;
 
+use super::multiple;
 use super::objective::feasible;
-use super::polish::{polish, ROUNDS};
-use super::shoot::shoot;
 use super::{plan, Options};
-use crate::backend::cpu::evaluate_f64;
 use crate::backend::Evaluator;
 use crate::error::Result;
 use crate::kernel::Outcome;
 use crate::problem::{value, Params, Problem};
 
+/// Steps of the continuation in σ (each a multiple-shooting solve).
+const MAX_STEPS: usize = 40;
+
+/// An answer over the scenario's terrain.
+pub struct Answer {
+    pub params: Params,
+    pub outcome: Outcome,
+    /// The multiple-shooting nodes, where the parameters' single shot does not fly it.
+    pub nodes: Option<multiple::Nodes>,
+}
+
 /// What the homotopy reached.
 pub struct Smoothed {
     /// The answer over the scenario's terrain, when the homotopy got there.
-    pub answer: Option<(Params, Outcome)>,
+    pub answer: Option<Answer>,
     /// The finest extra smoothing σ (scenario units, on top of the scenario's `smoothing`)
     /// at which a feasible hitting extremal was followed; 0 is the scenario's terrain.
     /// `None` when even the coarsest did not solve.
@@ -58,39 +69,36 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     if !start.feasible {
         return Ok(Smoothed { answer: None, reached: None, evaluations });
     }
-    let mut p = start.params;
-    let mut failed: Option<f64> = None;
+    // Multiple shooting from the coarse answer's flight, down in σ: each step half the last
+    // σ reached (0 once below half a cell), a failed one retried midway to it; the nodes of
+    // each answer start the next.
+    let Some(mut sol) = multiple::Solution::along(&coarse, &start.params, multiple::CELLS_PER_SEGMENT) else {
+        return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
+    };
+    let mut target = 0.5 * sigma;
     let mut tries = 0;
-    while sigma > 0.0 && tries < 40 {
+    while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
-        if opts.past_deadline() {
-            break;
-        }
-        // Next: half the last σ reached (0 once below half a cell), or midway (geometric) to a
-        // σ that failed; two failures in a row at nearly the same σ end the homotopy.
-        let next = match failed {
-            Some(f) if f > 0.0 => (sigma * f).sqrt(),
-            Some(_) => 0.5 * cell,
-            None if sigma / 2.0 < 0.5 * cell => 0.0,
-            None => sigma / 2.0,
-        };
-        if failed.is_some_and(|f| (sigma - f).abs() < 0.05 * sigma) {
-            break;
-        }
-        let q = at(next)?;
-        let (p2, e) = shoot(&q, &p, 20);
-        evaluations += e;
-        if feasible(&q, &evaluate_f64(&q, &p2)) {
-            (p, sigma, failed) = (p2, next, None);
-        } else {
-            failed = Some(next);
+        match sol.solve(&at(target)?, &mut evaluations) {
+            Some(next) => {
+                (sol, sigma) = (next, target);
+                target = if sigma < 0.5 * cell { 0.0 } else { 0.5 * sigma };
+            }
+            None if sigma - target < 0.02 * sigma => break,
+            None => target = 0.5 * (target + sigma),
         }
     }
     if sigma > 0.0 {
         return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
     }
-    let r = polish(pb, &p, opts.select, ROUNDS, opts.deadline);
-    evaluations += r.evaluations;
-    let ok = feasible(pb, &r.outcome);
-    Ok(Smoothed { answer: ok.then_some((r.params, r.outcome)), reached: Some(0.0), evaluations })
+    // Where the parameters' single shot flies the same extremal (smooth enough ground), the
+    // answer needs no nodes.
+    let single = sol.single_shot(pb);
+    let answer = if feasible(pb, &single) {
+        Answer { params: sol.params, outcome: single, nodes: None }
+    } else {
+        Answer { params: sol.params, outcome: sol.outcome, nodes: Some(sol.nodes()) }
+    };
+    let ok = feasible(pb, &answer.outcome);
+    Ok(Smoothed { answer: ok.then_some(answer), reached: Some(0.0), evaluations })
 }

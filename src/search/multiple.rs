@@ -1,0 +1,571 @@
+//! Multiple shooting over rough terrain (issue 17 item 4's alternative to single shooting).
+//! Over a rough DEM the costate equations are chaotic: on davos' 10 m grid a heading error
+//! grows to a miss ~1e9 times larger over a 150-s flight, so Newton's basin about a hitting
+//! extremal is far smaller than any start a search can give. Cut into segments of a few
+//! hundred grid cells each, the flight's growth per segment is a few fold: the unknowns are
+//! the headings and the state (positions and costates of the vehicles still flying) at each
+//! node, the equations are the matching conditions (each segment's end state = the next
+//! node), each vehicle's signed miss at its arrival and, with the shares as unknowns too,
+//! the transversality of each free arrival time but the last (the Hamiltonian of the
+//! vehicles still flying is zero after it: `Outcome::h_after`, the conditions the polish's
+//! minimum of J along the hitting set meets). That system is square, and Newton on it
+//! converges from the trajectory of a nearby problem (the same scenario over smoothed
+//! terrain, `search::roughness`, followed down in σ).
+//!
+//! The answer is the nodes with the parameters: over rough ground the single shot of the
+//! parameters alone does not reproduce the flight (on davos, misses of 87 and 3110 ft from
+//! a multiple-shooting residual of 1e-10), so the plan carries its [`Nodes`] and the outputs
+//! trace through them (`Nodes::trace`).
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+use crate::backend::cpu::{candidate_steps_add, evaluate_f64};
+use crate::kernel::{initial_state, Dynamics, Flight, Outcome, Recorder, State, Status, Trace, TracePoint, C1, C2};
+use crate::problem::{Params, Problem, Settings};
+use crate::scenario::MAX_VEHICLES;
+
+/// Newton stops when the weighted residual (scenario length units) is below this.
+pub const MS_TOL: f64 = 1e-9;
+/// A solve is accepted when its residual ends below this (far below a 1-ft miss).
+const ACCEPT: f64 = 1e-6;
+/// Newton iterations per solve: a solve that has not converged by then is retried from a
+/// nearer σ (`search::roughness`), which costs less than going on.
+const ITERATIONS: usize = 30;
+/// Grid cells of flight per segment: over davos' 10 m grid the pair's continuation got to
+/// the DEM itself with 16, not with 32.
+pub const CELLS_PER_SEGMENT: f64 = 16.0;
+
+/// The nodes of a multiple-shooting answer: what the outputs need to fly it again.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Nodes {
+    /// Node times t_1 < … < t_{M−1} (multiples of dt).
+    pub times: Vec<f64>,
+    /// The state at each node (the kernel's slots: positions relative to each start, then
+    /// costates, per vehicle; the cost accumulators last).
+    pub states: Vec<Vec<f64>>,
+    /// Which vehicles fly at each node.
+    pub flying: Vec<Vec<bool>>,
+}
+
+/// The segment layout and the unknowns of one multiple-shooting solution.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    /// Shares fixed, headings solved.
+    pub params: Params,
+    /// Node times t_1 < … < t_{M−1} (multiples of dt); segment 0 runs from t = 0 to t_1, the
+    /// last from t_{M−1} to the last arrival.
+    pub times: Vec<f64>,
+    /// The state at each node (positions relative to each start, as the kernel's).
+    pub nodes: Vec<State<f64>>,
+    /// Which vehicles fly at each node: the layout, fixed during a solve.
+    pub flying: Vec<[bool; MAX_VEHICLES]>,
+    /// The flight through the nodes, one outcome (arrivals, costs, separation).
+    pub outcome: Outcome,
+    /// The weighted residual at the end.
+    pub residual: f64,
+}
+
+impl Solution {
+    /// The nodes, for the plan and its outputs.
+    pub fn nodes(&self) -> Nodes {
+        let n = self.params.n;
+        Nodes {
+            times: self.times.clone(),
+            states: self.nodes.iter().map(|y| y.to_vec()).collect(),
+            flying: self.flying.iter().map(|f| f[..n].to_vec()).collect(),
+        }
+    }
+}
+
+impl Nodes {
+    /// The flight of `params` through these nodes over `pb`, traced (every `every` steps,
+    /// and every arrival) as `output::paths::trace` traces a single shot.
+    pub fn trace(&self, pb: &Problem, params: &Params, every: u64) -> Vec<TracePoint> {
+        let mut tr = Trace::new(every);
+        let sol = Solution {
+            params: *params,
+            times: self.times.clone(),
+            nodes: self.states.iter().map(|v| std::array::from_fn(|j| v[j])).collect(),
+            flying: self
+                .flying
+                .iter()
+                .map(|f| std::array::from_fn(|i| f.get(i).copied().unwrap_or(false)))
+                .collect(),
+            outcome: Outcome::new(params.n),
+            residual: f64::NAN,
+        };
+        let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false);
+        let u = sys.unknowns_of(&sol);
+        sys.chain(&u, &sol.nodes, &mut tr);
+        tr.points
+    }
+}
+
+fn max_speed(pb: &Problem) -> f64 {
+    pb.scenario.vehicles.iter().map(|v| v.speed).fold(0.0, f64::max)
+}
+
+/// A segment's end.
+struct End {
+    y: State<f64>,
+    active: [bool; MAX_VEHICLES],
+    out: Outcome,
+}
+
+/// Integrates from state y at t0 (vehicles `active` flying, outcome so far `out`) up to t1
+/// (or, for the last segment, `None`, to the end of the flight).
+#[allow(clippy::too_many_arguments)]
+fn run<R: Recorder<f64>>(
+    dy: &Dynamics<f64>,
+    set: &Settings,
+    y: State<f64>,
+    t0: f64,
+    t1: Option<f64>,
+    active: [bool; MAX_VEHICLES],
+    out: Outcome,
+    rec: &mut R,
+) -> End {
+    let s = Settings { t_max: t1.unwrap_or(set.t_max), ..*set };
+    let mut f = Flight::resume(dy, &s, y, t0, active, out);
+    let steps0 = f.ln.steps[0];
+    while !f.done {
+        f.step(dy, &s, rec);
+    }
+    candidate_steps_add(f.out.steps - steps0);
+    End { y: f.y(), active: f.active(), out: f.out }
+}
+
+/// An outcome with the vehicles not `active` marked as arrived (so a resumed flight numbers
+/// its arrivals on), nothing else flown.
+fn fresh(n: usize, active: &[bool; MAX_VEHICLES]) -> Outcome {
+    let mut o = Outcome::new(n);
+    for i in 0..n {
+        o.arrived[i] = !active[i];
+    }
+    o
+}
+
+/// The slots of node k's unknowns: positions and costates of the vehicles flying there.
+fn slots_of(flying: &[bool; MAX_VEHICLES], n: usize) -> Vec<usize> {
+    (0..n).filter(|&i| flying[i]).flat_map(|i| 4 * i..4 * i + 4).collect()
+}
+
+struct System<'a> {
+    pb: &'a Problem,
+    dy: Dynamics<'a, f64>,
+    n: usize,
+    /// Whether the shares are unknowns (with the transversality rows) or fixed.
+    free_shares: bool,
+    times: Vec<f64>,
+    flying: Vec<[bool; MAX_VEHICLES]>,
+    /// Per node: its unknown slots and where they start in the unknown vector.
+    slots: Vec<Vec<usize>>,
+    offset: Vec<usize>,
+    unknowns: usize,
+    /// Row weight of each slot (costates: the length a costate error turns into over a
+    /// segment, per unit of relative error).
+    weight: [f64; 4 * MAX_VEHICLES],
+    base: Params,
+}
+
+/// Every vehicle flying.
+fn all_flying(n: usize) -> [bool; MAX_VEHICLES] {
+    let mut a = [false; MAX_VEHICLES];
+    a[..n].fill(true);
+    a
+}
+
+impl<'a> System<'a> {
+    fn new(
+        pb: &'a Problem,
+        params: &Params,
+        times: Vec<f64>,
+        flying: Vec<[bool; MAX_VEHICLES]>,
+        free_shares: bool,
+    ) -> Self {
+        let n = pb.scenario.vehicles.len();
+        let slots: Vec<Vec<usize>> = flying.iter().map(|f| slots_of(f, n)).collect();
+        let mut offset = Vec::with_capacity(slots.len());
+        let mut at = n + if free_shares { n - 1 } else { 0 };
+        for s in &slots {
+            offset.push(at);
+            at += s.len();
+        }
+        let seg_len = times.first().copied().unwrap_or(pb.settings.t_max) * max_speed(pb);
+        let mut weight = [1.0; 4 * MAX_VEHICLES];
+        for i in 0..n {
+            let lambda = pb.geom.l0 / pb.scenario.vehicles[i].speed;
+            weight[4 * i + 2] = seg_len / lambda;
+            weight[4 * i + 3] = seg_len / lambda;
+        }
+        System {
+            dy: Dynamics::<f64>::of(pb),
+            pb,
+            n,
+            free_shares,
+            times,
+            flying,
+            slots,
+            offset,
+            unknowns: at,
+            weight,
+            base: *params,
+        }
+    }
+
+    /// The unknown vector of a solution: headings, (shares), node slots.
+    fn unknowns_of(&self, sol: &Solution) -> Vec<f64> {
+        let mut u: Vec<f64> = sol.params.psi[..self.n].to_vec();
+        if self.free_shares {
+            u.extend_from_slice(&sol.params.shares[..self.n - 1]);
+        }
+        for (k, slots) in self.slots.iter().enumerate() {
+            u.extend(slots.iter().map(|&j| sol.nodes[k][j]));
+        }
+        u
+    }
+
+    fn params(&self, u: &[f64]) -> Params {
+        let mut p = self.base;
+        p.psi[..self.n].copy_from_slice(&u[..self.n]);
+        if self.free_shares {
+            p.shares[..self.n - 1].copy_from_slice(&u[self.n..2 * self.n - 1]);
+        }
+        p
+    }
+
+    /// Whether the shares stay on the open simplex.
+    fn shares_ok(&self, u: &[f64]) -> bool {
+        if !self.free_shares {
+            return true;
+        }
+        let sh = &u[self.n..2 * self.n - 1];
+        sh.iter().all(|&v| v > 0.0) && sh.iter().sum::<f64>() < 1.0
+    }
+
+    fn segments(&self) -> usize {
+        self.times.len() + 1
+    }
+
+    /// The length a segment flies (the first one's duration at the fastest speed).
+    fn seg_len(&self) -> f64 {
+        self.times.first().copied().unwrap_or(self.pb.settings.t_max) * max_speed(self.pb)
+    }
+
+    /// Where segment s starts: its time and the vehicles flying.
+    fn begins(&self, s: usize) -> (f64, [bool; MAX_VEHICLES]) {
+        if s == 0 {
+            (0.0, all_flying(self.n))
+        } else {
+            (self.times[s - 1], self.flying[s - 1])
+        }
+    }
+
+    /// The start state of segment s under the unknowns u.
+    fn start(&self, u: &[f64], s: usize, base: &[State<f64>]) -> State<f64> {
+        if s == 0 {
+            return initial_state::<f64>(&self.pb.geom, &self.params(u), self.pb.form);
+        }
+        let mut y = base[s - 1];
+        for (k, &j) in self.slots[s - 1].iter().enumerate() {
+            y[j] = u[self.offset[s - 1] + k];
+        }
+        y
+    }
+
+    fn segment(&self, s: usize, y: State<f64>) -> End {
+        let (t0, active) = self.begins(s);
+        let t1 = self.times.get(s).copied();
+        run(&self.dy, &self.pb.settings, y, t0, t1, active, fresh(self.n, &active), &mut ())
+    }
+
+    /// The transversality rows of segment s's arrivals: one per arrival after which some
+    /// vehicle still flies (entry k of `h_after` for the (k+1)-th arrival), by arrival.
+    fn arrivals_in(&self, s: usize) -> (usize, usize) {
+        let before = self.begins(s).1;
+        let after = self.flying.get(s).copied().unwrap_or([false; MAX_VEHICLES]);
+        let count = |a: &[bool; MAX_VEHICLES]| a[..self.n].iter().filter(|&&f| f).count();
+        let (b, a) = (count(&before), count(&after));
+        // Arrivals numbered n − b .. n − a (0-based); rows for those < n − 1.
+        let first = self.n - b;
+        let last = (self.n - a).min(self.n - 1);
+        (first, last.max(first))
+    }
+
+    /// The rows segment s gives (its end's matching conditions, then the signed misses of
+    /// the vehicles that arrive in it, by vehicle, then its transversality rows), or `None`
+    /// where it ended otherwise than the layout says.
+    fn rows(&self, s: usize, end: &End) -> Option<Vec<f64>> {
+        let last = s + 1 == self.segments();
+        let mut r = Vec::new();
+        if last {
+            if end.out.status != Status::Ok {
+                return None;
+            }
+        } else {
+            if end.out.status != Status::Timeout || end.active != self.flying[s] {
+                return None;
+            }
+            r.extend(self.slots[s].iter().map(|&j| end.y[j] * self.weight[j]));
+        }
+        let before = self.begins(s).1;
+        let o = &end.out;
+        for i in 0..self.n {
+            if before[i] && !end.active[i] {
+                if !o.arrived[i] || !o.cross_track[i].is_finite() || o.miss[i] > 2.0 * o.cross_track[i].abs() + 1e-3 {
+                    return None;
+                }
+                r.push(o.cross_track[i]);
+            }
+        }
+        if self.free_shares {
+            let (a, b) = self.arrivals_in(s);
+            for k in a..b {
+                let h = o.h_after[k];
+                if !h.is_finite() {
+                    return None;
+                }
+                r.push(h * self.seg_len());
+            }
+        }
+        Some(r)
+    }
+
+    /// Row offsets: segment s's rows start at row_at[s].
+    fn row_layout(&self) -> Vec<usize> {
+        let mut at = 0;
+        let mut v = Vec::new();
+        for s in 0..self.segments() {
+            v.push(at);
+            let before = self.begins(s).1;
+            let after = self.flying.get(s).copied().unwrap_or([false; MAX_VEHICLES]);
+            if s + 1 < self.segments() {
+                at += self.slots[s].len();
+            }
+            at += (0..self.n).filter(|&i| before[i] && !after[i]).count();
+            if self.free_shares {
+                let (a, b) = self.arrivals_in(s);
+                at += b - a;
+            }
+        }
+        v.push(at);
+        v
+    }
+
+    /// The weighted residual vector: each segment's rows minus the next node's weighted
+    /// unknowns.
+    fn residual(&self, u: &[f64], base: &[State<f64>]) -> Option<Vec<f64>> {
+        if !self.shares_ok(u) {
+            return None;
+        }
+        let parts: Vec<Option<Vec<f64>>> = (0..self.segments())
+            .into_par_iter()
+            .map(|s| self.rows(s, &self.segment(s, self.start(u, s, base))))
+            .collect();
+        let mut r = Vec::new();
+        for (s, p) in parts.into_iter().enumerate() {
+            let mut p = p?;
+            if s + 1 < self.segments() {
+                for (k, &j) in self.slots[s].iter().enumerate() {
+                    p[k] -= u[self.offset[s] + k] * self.weight[j];
+                }
+            }
+            r.extend(p);
+        }
+        Some(r)
+    }
+
+    /// The Jacobian: a column per unknown, by central differences on the one segment it
+    /// starts (headings and shares: the first), minus the identity on the node's own rows.
+    /// Steps: 1e-6 rad and 1e-6 of a share; positions 1e-3 length units; costates 1e-6 of
+    /// their scale.
+    fn jacobian(&self, u: &[f64], base: &[State<f64>], rows: usize) -> Option<DMatrix<f64>> {
+        let layout = self.row_layout();
+        if layout[self.segments()] != rows {
+            return None;
+        }
+        let first_node = self.offset.first().copied().unwrap_or(self.unknowns);
+        let cols: Vec<Option<(usize, Vec<f64>)>> = (0..self.unknowns)
+            .into_par_iter()
+            .map(|c| {
+                let (s, h) = if c < first_node {
+                    (0, 1e-6)
+                } else {
+                    let k = self.offset.iter().rposition(|&o| o <= c).expect("a node");
+                    let j = self.slots[k][c - self.offset[k]];
+                    (k + 1, if j % 4 < 2 { 1e-3 } else { 1e-6 * self.seg_len() / self.weight[j] })
+                };
+                let (mut a, mut b) = (u.to_vec(), u.to_vec());
+                a[c] += h;
+                b[c] -= h;
+                if !self.shares_ok(&a) || !self.shares_ok(&b) {
+                    return None;
+                }
+                let ra = self.rows(s, &self.segment(s, self.start(&a, s, base)))?;
+                let rb = self.rows(s, &self.segment(s, self.start(&b, s, base)))?;
+                Some((s, ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h)).collect()))
+            })
+            .collect();
+        let mut jac = DMatrix::<f64>::zeros(rows, self.unknowns);
+        for (c, col) in cols.into_iter().enumerate() {
+            let (s, v) = col?;
+            for (k, x) in v.into_iter().enumerate() {
+                jac[(layout[s] + k, c)] = x;
+            }
+        }
+        for (k, slots) in self.slots.iter().enumerate() {
+            for (m, &j) in slots.iter().enumerate() {
+                jac[(layout[k] + m, self.offset[k] + m)] -= self.weight[j];
+            }
+        }
+        Some(jac)
+    }
+
+    /// The flight through the nodes in order, one outcome: each segment resumes from its
+    /// node with the outcome so far, the cost accumulators carried from the segment before.
+    fn chain<R: Recorder<f64>>(&self, u: &[f64], base: &[State<f64>], rec: &mut R) -> Outcome {
+        let mut out = Outcome::new(self.n);
+        let mut carried = (0.0, 0.0);
+        for s in 0..self.segments() {
+            let mut y = self.start(u, s, base);
+            if s > 0 {
+                y[C1] = carried.0;
+                y[C2] = carried.1;
+            }
+            let (t0, active) = self.begins(s);
+            let e = run(&self.dy, &self.pb.settings, y, t0, self.times.get(s).copied(), active, out, rec);
+            carried = (e.y[C1], e.y[C2]);
+            out = e.out;
+            if s + 1 < self.segments() && out.status != Status::Timeout {
+                return out;
+            }
+        }
+        out
+    }
+}
+
+impl Solution {
+    /// The layout along the flight of `params` over `reference` (another problem over the
+    /// same region, e.g. smoothed terrain, or this one): nodes every `segment_cells` grid
+    /// cells of flight, none in the last half segment before the last arrival, each the
+    /// reference's state there. `None` when the reference flight does not end with every
+    /// vehicle arrived.
+    pub fn along(reference: &Problem, params: &Params, segment_cells: f64) -> Option<Solution> {
+        let n = reference.scenario.vehicles.len();
+        let pb = reference;
+        let cell = pb.terrain.dx.min(pb.terrain.dy);
+        let dt = pb.settings.dt;
+        let steps = ((segment_cells * cell / max_speed(pb)) / dt).round().max(1.0);
+        let seg = steps * dt;
+        let whole = evaluate_f64(pb, params);
+        if whole.status != Status::Ok || !whole.arrived[..n].iter().all(|&a| a) {
+            return None;
+        }
+        let last = whole.arrival[..n].iter().copied().fold(0.0, f64::max);
+        let dy = Dynamics::<f64>::of(pb);
+        let (mut times, mut nodes, mut flying) = (Vec::new(), Vec::new(), Vec::new());
+        let mut y = initial_state::<f64>(&pb.geom, params, pb.form);
+        let mut active = all_flying(n);
+        let mut out = Outcome::new(n);
+        let mut k = 1.0;
+        while (k + 0.5) * seg < last {
+            let e = run(&dy, &pb.settings, y, (k - 1.0) * seg, Some(k * seg), active, out, &mut ());
+            if e.out.status != Status::Timeout {
+                break;
+            }
+            times.push(k * seg);
+            nodes.push(e.y);
+            flying.push(e.active);
+            (y, active, out) = (e.y, e.active, Outcome { status: Status::Ok, ..e.out });
+            k += 1.0;
+        }
+        Some(Solution { params: *params, times, nodes, flying, outcome: whole, residual: f64::NAN })
+    }
+
+    /// Newton on the matching conditions, the misses and (two or more vehicles) the
+    /// transversality conditions over `pb`, from this solution's parameters and nodes, with
+    /// Levenberg–Marquardt steps where the Newton direction gains nothing. `None` when it
+    /// does not get below the acceptance.
+    pub fn solve(&self, pb: &Problem, evals: &mut u64) -> Option<Solution> {
+        let n = pb.scenario.vehicles.len();
+        let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), n > 1);
+        let base = &self.nodes;
+        let mut u = sys.unknowns_of(self);
+        let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let segs = sys.segments() as u64;
+        *evals += 1;
+        let mut r = sys.residual(&u, base)?;
+        if r.len() != sys.unknowns {
+            return None;
+        }
+        for _ in 0..ITERATIONS {
+            if norm(&r) < MS_TOL {
+                break;
+            }
+            // A Jacobian integrates each segment twice per unknown it starts: about two
+            // whole flights per unknown of a node, counted so.
+            *evals += 2 * sys.unknowns as u64 / segs.max(1) + 1;
+            let jac = sys.jacobian(&u, base, r.len())?;
+            let rhs = DVector::from_vec(r.iter().map(|v| -v).collect());
+            let du = match jac.clone().lu().solve(&rhs) {
+                Some(d) => d,
+                None => jac.clone().svd(true, true).solve(&rhs, 1e-14).ok()?,
+            };
+            let mut improved = false;
+            let mut step = 1.0;
+            for _ in 0..6 {
+                let cand: Vec<f64> = u.iter().zip(du.iter()).map(|(a, d)| a + step * d).collect();
+                *evals += 1;
+                if let Some(rc) = sys.residual(&cand, base) {
+                    if norm(&rc) < norm(&r) {
+                        (u, r) = (cand, rc);
+                        improved = true;
+                        break;
+                    }
+                }
+                step *= 0.5;
+            }
+            if !improved {
+                let jtj = jac.transpose() * &jac;
+                let g = jac.transpose() * &rhs;
+                let mut mu = 1e-6;
+                for _ in 0..8 {
+                    let mut a = jtj.clone();
+                    for d in 0..a.nrows() {
+                        a[(d, d)] += mu * jtj[(d, d)].max(1e-12);
+                    }
+                    if let Some(du) = a.cholesky().map(|c| c.solve(&g)) {
+                        let cand: Vec<f64> = u.iter().zip(du.iter()).map(|(a, d)| a + d).collect();
+                        *evals += 1;
+                        if let Some(rc) = sys.residual(&cand, base) {
+                            if norm(&rc) < norm(&r) {
+                                (u, r) = (cand, rc);
+                                improved = true;
+                                break;
+                            }
+                        }
+                    }
+                    mu *= 10.0;
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
+        let residual = norm(&r);
+        if residual >= ACCEPT {
+            return None;
+        }
+        let params = sys.params(&u);
+        let nodes: Vec<State<f64>> = (1..sys.segments()).map(|s| sys.start(&u, s, base)).collect();
+        let outcome = sys.chain(&u, base, &mut ());
+        Some(Solution { params, times: sys.times.clone(), nodes, flying: sys.flying.clone(), outcome, residual })
+    }
+
+    /// The single shot of this solution's parameters over `pb` (whether the nodes are
+    /// needed to fly it again).
+    pub fn single_shot(&self, pb: &Problem) -> Outcome {
+        evaluate_f64(pb, &self.params)
+    }
+}
