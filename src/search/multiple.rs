@@ -31,7 +31,7 @@ pub const MS_TOL: f64 = 1e-9;
 const ACCEPT: f64 = 1e-6;
 /// Newton iterations per solve: a solve that has not converged by then is retried from a
 /// nearer σ (`search::roughness`), which costs less than going on.
-const ITERATIONS: usize = 30;
+const ITERATIONS: usize = 10;
 /// Grid cells of flight per segment: over davos' 10 m grid the pair's continuation got to
 /// the DEM itself with 16, not with 32.
 pub const CELLS_PER_SEGMENT: f64 = 16.0;
@@ -87,11 +87,7 @@ impl Nodes {
             params: *params,
             times: self.times.clone(),
             nodes: self.states.iter().map(|v| std::array::from_fn(|j| v[j])).collect(),
-            flying: self
-                .flying
-                .iter()
-                .map(|f| std::array::from_fn(|i| f.get(i).copied().unwrap_or(false)))
-                .collect(),
+            flying: self.flying.iter().map(|f| std::array::from_fn(|i| f.get(i).copied().unwrap_or(false))).collect(),
             outcome: Outcome::new(params.n),
             residual: f64::NAN,
         };

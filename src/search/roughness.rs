@@ -75,17 +75,20 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     let Some(mut sol) = multiple::Solution::along(&coarse, &start.params, multiple::CELLS_PER_SEGMENT) else {
         return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
     };
-    let mut target = 0.5 * sigma;
+    // The step: to q·σ, q = 1/2 at first; a failure retries midway (q → (1 + q)/2) and a
+    // success after one undoes one such retry, so the steps settle where the solves converge.
+    let mut q = 0.5;
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
+        let target = if sigma * q < 0.25 * cell { 0.0 } else { sigma * q };
         match sol.solve(&at(target)?, &mut evaluations) {
             Some(next) => {
                 (sol, sigma) = (next, target);
-                target = if sigma < 0.5 * cell { 0.0 } else { 0.5 * sigma };
+                q = (2.0 * q - 1.0).max(0.5);
             }
-            None if sigma - target < 0.02 * sigma => break,
-            None => target = 0.5 * (target + sigma),
+            None if 1.0 - q < 0.02 => break,
+            None => q = 0.5 * (1.0 + q),
         }
     }
     if sigma > 0.0 {
