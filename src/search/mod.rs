@@ -4,8 +4,9 @@
 //! shoots distinct GA candidates onto the targets and ranks them by the selected cost there;
 //! then the best of them polished in f64 on the CPU along the hitting set (`polish`: Newton
 //! steps on its charts; every seed a few rounds, the best two to the end). The answer is
-//! chosen among the polished candidates as `--select` says; continuations in W and in the
-//! terrain's roughness are the fallback when none is feasible.
+//! chosen among the polished candidates as `--select` says; continuations in the terrain's
+//! roughness (multiple shooting, `multiple`) and in W are the fallback when none is
+//! feasible.
 
 pub mod budget;
 pub mod continuation;
@@ -255,21 +256,24 @@ pub fn plan(
         stopped.push("the polish was cut short by --time-limit: the answer is the best found so far".into());
     }
     lap(&mut phases.polish, &mut since);
-    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() {
-        let inner = Options { homotopy: false, ..*opts };
-        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, &inner, seeds)? {
-            (params, outcome) = (p, o);
-            evaluations += e;
-        }
-    }
+    // The homotopies: over real terrain the roughness first (over davos' 10 m DEM the W
+    // continuation spent 3 s finding nothing, single shooting being the obstacle there), then
+    // W; over flat ground W only.
     let mut smoothing_reached = None;
     let mut nodes = None;
+    let inner = Options { homotopy: false, ..*opts };
     if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
-        let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts })?;
+        let r = roughness::continue_in_roughness(pb, ev, &inner)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
         if let Some(a) = r.answer {
             (params, outcome, nodes) = (a.params, a.outcome, a.nodes);
+        }
+    }
+    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() {
+        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, &inner, seeds)? {
+            (params, outcome, nodes) = (p, o, None);
+            evaluations += e;
         }
     }
     lap(&mut phases.homotopy, &mut since);

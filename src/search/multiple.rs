@@ -29,8 +29,8 @@ use crate::scenario::MAX_VEHICLES;
 pub const MS_TOL: f64 = 1e-9;
 /// A solve is accepted when its residual ends below this (far below a 1-ft miss).
 const ACCEPT: f64 = 1e-6;
-/// Newton iterations per solve: a solve that has not converged by then is retried from a
-/// nearer σ (`search::roughness`), which costs less than going on.
+/// Jacobians per solve: a solve that has not converged by then is retried from a nearer σ
+/// (`search::roughness`), which costs less than going on.
 const ITERATIONS: usize = 10;
 /// Grid cells of flight per segment: over davos' 10 m grid the pair's continuation got to
 /// the DEM itself with 16, not with 32.
@@ -64,6 +64,8 @@ pub struct Solution {
     pub outcome: Outcome,
     /// The weighted residual at the end.
     pub residual: f64,
+    /// The last Jacobian taken (the next solve's chord steps start with it).
+    pub jacobian: Option<std::sync::Arc<DMatrix<f64>>>,
 }
 
 impl Solution {
@@ -90,6 +92,7 @@ impl Nodes {
             flying: self.flying.iter().map(|f| std::array::from_fn(|i| f.get(i).copied().unwrap_or(false))).collect(),
             outcome: Outcome::new(params.n),
             residual: f64::NAN,
+            jacobian: None,
         };
         let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false);
         let u = sys.unknowns_of(&sol);
@@ -476,7 +479,7 @@ impl Solution {
             (y, active, out) = (e.y, e.active, Outcome { status: Status::Ok, ..e.out });
             k += 1.0;
         }
-        Some(Solution { params: *params, times, nodes, flying, outcome: whole, residual: f64::NAN })
+        Some(Solution { params: *params, times, nodes, flying, outcome: whole, residual: f64::NAN, jacobian: None })
     }
 
     /// Newton on the matching conditions, the misses and (two or more vehicles) the
@@ -495,16 +498,42 @@ impl Solution {
         if r.len() != sys.unknowns {
             return None;
         }
-        for _ in 0..ITERATIONS {
-            if norm(&r) < MS_TOL {
+        let r_start = norm(&r);
+        // The Jacobian held: the last solve's (the same layout, a nearby σ), then each one
+        // taken. A chord step with it costs one pass over the segments, a new Jacobian about
+        // two whole flights per node unknown; a new one is taken only where the chord step
+        // does not halve the residual.
+        let mut held: Option<(DMatrix<f64>, nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>)> = self
+            .jacobian
+            .as_deref()
+            .filter(|j| j.nrows() == r.len() && j.ncols() == sys.unknowns)
+            .map(|j| (j.clone(), j.clone().lu()));
+        let mut jacobians = 0;
+        while norm(&r) >= MS_TOL {
+            if let Some((_, lu)) = &held {
+                let rhs = DVector::from_vec(r.iter().map(|v| -v).collect());
+                if let Some(du) = lu.solve(&rhs) {
+                    let cand: Vec<f64> = u.iter().zip(du.iter()).map(|(a, d)| a + d).collect();
+                    *evals += 1;
+                    if let Some(rc) = sys.residual(&cand, base) {
+                        if norm(&rc) < 0.5 * norm(&r) {
+                            (u, r) = (cand, rc);
+                            continue;
+                        }
+                    }
+                }
+            }
+            // Converging solves are quadratic from the first few Jacobians on; one still
+            // far above its start after four is not in the basin.
+            if jacobians == ITERATIONS || (jacobians >= 4 && norm(&r) > 1e-2 * r_start) {
                 break;
             }
-            // A Jacobian integrates each segment twice per unknown it starts: about two
-            // whole flights per unknown of a node, counted so.
+            jacobians += 1;
             *evals += 2 * sys.unknowns as u64 / segs.max(1) + 1;
             let jac = sys.jacobian(&u, base, r.len())?;
             let rhs = DVector::from_vec(r.iter().map(|v| -v).collect());
-            let du = match jac.clone().lu().solve(&rhs) {
+            let lu = jac.clone().lu();
+            let du = match lu.solve(&rhs) {
                 Some(d) => d,
                 None => jac.clone().svd(true, true).solve(&rhs, 1e-14).ok()?,
             };
@@ -522,6 +551,8 @@ impl Solution {
                 }
                 step *= 0.5;
             }
+            // Where the Newton direction gains nothing, Levenberg–Marquardt steps, shorter
+            // and turned towards the gradient as the damping grows.
             if !improved {
                 let jtj = jac.transpose() * &jac;
                 let g = jac.transpose() * &rhs;
@@ -548,6 +579,7 @@ impl Solution {
             if !improved {
                 break;
             }
+            held = Some((jac, lu));
         }
         let residual = norm(&r);
         if residual >= ACCEPT {
@@ -556,7 +588,15 @@ impl Solution {
         let params = sys.params(&u);
         let nodes: Vec<State<f64>> = (1..sys.segments()).map(|s| sys.start(&u, s, base)).collect();
         let outcome = sys.chain(&u, base, &mut ());
-        Some(Solution { params, times: sys.times.clone(), nodes, flying: sys.flying.clone(), outcome, residual })
+        Some(Solution {
+            params,
+            times: sys.times.clone(),
+            nodes,
+            flying: sys.flying.clone(),
+            outcome,
+            residual,
+            jacobian: held.map(|(j, _)| std::sync::Arc::new(j)),
+        })
     }
 
     /// The single shot of this solution's parameters over `pb` (whether the nodes are

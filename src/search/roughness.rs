@@ -64,7 +64,15 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     let mut sigma = coarsest(pb);
     let coarse = at(sigma)?;
     let seeds: Vec<Vec<f64>> = value::decoupled_genes(&coarse, &value::fields(&coarse)).into_iter().collect();
-    let start = plan(&coarse, ev, &Options { polish: opts.polish.min(4), ..*opts }, &seeds, |_| {})?;
+    // Over the coarse terrain the value seeds start in the basin; a smaller search finds the
+    // same answer there (davos seeds 1–3: the same J as with population 4096, 4 polished).
+    let small = Options {
+        polish: opts.polish.min(2),
+        screen: opts.screen.min(16),
+        population: opts.population.min(1024),
+        ..*opts
+    };
+    let start = plan(&coarse, ev, &small, &seeds, |_| {})?;
     let mut evaluations = start.evaluations;
     if !start.feasible {
         return Ok(Smoothed { answer: None, reached: None, evaluations });
