@@ -66,6 +66,9 @@ pub struct Solution {
     pub residual: f64,
     /// The last Jacobian taken (the next solve's chord steps start with it).
     pub jacobian: Option<std::sync::Arc<DMatrix<f64>>>,
+    /// Whether the shares are solved for (with the transversality rows) or held (where J
+    /// has no stationary point along the hitting set near the start).
+    pub free_shares: bool,
 }
 
 impl Solution {
@@ -93,6 +96,7 @@ impl Nodes {
             outcome: Outcome::new(params.n),
             residual: f64::NAN,
             jacobian: None,
+            free_shares: false,
         };
         let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false);
         let u = sys.unknowns_of(&sol);
@@ -398,12 +402,18 @@ impl<'a> System<'a> {
                 let (mut a, mut b) = (u.to_vec(), u.to_vec());
                 a[c] += h;
                 b[c] -= h;
-                if !self.shares_ok(&a) || !self.shares_ok(&b) {
-                    return None;
-                }
-                let ra = self.rows(s, &self.segment(s, self.start(&a, s, base)))?;
-                let rb = self.rows(s, &self.segment(s, self.start(&b, s, base)))?;
-                Some((s, ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h)).collect()))
+                let ra = self.rows(s, &self.segment(s, self.start(&a, s, base)));
+                let rb = self.rows(s, &self.segment(s, self.start(&b, s, base)));
+                // Where one side changes the layout (an arrival across a node), the other
+                // side's one-sided difference.
+                let (ra, rb, width) = match (ra, rb) {
+                    (Some(ra), Some(rb)) => (ra, rb, 2.0 * h),
+                    (Some(ra), None) => (ra, self.rows(s, &self.segment(s, self.start(u, s, base)))?, h),
+                    (None, Some(rb)) => (self.rows(s, &self.segment(s, self.start(u, s, base)))?, rb, h),
+                    (None, None) => return None,
+                };
+                (ra.len() == rb.len()).then_some(())?;
+                Some((s, ra.iter().zip(&rb).map(|(p, q)| (p - q) / width).collect()))
             })
             .collect();
         let mut jac = DMatrix::<f64>::zeros(rows, self.unknowns);
@@ -473,13 +483,26 @@ impl Solution {
             if e.out.status != Status::Timeout {
                 break;
             }
-            times.push(k * seg);
-            nodes.push(e.y);
-            flying.push(e.active);
+            // No node within a quarter segment of an arrival: there the arrival could move
+            // across the node in a solve, changing the layout under it.
+            if (0..n).all(|i| (whole.arrival[i] - k * seg).abs() > 0.25 * seg) {
+                times.push(k * seg);
+                nodes.push(e.y);
+                flying.push(e.active);
+            }
             (y, active, out) = (e.y, e.active, Outcome { status: Status::Ok, ..e.out });
             k += 1.0;
         }
-        Some(Solution { params: *params, times, nodes, flying, outcome: whole, residual: f64::NAN, jacobian: None })
+        Some(Solution {
+            params: *params,
+            times,
+            nodes,
+            flying,
+            outcome: whole,
+            residual: f64::NAN,
+            jacobian: None,
+            free_shares: true,
+        })
     }
 
     /// Newton on the matching conditions, the misses and (two or more vehicles) the
@@ -488,7 +511,7 @@ impl Solution {
     /// does not get below the acceptance.
     pub fn solve(&self, pb: &Problem, evals: &mut u64) -> Option<Solution> {
         let n = pb.scenario.vehicles.len();
-        let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), n > 1);
+        let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), n > 1 && self.free_shares);
         let base = &self.nodes;
         let mut u = sys.unknowns_of(self);
         let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -498,7 +521,7 @@ impl Solution {
         if r.len() != sys.unknowns {
             return None;
         }
-        let r_start = norm(&r);
+        let mut at_jacobian: Vec<f64> = Vec::new();
         // The Jacobian held: the last solve's (the same layout, a nearby σ), then each one
         // taken. A chord step with it costs one pass over the segments, a new Jacobian about
         // two whole flights per node unknown; a new one is taken only where the chord step
@@ -523,11 +546,13 @@ impl Solution {
                     }
                 }
             }
-            // Converging solves are quadratic from the first few Jacobians on; one still
-            // far above its start after four is not in the basin.
-            if jacobians == ITERATIONS || (jacobians >= 4 && norm(&r) > 1e-2 * r_start) {
+            // A solve whose residual fell by less than half over the last two Jacobians,
+            // from the third on, is not in the basin (converging ones gain orders of
+            // magnitude a Jacobian by then).
+            if jacobians == ITERATIONS || (jacobians >= 3 && norm(&r) > 0.5 * at_jacobian[jacobians - 2]) {
                 break;
             }
+            at_jacobian.push(norm(&r));
             jacobians += 1;
             *evals += 2 * sys.unknowns as u64 / segs.max(1) + 1;
             let jac = sys.jacobian(&u, base, r.len())?;
@@ -596,7 +621,50 @@ impl Solution {
             outcome,
             residual,
             jacobian: held.map(|(j, _)| std::sync::Arc::new(j)),
+            free_shares: self.free_shares,
         })
+    }
+
+    /// The same flight over `pb` with every segment cut in two (where it spans an even
+    /// number of steps): the new nodes are the flight from each node, half a segment on.
+    pub fn halved(&self, pb: &Problem) -> Option<Solution> {
+        let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), false);
+        let u = sys.unknowns_of(self);
+        let dt = pb.settings.dt;
+        let (mut times, mut nodes, mut flying) = (Vec::new(), Vec::new(), Vec::new());
+        for s in 0..sys.segments() - 1 {
+            let (t0, active) = sys.begins(s);
+            let t1 = self.times[s];
+            let steps = ((t1 - t0) / dt).round();
+            if steps >= 2.0 && steps % 2.0 == 0.0 {
+                let mid = t0 + 0.5 * steps * dt;
+                let e = run(
+                    &sys.dy,
+                    &pb.settings,
+                    sys.start(&u, s, &self.nodes),
+                    t0,
+                    Some(mid),
+                    active,
+                    fresh(sys.n, &active),
+                    &mut (),
+                );
+                if e.out.status != Status::Timeout {
+                    return None;
+                }
+                times.push(mid);
+                nodes.push(e.y);
+                flying.push(e.active);
+            }
+            times.push(t1);
+            nodes.push(self.nodes[s]);
+            flying.push(self.flying[s]);
+        }
+        Some(Solution { times, nodes, flying, jacobian: None, ..self.clone() })
+    }
+
+    /// This layout with the shares held (`free_shares` off).
+    pub fn holding_shares(&self) -> Solution {
+        Solution { free_shares: false, jacobian: None, ..self.clone() }
     }
 
     /// The single shot of this solution's parameters over `pb` (whether the nodes are

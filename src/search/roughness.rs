@@ -12,7 +12,7 @@
 use std::sync::Arc;
 
 use super::multiple;
-use super::objective::feasible;
+use super::objective::{feasible, Select};
 use super::{plan, Options};
 use crate::backend::Evaluator;
 use crate::error::Result;
@@ -66,7 +66,10 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     let seeds: Vec<Vec<f64>> = value::decoupled_genes(&coarse, &value::fields(&coarse)).into_iter().collect();
     // Over the coarse terrain the value seeds start in the basin; a smaller search finds the
     // same answer there (davos seeds 1–3: the same J as with population 4096, 4 polished).
+    // J's minimum along the hitting set, whatever `--select`: multiple shooting solves for
+    // its transversality.
     let small = Options {
+        select: Select::Cost,
         polish: opts.polish.min(2),
         screen: opts.screen.min(16),
         population: opts.population.min(1024),
@@ -80,12 +83,20 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     // Multiple shooting from the coarse answer's flight, down in σ: each step half the last
     // σ reached (0 once below half a cell), a failed one retried midway to it; the nodes of
     // each answer start the next.
-    let Some(mut sol) = multiple::Solution::along(&coarse, &start.params, multiple::CELLS_PER_SEGMENT) else {
+    let Some(cut) = multiple::Solution::along(&coarse, &start.params, multiple::CELLS_PER_SEGMENT) else {
+        return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
+    };
+    // First solved over the coarse terrain itself, with J's transversality; where J has no
+    // stationary point near the coarse answer, with its shares held.
+    let Some(mut sol) =
+        cut.solve(&coarse, &mut evaluations).or_else(|| cut.holding_shares().solve(&coarse, &mut evaluations))
+    else {
         return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
     };
     // The step: to q·σ, q = 1/2 at first; a failure retries midway (q → (1 + q)/2) and a
     // success after one undoes one such retry, so the steps settle where the solves converge.
     let mut q = 0.5;
+    let mut halved = false;
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
@@ -95,6 +106,13 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
                 (sol, sigma) = (next, target);
                 q = (2.0 * q - 1.0).max(0.5);
             }
+            // Stuck: once, the segments cut in two (their growth square-rooted).
+            None if 1.0 - q < 0.02 && !halved => match sol.halved(&at(sigma)?) {
+                Some(h) => {
+                    (sol, halved, q) = (h, true, 0.5);
+                }
+                None => break,
+            },
             None if 1.0 - q < 0.02 => break,
             None => q = 0.5 * (1.0 + q),
         }
