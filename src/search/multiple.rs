@@ -1,8 +1,8 @@
 //! Multiple shooting over rough terrain (issue 17 item 4's alternative to single shooting).
 //! Over a rough DEM the costate equations are chaotic: on davos' 10 m grid a heading error
 //! grows to a miss ~1e9 times larger over a 150-s flight, so Newton's basin about a hitting
-//! extremal is far smaller than any start a search can give. Cut into segments of a few
-//! hundred grid cells each, the flight's growth per segment is a few fold: the unknowns are
+//! extremal is far smaller than any start a search can give. Cut into segments of 16 grid
+//! cells of flight each, the flight's growth per segment is a few fold: the unknowns are
 //! the headings and the state (positions and costates of the vehicles still flying) at each
 //! node, the equations are the matching conditions (each segment's end state = the next
 //! node), each vehicle's signed miss at its arrival and, with the shares as unknowns too,
@@ -10,7 +10,8 @@
 //! vehicles still flying is zero after it: `Outcome::h_after`, the conditions the polish's
 //! minimum of J along the hitting set meets). That system is square, and Newton on it
 //! converges from the trajectory of a nearby problem (the same scenario over smoothed
-//! terrain, `search::roughness`, followed down in σ).
+//! terrain, `search::roughness`, followed down in σ). The CPU only, in f64: a solve is a
+//! few hundred short segments, not a population, so the GPU kernels have no part in it.
 //!
 //! The answer is the nodes with the parameters: over rough ground the single shot of the
 //! parameters alone does not reproduce the flight (on davos, misses of 87 and 3110 ft from
