@@ -32,28 +32,11 @@ impl<T: Real> Flight<T> {
         let n = dy.n;
         let mut active = [false; MAX_VEHICLES];
         active[..n].fill(true);
-        let mut ln = Lanes::<T, 1>::empty();
-        ln.y = one_lane(&y0);
-        ln.act = active.map(|a| [a]);
-        let mut f = Flight {
-            ln,
-            out: Outcome::new(n),
-            t_base: 0.0,
-            until: plain_until(0.0, 0, set),
-            first_arrival_seen: false,
-            done: false,
-        };
-        let e = match dy.eval(&y0, &active) {
-            Ok(e) => e,
-            Err(fault) => {
-                f.finish(dy, &y0, 0.0, Status::from_fault(fault));
-                return f;
-            }
-        };
-        f.ln.k = one_lane(&e.d);
+        let mut f = Self::resume(dy, set, y0, 0.0, active, Outcome::new(n));
+        if f.done {
+            return f;
+        }
         for i in 0..n {
-            let v = [e.d[4 * i], e.d[4 * i + 1]];
-            f.ln.speed[i] = [(v[0] * v[0] + v[1] * v[1]).sqrt()];
             for j in i + 1..n {
                 let d = [
                     dy.start_offset[i][j][0] + y0[4 * i] - y0[4 * j],
@@ -63,15 +46,17 @@ impl<T: Real> Flight<T> {
             }
         }
         if R::ACTIVE {
-            rec.record(0.0, dy, &y0, &e, &active);
+            if let Ok(e) = dy.eval(&y0, &active) {
+                rec.record(0.0, dy, &y0, &e, &active);
+            }
         }
         f
     }
 
     /// The flight resumed at time `t0` from state `y0` with the vehicles `active` still
     /// flying, its outcome so far `out` (arrivals, separation, path lengths, steps) carried
-    /// on: a segment of multiple shooting (`search::multiple`). `Flight::start` is the case
-    /// t0 = 0, every vehicle flying, nothing flown.
+    /// on: a segment of multiple shooting (`search::multiple`). [`Flight::start`] is this at
+    /// t0 = 0 with every vehicle flying and nothing flown, plus the start's separation.
     pub fn resume(
         dy: &Dynamics<T>,
         set: &Settings,

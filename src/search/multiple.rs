@@ -21,6 +21,7 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
+use super::shoot::NOT_A_CLOSEST_APPROACH;
 use crate::backend::cpu::{candidate_steps_add, evaluate_f64};
 use crate::kernel::{initial_state, Dynamics, Flight, Outcome, Recorder, State, Status, Trace, TracePoint, C1, C2};
 use crate::problem::{Params, Problem, Settings};
@@ -170,7 +171,8 @@ struct System<'a> {
     /// Row weight of each slot (costates: the length a costate error turns into over a
     /// segment, per unit of relative error).
     weight: [f64; 4 * MAX_VEHICLES],
-    base: Params,
+    /// The parameters the unknowns replace headings (and shares) of.
+    given: Params,
 }
 
 /// Every vehicle flying.
@@ -214,7 +216,7 @@ impl<'a> System<'a> {
             offset,
             unknowns: at,
             weight,
-            base: *params,
+            given: *params,
         }
     }
 
@@ -231,7 +233,7 @@ impl<'a> System<'a> {
     }
 
     fn params(&self, u: &[f64]) -> Params {
-        let mut p = self.base;
+        let mut p = self.given;
         p.psi[..self.n].copy_from_slice(&u[..self.n]);
         if self.free_shares {
             p.shares[..self.n - 1].copy_from_slice(&u[self.n..2 * self.n - 1]);
@@ -317,7 +319,9 @@ impl<'a> System<'a> {
         let o = &end.out;
         for i in 0..self.n {
             if before[i] && !end.active[i] {
-                if !o.arrived[i] || !o.cross_track[i].is_finite() || o.miss[i] > 2.0 * o.cross_track[i].abs() + 1e-3 {
+                // As `shoot::residuals`: an arrival that is no closest approach is no hit.
+                let kink = o.miss[i] > 2.0 * o.cross_track[i].abs() + NOT_A_CLOSEST_APPROACH;
+                if !o.arrived[i] || !o.cross_track[i].is_finite() || kink {
                     return None;
                 }
                 r.push(o.cross_track[i]);
@@ -523,6 +527,19 @@ impl Solution {
             return None;
         }
         let mut at_jacobian: Vec<f64> = Vec::new();
+        // The step u + scale·du is taken where its residual is below `gain` times the
+        // current one.
+        let take = |u: &mut Vec<f64>, r: &mut Vec<f64>, du: &DVector<f64>, scale: f64, gain: f64, evals: &mut u64| {
+            let cand: Vec<f64> = u.iter().zip(du.iter()).map(|(a, d)| a + scale * d).collect();
+            *evals += 1;
+            match sys.residual(&cand, base) {
+                Some(rc) if norm(&rc) < gain * norm(r) => {
+                    (*u, *r) = (cand, rc);
+                    true
+                }
+                _ => false,
+            }
+        };
         // The Jacobian held: the last solve's (the same layout, a nearby σ), then each one
         // taken. A chord step with it costs one pass over the segments, a new Jacobian about
         // two whole flights per node unknown; a new one is taken only where the chord step
@@ -536,15 +553,8 @@ impl Solution {
         while norm(&r) >= MS_TOL {
             if let Some((_, lu)) = &held {
                 let rhs = DVector::from_vec(r.iter().map(|v| -v).collect());
-                if let Some(du) = lu.solve(&rhs) {
-                    let cand: Vec<f64> = u.iter().zip(du.iter()).map(|(a, d)| a + d).collect();
-                    *evals += 1;
-                    if let Some(rc) = sys.residual(&cand, base) {
-                        if norm(&rc) < 0.5 * norm(&r) {
-                            (u, r) = (cand, rc);
-                            continue;
-                        }
-                    }
+                if lu.solve(&rhs).is_some_and(|du| take(&mut u, &mut r, &du, 1.0, 0.5, evals)) {
+                    continue;
                 }
             }
             // A solve whose residual fell by less than half over the last two Jacobians,
@@ -566,14 +576,9 @@ impl Solution {
             let mut improved = false;
             let mut step = 1.0;
             for _ in 0..6 {
-                let cand: Vec<f64> = u.iter().zip(du.iter()).map(|(a, d)| a + step * d).collect();
-                *evals += 1;
-                if let Some(rc) = sys.residual(&cand, base) {
-                    if norm(&rc) < norm(&r) {
-                        (u, r) = (cand, rc);
-                        improved = true;
-                        break;
-                    }
+                if take(&mut u, &mut r, &du, step, 1.0, evals) {
+                    improved = true;
+                    break;
                 }
                 step *= 0.5;
             }
@@ -588,16 +593,9 @@ impl Solution {
                     for d in 0..a.nrows() {
                         a[(d, d)] += mu * jtj[(d, d)].max(1e-12);
                     }
-                    if let Some(du) = a.cholesky().map(|c| c.solve(&g)) {
-                        let cand: Vec<f64> = u.iter().zip(du.iter()).map(|(a, d)| a + d).collect();
-                        *evals += 1;
-                        if let Some(rc) = sys.residual(&cand, base) {
-                            if norm(&rc) < norm(&r) {
-                                (u, r) = (cand, rc);
-                                improved = true;
-                                break;
-                            }
-                        }
+                    if a.cholesky().is_some_and(|c| take(&mut u, &mut r, &c.solve(&g), 1.0, 1.0, evals)) {
+                        improved = true;
+                        break;
                     }
                     mu *= 10.0;
                 }

@@ -18,7 +18,7 @@ pub const SHOOT_TOL: f64 = 1e-8;
 const SEPARATION_MARGIN: f64 = 1e-3;
 /// How far (scenario length units) a miss may exceed twice its cross-track distance before
 /// the arrival is taken as no closest approach (`residuals`): far below a required miss.
-const NOT_A_CLOSEST_APPROACH: f64 = 1e-3;
+pub(crate) const NOT_A_CLOSEST_APPROACH: f64 = 1e-3;
 /// An active ordering constraint is held this far inside (seconds).
 const ORDER_MARGIN: f64 = 1e-4;
 
