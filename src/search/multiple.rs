@@ -495,7 +495,8 @@ impl Solution {
                 nodes.push(e.y);
                 flying.push(e.active);
             }
-            (y, active, out) = (e.y, e.active, Outcome { status: Status::Ok, ..e.out });
+            // `Flight::resume` takes the outcome on (its Timeout status reset).
+            (y, active, out) = (e.y, e.active, e.out);
             k += 1.0;
         }
         Some(Solution {
