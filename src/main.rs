@@ -339,16 +339,9 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let t_alone = Instant::now();
     if pb.scenario.vehicles.len() > 1 {
         for i in 0..pb.scenario.vehicles.len() {
-            let single = pb.alone(i)?;
             let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
-            let v = &pb.scenario.vehicles[i];
-            let seed: Vec<Vec<f64>> = if a.no_value_seeds {
-                Vec::new()
-            } else {
-                fields[i].heading(&pb.terrain, pb.model, v.start).map(|psi| vec![psi]).into_iter().collect()
-            };
-            let r = optimize::plan(&single, &mut ev, &o, &seed, |_| {})?;
-            alone.push((single, r));
+            let field = (!a.no_value_seeds).then_some(&fields[i]);
+            alone.push(optimize::alone::alone_path(&pb, i, field, &mut ev, &o)?);
         }
     }
     bar.finish_and_clear();

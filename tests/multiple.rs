@@ -1,7 +1,8 @@
 //! Multiple shooting (`search::multiple`): on smooth ground it finds the polished single-shot
 //! extremal again (same flight, transversality met), and over davos' 10 m DEM, where single
 //! shooting finds no hitting extremal, it gives an alone path that arrives, traced through
-//! its nodes.
+//! its nodes. Started on a value function's descent path (`search::descent`) it is the
+//! straight extremal over flat ground and follows a valley single shooting cannot.
 
 mod common;
 
@@ -78,4 +79,65 @@ fn over_davos_dem_the_alone_path_arrives_by_multiple_shooting() {
     let start = pb.scenario.vehicles[0].start;
     let t = fields[0].at(start[0], start[1]);
     assert!((r.outcome.c1 / t - 1.0).abs() < 0.01, "c1 {} against T(start) {t}", r.outcome.c1);
+}
+
+/// Multiple shooting from the value function's descent path (`search::descent`). Over flat
+/// ground the path is the straight line and ∇T its exact costate, so the solve starts at the
+/// extremal: the alone cost is L |target − start| / V (to 1e-9: RK4 on a straight line is
+/// exact up to rounding) and T(start) matches it to the factored FMM's error (1e-4 here).
+#[test]
+fn over_flat_ground_the_descent_path_is_the_straight_extremal() {
+    let pb = common::load("collision-avoidance", Default::default());
+    assert!(pb.terrain.is_flat, "the test wants flat ground");
+    let fields = noe::problem::value::fields(&pb);
+    for i in 0..2 {
+        let single = pb.alone(i).unwrap();
+        let v = &pb.scenario.vehicles[i];
+        let mut evals = 0;
+        let ms = noe::search::descent::alone(&single, &fields[i], &mut evals).expect("the solve converges");
+        let dist = ((v.target[0] - v.start[0]).powi(2) + (v.target[1] - v.start[1]).powi(2)).sqrt();
+        let h = pb.terrain.height(v.start[0], v.start[1]).unwrap();
+        let exact = pb.scenario.cost.density(h) * dist / v.speed;
+        assert!(ms.outcome.miss[0] < 1e-6, "vehicle {i}: miss {}", ms.outcome.miss[0]);
+        assert!((ms.outcome.c1 / exact - 1.0).abs() < 1e-9, "vehicle {i}: c1 {} exact {exact}", ms.outcome.c1);
+        let t = fields[i].at(v.start[0], v.start[1]);
+        assert!((t / exact - 1.0).abs() < 1e-4, "vehicle {i}: T(start) {t} exact {exact}");
+        // The straight line's heading, to the solve's tolerance.
+        let psi = (v.target[1] - v.start[1]).atan2(v.target[0] - v.start[0]);
+        assert!((ms.params.psi[0] - psi).abs() < 1e-9, "vehicle {i}: ψ {} against {psi}", ms.params.psi[0]);
+    }
+}
+
+/// Along a valley single shooting does not find the value route (transverse deviations grow
+/// exponentially, so the headings that follow it form a basin far narrower than the scan's
+/// 0.5°): on cumberland-crossing vehicle 1's scan arrives over the ridge, 20 % above
+/// T(start); from the descent path multiple shooting follows the valley, within the FMM's
+/// discretisation and isotropic-LTP error of T(start) (0.23 % measured; 1 % allowed).
+#[test]
+fn along_a_valley_the_alone_path_follows_the_value_route() {
+    let dir = common::root().join("../shared/terrain/asc");
+    if !dir.is_dir() {
+        assert!(std::env::var("CI").is_err(), "CI: ../shared/terrain is missing");
+        eprintln!("skipped: ../shared/terrain is not here");
+        return;
+    }
+    std::env::set_current_dir(common::root()).unwrap();
+    let pb = noe::problem::Problem::load(&common::scenario_path("cumberland-crossing"), Default::default()).unwrap();
+    let fields = noe::problem::value::fields(&pb);
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let opts = common::search_options(1, 256, 12, Select::Cost, 2, 8, true);
+    let v = &pb.scenario.vehicles[0];
+    let t = fields[0].at(v.start[0], v.start[1]);
+    let (_, scan) = noe::search::alone::alone_path(&pb, 0, None, &mut ev, &opts).unwrap();
+    assert!(scan.feasible, "{:?}", scan.outcome);
+    assert!(scan.outcome.c1 > 1.1 * t, "the scan found the valley: c1 {} T(start) {t}", scan.outcome.c1);
+    let (single, r) = noe::search::alone::alone_path(&pb, 0, Some(&fields[0]), &mut ev, &opts).unwrap();
+    assert!(r.feasible, "{:?}", r.outcome);
+    assert!((r.outcome.c1 / t - 1.0).abs() < 0.01, "c1 {} against T(start) {t}", r.outcome.c1);
+    // The traced answer (a single shot where its heading, solved to ~1e-12 rad, flies the
+    // valley to the target; else through its nodes) ends on the target.
+    let pts = noe::output::paths::trace_plan(&single, &r, 5);
+    let end = pts.last().expect("points");
+    let d = ((end.x - v.target[0]).powi(2) + (end.y - v.target[1]).powi(2)).sqrt();
+    assert!(d < 1e-3, "trace ends {d} from the target");
 }

@@ -8,8 +8,10 @@
 //! roughness (multiple shooting, `multiple`) and in W are the fallback when none is
 //! feasible.
 
+pub mod alone;
 pub mod budget;
 pub mod continuation;
+pub mod descent;
 pub mod ga;
 pub mod genes;
 pub mod multiple;

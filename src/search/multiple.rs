@@ -31,9 +31,26 @@ use crate::scenario::MAX_VEHICLES;
 pub const MS_TOL: f64 = 1e-9;
 /// A solve is accepted when its residual ends below this (far below a 1-ft miss).
 const ACCEPT: f64 = 1e-6;
-/// Jacobians per solve: a solve that has not converged by then is retried from a nearer σ
-/// (`search::roughness`), which costs less than going on.
-const ITERATIONS: usize = 10;
+/// How long a solve goes on before it gives up.
+#[derive(Clone, Copy, Debug)]
+pub struct Effort {
+    /// Jacobians at most.
+    pub jacobians: usize,
+    /// From the `window`-th Jacobian on, the solve stops where the residual is above `gain`
+    /// times its value `window` Jacobians before (converging solves gain orders of magnitude
+    /// a Jacobian by then).
+    pub window: usize,
+    pub gain: f64,
+}
+
+impl Effort {
+    /// Following a solution to a nearby problem (`search::roughness`): a solve that has not
+    /// converged soon is retried from a nearer σ, which costs less than going on.
+    pub const FOLLOW: Effort = Effort { jacobians: 10, window: 2, gain: 0.5 };
+    /// From a guess with no nearer problem to retry from (`search::descent`): damped steps
+    /// that gain slowly at first are given time to reach Newton's basin.
+    pub const FROM_GUESS: Effort = Effort { jacobians: 40, window: 5, gain: 0.9 };
+}
 /// Grid cells of flight per segment: over davos' 10 m grid the pair's continuation got to
 /// the DEM itself with 16, not with 32.
 pub const CELLS_PER_SEGMENT: f64 = 16.0;
@@ -516,6 +533,11 @@ impl Solution {
     /// Levenberg–Marquardt steps where the Newton direction gains nothing. `None` when it
     /// does not get below the acceptance.
     pub fn solve(&self, pb: &Problem, evals: &mut u64) -> Option<Solution> {
+        self.solve_with(pb, evals, Effort::FOLLOW)
+    }
+
+    /// [`Solution::solve`] with the given effort.
+    pub fn solve_with(&self, pb: &Problem, evals: &mut u64, effort: Effort) -> Option<Solution> {
         let n = pb.scenario.vehicles.len();
         let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), n > 1 && self.free_shares);
         let base = &self.nodes;
@@ -558,10 +580,8 @@ impl Solution {
                     continue;
                 }
             }
-            // A solve whose residual fell by less than half over the last two Jacobians,
-            // from the third on, is not in the basin (converging ones gain orders of
-            // magnitude a Jacobian by then).
-            if jacobians == ITERATIONS || (jacobians >= 3 && norm(&r) > 0.5 * at_jacobian[jacobians - 2]) {
+            let w = effort.window;
+            if jacobians == effort.jacobians || (jacobians > w && norm(&r) > effort.gain * at_jacobian[jacobians - w]) {
                 break;
             }
             at_jacobian.push(norm(&r));
