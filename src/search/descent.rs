@@ -171,17 +171,18 @@ pub fn along_descent(
 }
 
 /// A vehicle alone (`pb` one vehicle) by multiple shooting from its value function's descent
-/// path: the heading down −∇T at the start, nodes every [`CELLS_PER_SEGMENT`] cells (where
-/// those do not converge, half as many). `None` when neither solves.
+/// path: the heading down −∇T at the start, nodes every half [`CELLS_PER_SEGMENT`] cells
+/// (from a guess, shorter segments converge where the longer do not: gabon-crossing's vehicle
+/// 1 and davos at 50 ft converged at 8 cells after 18–30 Jacobians at 16 had not; a Jacobian
+/// costs about the same either way, one flight per unknown of a segment). `None` when it does
+/// not solve.
 pub fn alone(pb: &Problem, field: &ValueField, evals: &mut u64) -> Option<Solution> {
     let v = pb.scenario.vehicles.first()?;
     let psi = field.heading(&pb.terrain, pb.model, v.start)?;
     let params = Params::alone(psi);
-    [CELLS_PER_SEGMENT, 0.5 * CELLS_PER_SEGMENT].into_iter().find_map(|cells| {
-        along_descent(pb, std::slice::from_ref(field), &[Role::Last], &params, cells)?.solve_with(
-            pb,
-            evals,
-            Effort::FROM_GUESS,
-        )
-    })
+    along_descent(pb, std::slice::from_ref(field), &[Role::Last], &params, 0.5 * CELLS_PER_SEGMENT)?.solve_with(
+        pb,
+        evals,
+        Effort::FROM_GUESS,
+    )
 }

@@ -49,7 +49,7 @@ impl Effort {
     pub const FOLLOW: Effort = Effort { jacobians: 10, window: 2, gain: 0.5 };
     /// From a guess with no nearer problem to retry from (`search::descent`): damped steps
     /// that gain slowly at first are given time to reach Newton's basin.
-    pub const FROM_GUESS: Effort = Effort { jacobians: 40, window: 5, gain: 0.9 };
+    pub const FROM_GUESS: Effort = Effort { jacobians: 24, window: 5, gain: 0.9 };
 }
 /// Grid cells of flight per segment: over davos' 10 m grid the pair's continuation got to
 /// the DEM itself with 16, not with 32.

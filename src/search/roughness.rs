@@ -5,13 +5,14 @@
 //! is wide: solve there (the same GA, seeded by that terrain's value functions, and polish),
 //! then halve the smoothing, solving by multiple shooting (`multiple`) from the previous
 //! answer's nodes at every step (a failed halving is retried midway between the last σ
-//! reached and the failed one), down to the scenario's own terrain. Single shooting from the
+//! reached and the failed one; where the extremal followed ends, a fresh search over the
+//! terrain of half that σ starts a new one), down to the scenario's own terrain. Single shooting from the
 //! previous answer's parameters got davos to 341 ft of extra smoothing (the halving from
 //! there failed at every σ); multiple shooting gets it to the DEM.
 
 use std::sync::Arc;
 
-use super::multiple;
+use super::multiple::{self, Solution};
 use super::objective::{feasible, Select};
 use super::{plan, Options};
 use crate::backend::Evaluator;
@@ -21,6 +22,8 @@ use crate::problem::{value, Params, Problem};
 
 /// Steps of the continuation in σ (each a multiple-shooting solve).
 const MAX_STEPS: usize = 40;
+/// Fresh searches where the followed extremal ends (see `continue_in_roughness`).
+const REPLANS: usize = 3;
 
 /// An answer over the scenario's terrain.
 pub struct Answer {
@@ -61,10 +64,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         }
         Ok(pb.with_terrain(Arc::new(pb.terrain.smoothed(sigma)?)))
     };
-    let mut sigma = coarsest(pb);
-    let coarse = at(sigma)?;
-    let seeds: Vec<Vec<f64>> = value::decoupled_genes(&coarse, &value::fields(&coarse)).into_iter().collect();
-    // Over the coarse terrain the value seeds start in the basin; a smaller search finds the
+    // Over a smoothed terrain the value seeds start in the basin; a smaller search finds the
     // same answer there (davos seeds 1–3: the same J as with population 4096, 4 polished).
     // J's minimum along the hitting set, whatever `--select`: multiple shooting solves for
     // its transversality.
@@ -75,46 +75,73 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         population: opts.population.min(1024),
         ..*opts
     };
-    let start = plan(&coarse, ev, &small, &seeds, |_| {})?;
-    let mut evaluations = start.evaluations;
-    if !start.feasible {
+    let mut evaluations = 0;
+    // A start over the terrain smoothed by σ: the plan there, its flight cut into nodes and
+    // solved by multiple shooting over the same terrain, with J's transversality or, where J
+    // has no stationary point near the plan, with its shares held. `None` where the plan is
+    // not feasible or the solve does not converge.
+    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<Option<Solution>> {
+        let smoothed = at(sigma)?;
+        let seeds: Vec<Vec<f64>> = value::decoupled_genes(&smoothed, &value::fields(&smoothed)).into_iter().collect();
+        let start = plan(&smoothed, ev, &small, &seeds, |_| {})?;
+        *evaluations += start.evaluations;
+        if !start.feasible {
+            return Ok(None);
+        }
+        let Some(cut) = Solution::along(&smoothed, &start.params, multiple::CELLS_PER_SEGMENT) else {
+            return Ok(None);
+        };
+        Ok(cut.solve(&smoothed, evaluations).or_else(|| cut.holding_shares().solve(&smoothed, evaluations)))
+    };
+    let mut sigma = coarsest(pb);
+    let Some(mut sol) = start_at(sigma, &mut evaluations)? else {
         return Ok(Smoothed { answer: None, reached: None, evaluations });
-    }
-    // Multiple shooting from the coarse answer's flight, down in σ: each step half the last
-    // σ reached (0 once below half a cell), a failed one retried midway to it; the nodes of
-    // each answer start the next.
-    let Some(cut) = multiple::Solution::along(&coarse, &start.params, multiple::CELLS_PER_SEGMENT) else {
-        return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
     };
-    // First solved over the coarse terrain itself, with J's transversality; where J has no
-    // stationary point near the coarse answer, with its shares held.
-    let Some(mut sol) =
-        cut.solve(&coarse, &mut evaluations).or_else(|| cut.holding_shares().solve(&coarse, &mut evaluations))
-    else {
-        return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
-    };
-    // The step: to q·σ, q = 1/2 at first; a failure retries midway (q → (1 + q)/2) and a
-    // success after one undoes one such retry, so the steps settle where the solves converge.
+    // Multiple shooting down in σ, each solve from the last answer's nodes. The step: to
+    // q·σ, q = 1/2 at first; a failure retries midway (q → (1 + q)/2) and a success after
+    // one undoes one such retry, so the steps settle where the solves converge. Where the
+    // extremal followed ends (a fold: the steps shrink to nothing), the segments are cut in
+    // two once, then the search starts again over the terrain of half (else three quarters
+    // of) that σ, up to REPLANS searches: a route of its own there, followed on down.
     let mut q = 0.5;
     let mut halved = false;
+    let mut replans = 0;
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
-        let target = if sigma * q < 0.25 * cell { 0.0 } else { sigma * q };
+        let next_sigma = |f: f64| if sigma * f < 0.25 * cell { 0.0 } else { sigma * f };
+        let target = next_sigma(q);
         match sol.solve(&at(target)?, &mut evaluations) {
             Some(next) => {
                 (sol, sigma) = (next, target);
                 q = (2.0 * q - 1.0).max(0.5);
             }
+            None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
             // Stuck: once, the segments cut in two (their growth square-rooted).
-            None if 1.0 - q < 0.02 && !halved => match sol.halved(&at(sigma)?) {
-                Some(h) => {
-                    (sol, halved, q) = (h, true, 0.5);
-                }
-                None => break,
+            None if !halved => match sol.halved(&at(sigma)?) {
+                Some(h) => (sol, halved, q) = (h, true, 0.5),
+                None => halved = true,
             },
-            None if 1.0 - q < 0.02 => break,
-            None => q = 0.5 * (1.0 + q),
+            // A fresh search at half the σ reached, or where its plan is not feasible at
+            // three quarters of it (over the scenario's own terrain it has failed already).
+            None if replans < REPLANS => {
+                let mut restarted = false;
+                for f in [0.5, 0.75] {
+                    let below = next_sigma(f);
+                    if below == 0.0 || replans == REPLANS {
+                        continue;
+                    }
+                    replans += 1;
+                    if let Some(s) = start_at(below, &mut evaluations)? {
+                        (sol, sigma, q, halved, restarted) = (s, below, 0.5, false, true);
+                        break;
+                    }
+                }
+                if !restarted {
+                    break;
+                }
+            }
+            None => break,
         }
     }
     if sigma > 0.0 {
