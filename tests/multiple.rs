@@ -46,16 +46,24 @@ fn on_smooth_ground_multiple_shooting_finds_the_polished_extremal_again() {
     assert!((again.c1 / ms.outcome.c1 - 1.0).abs() < 1e-9);
 }
 
-#[test]
-fn over_davos_dem_the_alone_path_arrives_by_multiple_shooting() {
-    let dir = common::root().join("../shared/terrain/geotiff");
+/// Scenario `name`, whose DEM lies in `../shared/terrain/{sub}`; `None` (the test skipped,
+/// saying why) where that folder is missing, a failure under CI.
+fn over_shared_terrain(sub: &str, name: &str) -> Option<noe::problem::Problem> {
+    let dir = common::root().join("../shared/terrain").join(sub);
     if !dir.is_dir() {
-        assert!(std::env::var("CI").is_err(), "CI: ../shared/terrain is missing");
-        eprintln!("skipped: ../shared/terrain is not here");
-        return;
+        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dir.display());
+        eprintln!("skipped: {} is not here", dir.display());
+        return None;
     }
     std::env::set_current_dir(common::root()).unwrap();
-    let pb = noe::problem::Problem::load(&common::scenario_path("davos"), Default::default()).unwrap();
+    Some(noe::problem::Problem::load(&common::scenario_path(name), Default::default()).unwrap())
+}
+
+#[test]
+fn over_davos_dem_the_alone_path_arrives_by_multiple_shooting() {
+    let Some(pb) = over_shared_terrain("geotiff", "davos") else {
+        return;
+    };
     let single = pb.alone(0).unwrap();
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let opts = common::search_options(1, 256, 12, Select::Cost, 2, 8, true);
@@ -115,14 +123,9 @@ fn over_flat_ground_the_descent_path_is_the_straight_extremal() {
 /// discretisation and isotropic-LTP error of T(start) (0.23 % measured; 1 % allowed).
 #[test]
 fn along_a_valley_the_alone_path_follows_the_value_route() {
-    let dir = common::root().join("../shared/terrain/asc");
-    if !dir.is_dir() {
-        assert!(std::env::var("CI").is_err(), "CI: ../shared/terrain is missing");
-        eprintln!("skipped: ../shared/terrain is not here");
+    let Some(pb) = over_shared_terrain("asc", "cumberland-crossing") else {
         return;
-    }
-    std::env::set_current_dir(common::root()).unwrap();
-    let pb = noe::problem::Problem::load(&common::scenario_path("cumberland-crossing"), Default::default()).unwrap();
+    };
     let fields = noe::problem::value::fields(&pb);
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let opts = common::search_options(1, 256, 12, Select::Cost, 2, 8, true);
