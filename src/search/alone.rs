@@ -25,17 +25,14 @@ pub fn alone_path(
     let v = &pb.scenario.vehicles[i];
     let seed: Vec<Vec<f64>> =
         field.and_then(|f| f.heading(&pb.terrain, pb.model, v.start)).map(|psi| vec![psi]).into_iter().collect();
-    let clock = std::time::Instant::now();
     let mut evals = 0;
     let by_descent = field
         .filter(|_| !opts.past_deadline())
         .and_then(|f| descent::alone(&single, f, &mut evals))
         .filter(|ms| feasible(&single, &ms.outcome));
-    let descent_seconds = clock.elapsed().as_secs_f64();
     let inner = Options { homotopy: opts.homotopy && by_descent.is_none(), ..*opts };
     let mut r = plan(&single, ev, &inner, &seed, |_| {})?;
     r.evaluations += evals;
-    r.phases.homotopy += descent_seconds;
     if let Some(ms) = by_descent.filter(|ms| !r.feasible || ms.outcome.c1 < r.outcome.c1) {
         // Where the single shot of its heading flies the same path (smooth ground), the
         // answer needs no nodes.

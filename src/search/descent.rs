@@ -2,7 +2,7 @@
 //! optimum λ = ∇T and the vehicle heads down −∇T). Where single shooting cannot follow a route
 //! (a valley: transverse deviations grow exponentially along it; a rough DEM: the costates
 //! integrate its Hessian), the fast-marching path itself is a guess for every node: positions
-//! along the path at the node times, costates ∇T there, scaled onto H = 0. Newton on the
+//! along the path at the node times, costates that fly down it with H = 0. Newton on the
 //! matching conditions (`multiple`) then finds the extremal of the interpolated terrain next
 //! to the grid's optimum, the correction being the FMM's discretisation error and (LTP) its
 //! isotropic ground speed.

@@ -6,9 +6,9 @@
 //! then halve the smoothing, solving by multiple shooting (`multiple`) from the previous
 //! answer's nodes at every step (a failed halving is retried midway between the last σ
 //! reached and the failed one; where the extremal followed ends, a fresh search over the
-//! terrain of half that σ starts a new one), down to the scenario's own terrain. Single shooting from the
-//! previous answer's parameters got davos to 341 ft of extra smoothing (the halving from
-//! there failed at every σ); multiple shooting gets it to the DEM.
+//! terrain of half that σ starts a new one), down to the scenario's own terrain. Single
+//! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
+//! halving from there failed at every σ); multiple shooting gets it to the DEM.
 
 use std::sync::Arc;
 
