@@ -78,24 +78,28 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     let mut evaluations = 0;
     // A start over the terrain smoothed by σ: the plan there, its flight cut into nodes and
     // solved by multiple shooting over the same terrain, with J's transversality or, where J
-    // has no stationary point near the plan, with its shares held. `None` where the plan is
-    // not feasible or the solve does not converge.
-    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<Option<Solution>> {
+    // has no stationary point near the plan, with its shares held: whether the plan is
+    // feasible, and the solution (`None` where the plan is not feasible or the solve does not
+    // converge).
+    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
         let seeds: Vec<Vec<f64>> = value::decoupled_genes(&smoothed, &value::fields(&smoothed)).into_iter().collect();
         let start = plan(&smoothed, ev, &small, &seeds, |_| {})?;
         *evaluations += start.evaluations;
         if !start.feasible {
-            return Ok(None);
+            return Ok((false, None));
         }
         let Some(cut) = Solution::along(&smoothed, &start.params, multiple::CELLS_PER_SEGMENT) else {
-            return Ok(None);
+            return Ok((true, None));
         };
-        Ok(cut.solve(&smoothed, evaluations).or_else(|| cut.holding_shares().solve(&smoothed, evaluations)))
+        Ok((true, cut.solve(&smoothed, evaluations).or_else(|| cut.holding_shares().solve(&smoothed, evaluations))))
     };
     let mut sigma = coarsest(pb);
-    let Some(mut sol) = start_at(sigma, &mut evaluations)? else {
-        return Ok(Smoothed { answer: None, reached: None, evaluations });
+    // Where the coarsest plan is feasible but its nodes do not solve, that σ is still the
+    // finest a feasible extremal was found at.
+    let mut sol = match start_at(sigma, &mut evaluations)? {
+        (_, Some(s)) => s,
+        (feasible, None) => return Ok(Smoothed { answer: None, reached: feasible.then_some(sigma), evaluations }),
     };
     // Multiple shooting down in σ, each solve from the last answer's nodes. The step: to
     // q·σ, q = 1/2 at first; a failure retries midway (q → (1 + q)/2) and a success after
@@ -117,14 +121,17 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
                 q = (2.0 * q - 1.0).max(0.5);
             }
             None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
-            // Stuck: once, the segments cut in two (their growth square-rooted).
-            None if !halved => match sol.halved(&at(sigma)?) {
-                Some(h) => (sol, halved, q) = (h, true, 0.5),
-                None => halved = true,
-            },
-            // A fresh search at half the σ reached, or where its plan is not feasible at
-            // three quarters of it (over the scenario's own terrain it has failed already).
-            None if replans < REPLANS => {
+            // Stuck: once, the segments cut in two (their growth square-rooted); then a fresh
+            // search at half the σ reached, or where its plan is not feasible at three quarters
+            // of it (over the scenario's own terrain it has failed already).
+            None => {
+                if !halved {
+                    halved = true;
+                    if let Some(h) = sol.halved(&at(sigma)?) {
+                        (sol, q) = (h, 0.5);
+                        continue;
+                    }
+                }
                 let mut restarted = false;
                 for f in [0.5, 0.75] {
                     let below = next_sigma(f);
@@ -132,7 +139,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
                         continue;
                     }
                     replans += 1;
-                    if let Some(s) = start_at(below, &mut evaluations)? {
+                    if let (_, Some(s)) = start_at(below, &mut evaluations)? {
                         (sol, sigma, q, halved, restarted) = (s, below, 0.5, false, true);
                         break;
                     }
@@ -141,7 +148,6 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
                     break;
                 }
             }
-            None => break,
         }
     }
     if sigma > 0.0 {
