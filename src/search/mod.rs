@@ -115,16 +115,30 @@ pub struct Phases {
     pub homotopy: f64,
 }
 
+/// The GA's basins shot onto the hitting manifold: the first stage of [`plan`].
+pub struct Basins {
+    /// The screened candidates that hit, by the selected cost there (charged for broken
+    /// inequalities), with their genes on the manifold.
+    pub on_manifold: Vec<(f64, Vec<f64>)>,
+    /// The candidates screened: the seeds, then the GA's distinct picks.
+    pub picked: Vec<Vec<f64>>,
+    pub evaluations: u64,
+    pub pruned: u64,
+    pub history: Vec<f64>,
+    pub stopped: Vec<String>,
+    pub phases: Phases,
+}
+
 /// Runs the GA (its first island started from `seeds`, genes such as
-/// [`crate::problem::value::decoupled_genes`]) and the polish; deterministic for a seed on a
+/// [`crate::problem::value::decoupled_genes`]) and the screen; deterministic for a seed on a
 /// backend.
-pub fn plan(
+pub fn basins(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
     seeds: &[Vec<f64>],
-    mut progress: impl FnMut(Progress) + Send,
-) -> Result<Plan> {
+    progress: &mut (impl FnMut(Progress) + Send),
+) -> Result<Basins> {
     let mut coarse = pb.clone();
     coarse.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
     // Seeds of another vehicle count (none are made so, but a caller could) are left out.
@@ -145,7 +159,7 @@ pub fn plan(
         let history = basins.first().map(|b| b.0).into_iter().collect();
         ga::Islands { ranked: vec![basins], evaluations, history, stopped: None, steps: 0, pruned: 0 }
     } else {
-        ga::evolve(&coarse, ev, opts, &seeds_in, &mut progress)?
+        ga::evolve(&coarse, ev, opts, &seeds_in, progress)?
     };
     lap(&mut phases.ga, &mut since);
     let mut stopped: Vec<String> = stopped.into_iter().collect();
@@ -187,6 +201,28 @@ pub fn plan(
     }
     on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
     lap(&mut phases.screen, &mut since);
+    Ok(Basins { on_manifold, picked, evaluations, pruned, history, stopped, phases })
+}
+
+/// Runs the GA and the screen ([`basins`]) and the polish, then where nothing is feasible
+/// the homotopies; deterministic for a seed on a backend.
+pub fn plan(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    seeds: &[Vec<f64>],
+    mut progress: impl FnMut(Progress) + Send,
+) -> Result<Plan> {
+    let clock = std::time::Instant::now();
+    let Basins { on_manifold, picked, mut evaluations, pruned, history, mut stopped, mut phases } =
+        basins(pb, ev, opts, seeds, &mut progress)?;
+    let lap = |into: &mut f64, since: &mut f64| {
+        let now = clock.elapsed().as_secs_f64();
+        *into += now - *since;
+        *since = now;
+    };
+    let mut since = clock.elapsed().as_secs_f64();
+    let n = pb.scenario.vehicles.len();
     // The polished: the best distinct shot points, then (when shots failed) the GA's picks.
     let mut starts: Vec<Vec<f64>> = Vec::new();
     // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past

@@ -2,8 +2,8 @@
 //! over the scenario's terrain). The costate equations integrate the terrain's gradient (LTP:
 //! its Hessian too), so over rough ground single shooting over a long flight is chaotic and
 //! the hitting set is too small to sample. Over the same terrain smoothed at a coarse scale it
-//! is wide: solve there (the same GA, seeded by that terrain's value functions, and polish),
-//! then halve the smoothing, solving by multiple shooting (`multiple`) from the previous
+//! is wide: solve there (the GA and screen, seeded by that terrain's value functions and
+//! their alternative routes, the best candidates polished), then halve the smoothing, solving by multiple shooting (`multiple`) from the previous
 //! answer's nodes at every step (a failed halving is retried midway between the last σ
 //! reached and the failed one; where the extremal followed ends, a fresh search over the
 //! terrain of half that σ starts a new one), down to the scenario's own terrain. Single
@@ -12,9 +12,12 @@
 
 use std::sync::Arc;
 
+use super::genes::{distance, from_genes, genes, route_seeds};
 use super::multiple::{self, Solution};
-use super::objective::{feasible, Select};
-use super::{plan, Options};
+use super::objective::{feasible, selected_cost, Select};
+use super::polish::{polish, ROUNDS};
+use super::shoot::{shoot_to, Active};
+use super::{basins, Options};
 use crate::backend::Evaluator;
 use crate::error::Result;
 use crate::kernel::Outcome;
@@ -24,6 +27,9 @@ use crate::problem::{value, Params, Problem};
 const MAX_STEPS: usize = 40;
 /// Fresh searches where the followed extremal ends (see `continue_in_roughness`).
 const REPLANS: usize = 3;
+/// Distinct screened candidates of a start solved by multiple shooting (the cheapest answer
+/// is followed).
+const STARTS_SOLVED: usize = 2;
 
 /// An answer over the scenario's terrain.
 pub struct Answer {
@@ -64,35 +70,64 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         }
         Ok(pb.with_terrain(Arc::new(pb.terrain.smoothed(sigma)?)))
     };
-    // Over a smoothed terrain the value seeds start in the basin; a smaller search finds the
-    // same answer there (davos seeds 1–3: the same J as with population 4096, 4 polished).
-    // J's minimum along the hitting set, whatever `--select`: multiple shooting solves for
-    // its transversality.
-    let small = Options {
-        select: Select::Cost,
-        polish: opts.polish.min(2),
-        screen: opts.screen.min(16),
-        population: opts.population.min(1024),
-        ..*opts
-    };
+    // Over a smoothed terrain the route seeds start in the basins; a smaller GA finds the
+    // same answer there (davos seeds 1–3: the same J as with population 4096). J's minimum
+    // along the hitting set, whatever `--select`: multiple shooting solves for its
+    // transversality.
+    let small =
+        Options { select: Select::Cost, screen: opts.screen.min(16), population: opts.population.min(1024), ..*opts };
     let mut evaluations = 0;
-    // A start over the terrain smoothed by σ: the plan there, its flight cut into nodes and
-    // solved by multiple shooting over the same terrain, with J's transversality or, where J
-    // has no stationary point near the plan, with its shares held: whether the plan is
-    // feasible, and the solution (`None` where the plan is not feasible or the solve does not
-    // converge).
+    // A start over the terrain smoothed by σ: the GA and screen there from the route seeds
+    // (`genes::route_seeds`: with the decoupled candidate alone, davos at 50 ft found routes
+    // 3–11 % above the best, one per seed), the STARTS_SOLVED best distinct hits polished at
+    // the screen's step, each flight cut into nodes and solved by multiple shooting over the
+    // same terrain, with J's transversality or, where J has no stationary point near it,
+    // with its shares held: whether any hit is feasible, and the cheapest solution (`None`
+    // where none is feasible or no solve converges).
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
-        let seeds: Vec<Vec<f64>> = value::decoupled_genes(&smoothed, &value::fields(&smoothed)).into_iter().collect();
-        let start = plan(&smoothed, ev, &small, &seeds, |_| {})?;
-        *evaluations += start.evaluations;
-        if !start.feasible {
-            return Ok((false, None));
+        let seeds = route_seeds(&smoothed, &value::fields(&smoothed));
+        let found = basins(&smoothed, ev, &small, &seeds, &mut |_| {})?;
+        *evaluations += found.evaluations;
+        let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);
+        // The best distinct screened candidates, polished (J along the hitting set) at the
+        // screen's step: Newton on the multiple-shooting system finds the stationary point
+        // nearest its start, not the minimum the polish descends to.
+        let mut coarse = smoothed.clone();
+        coarse.settings.dt *= small.ga_coarsen.max(1) as f64;
+        let mut tried = Vec::<Vec<f64>>::new();
+        for (_, g) in &found.on_manifold {
+            if tried.len() < STARTS_SOLVED && tried.iter().all(|t| distance(t, g) > 0.05) {
+                tried.push(g.clone());
+            }
         }
-        let Some(cut) = Solution::along(&smoothed, &start.params, multiple::CELLS_PER_SEGMENT) else {
-            return Ok((true, None));
+        let polished: Vec<_> = {
+            use rayon::prelude::*;
+            tried.par_iter().map(|g| polish(&coarse, &from_genes(g), Select::Cost, ROUNDS, small.deadline)).collect()
         };
-        Ok((true, cut.solve(&smoothed, evaluations).or_else(|| cut.holding_shares().solve(&smoothed, evaluations))))
+        let (mut any_feasible, mut best) = (false, None::<Solution>);
+        for p in polished {
+            *evaluations += p.evaluations;
+            // The solve starts from a hit at the scenario's step.
+            let Some(hit) = shoot_to(&smoothed, &genes(&p.params), Active::default(), 30, evaluations) else {
+                continue;
+            };
+            if !feasible(&smoothed, &hit.outcome) {
+                continue;
+            }
+            any_feasible = true;
+            let Some(cut) = Solution::along(&smoothed, &from_genes(&hit.x), multiple::CELLS_PER_SEGMENT) else {
+                continue;
+            };
+            let solved =
+                cut.solve(&smoothed, evaluations).or_else(|| cut.holding_shares().solve(&smoothed, evaluations));
+            if let Some(s) = solved.filter(|s| feasible(&smoothed, &s.outcome)) {
+                if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
+                    best = Some(s);
+                }
+            }
+        }
+        Ok((any_feasible, best))
     };
     let mut sigma = coarsest(pb);
     // Where the coarsest plan is feasible but its nodes do not solve, that σ is still the
