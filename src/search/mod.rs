@@ -129,6 +129,23 @@ pub struct Basins {
     pub phases: Phases,
 }
 
+impl Basins {
+    /// Up to `k` distinct starts for a polish: the best distinct shot points, then (when
+    /// shots failed) the GA's picks.
+    pub fn starts(&self, k: usize) -> Vec<Vec<f64>> {
+        let mut starts: Vec<Vec<f64>> = Vec::new();
+        for g in self.on_manifold.iter().map(|(_, g)| g).chain(self.picked.iter()) {
+            if starts.len() == k {
+                break;
+            }
+            if starts.iter().all(|s| distance(s, g) > 0.05) {
+                starts.push(g.clone());
+            }
+        }
+        starts
+    }
+}
+
 /// Runs the GA (its first island started from `seeds`, genes such as
 /// [`crate::problem::value::decoupled_genes`]) and the screen; deterministic for a seed on a
 /// backend.
@@ -214,8 +231,9 @@ pub fn plan(
     mut progress: impl FnMut(Progress) + Send,
 ) -> Result<Plan> {
     let clock = std::time::Instant::now();
-    let Basins { on_manifold, picked, mut evaluations, pruned, history, mut stopped, mut phases } =
-        basins(pb, ev, opts, seeds, &mut progress)?;
+    let mut found = basins(pb, ev, opts, seeds, &mut progress)?;
+    let (mut evaluations, mut stopped, mut phases) =
+        (found.evaluations, std::mem::take(&mut found.stopped), found.phases);
     let lap = |into: &mut f64, since: &mut f64| {
         let now = clock.elapsed().as_secs_f64();
         *into += now - *since;
@@ -223,19 +241,10 @@ pub fn plan(
     };
     let mut since = clock.elapsed().as_secs_f64();
     let n = pb.scenario.vehicles.len();
-    // The polished: the best distinct shot points, then (when shots failed) the GA's picks.
-    let mut starts: Vec<Vec<f64>> = Vec::new();
     // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
     // two vehicles, fewer seeds are polished (16/n, at least 2).
     let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
-    for g in on_manifold.iter().map(|(_, g)| g).chain(picked.iter()) {
-        if starts.len() == polish_seeds {
-            break;
-        }
-        if starts.iter().all(|s| distance(s, g) > 0.05) {
-            starts.push(g.clone());
-        }
-    }
+    let starts = found.starts(polish_seeds);
     // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show
     // its basin; the FINISHED best of them by score go on, up to ROUNDS (for two vehicles
     // this gave the same J as polishing all eight to the end on both paper cases, seeds
@@ -321,8 +330,8 @@ pub fn plan(
         feasible: feasible(pb, &outcome),
         outcome,
         evaluations,
-        pruned,
-        history,
+        pruned: found.pruned,
+        history: found.history,
         stopped,
         smoothing_reached,
         nodes,

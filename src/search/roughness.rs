@@ -3,16 +3,17 @@
 //! its Hessian too), so over rough ground single shooting over a long flight is chaotic and
 //! the hitting set is too small to sample. Over the same terrain smoothed at a coarse scale it
 //! is wide: solve there (the GA and screen, seeded by that terrain's value functions and
-//! their alternative routes, the best candidates polished), then halve the smoothing, solving by multiple shooting (`multiple`) from the previous
-//! answer's nodes at every step (a failed halving is retried midway between the last σ
-//! reached and the failed one; where the extremal followed ends, a fresh search over the
-//! terrain of half that σ starts a new one), down to the scenario's own terrain. Single
+//! their alternative routes, the best candidates polished), then halve the smoothing,
+//! solving by multiple shooting (`multiple`) from the previous answer's nodes at every step
+//! (a failed halving is retried midway between the last σ reached and the failed one; where
+//! the extremal followed ends, a fresh search over the terrain of half that σ starts a new
+//! one), down to the scenario's own terrain. Single
 //! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
 //! halving from there failed at every σ); multiple shooting gets it to the DEM.
 
 use std::sync::Arc;
 
-use super::genes::{distance, from_genes, genes, route_seeds};
+use super::genes::{from_genes, genes, route_seeds};
 use super::multiple::{self, Solution};
 use super::objective::{feasible, selected_cost, Select};
 use super::polish::{polish, ROUNDS};
@@ -95,15 +96,13 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         // nearest its start, not the minimum the polish descends to.
         let mut coarse = smoothed.clone();
         coarse.settings.dt *= small.ga_coarsen.max(1) as f64;
-        let mut tried = Vec::<Vec<f64>>::new();
-        for (_, g) in &found.on_manifold {
-            if tried.len() < STARTS_SOLVED && tried.iter().all(|t| distance(t, g) > 0.05) {
-                tried.push(g.clone());
-            }
-        }
         let polished: Vec<_> = {
             use rayon::prelude::*;
-            tried.par_iter().map(|g| polish(&coarse, &from_genes(g), Select::Cost, ROUNDS, small.deadline)).collect()
+            found
+                .starts(STARTS_SOLVED)
+                .par_iter()
+                .map(|g| polish(&coarse, &from_genes(g), Select::Cost, ROUNDS, small.deadline))
+                .collect()
         };
         let (mut any_feasible, mut best) = (false, None::<Solution>);
         for p in polished {
