@@ -144,3 +144,31 @@ fn along_a_valley_the_alone_path_follows_the_value_route() {
     let d = ((end.x - v.target[0]).powi(2) + (end.y - v.target[1]).powi(2)).sqrt();
     assert!(d < 1e-3, "trace ends {d} from the target");
 }
+
+#[test]
+fn over_smooth_hills_the_roughness_homotopy_comes_down_to_an_extremal_near_the_searchs_optimum() {
+    // Where single shooting works, the homotopy (terrain smoothed by a twentieth of the
+    // route at first, each start searched from that terrain's route seeds, two hits polished
+    // and solved, the cheaper followed) must come down to the scenario's terrain on a hitting
+    // extremal whose J is near the full search's answer there.
+    let pb = common::from_text(&common::hills_with(2), Default::default());
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
+    let seeds = noe::search::genes::route_seeds(&pb, &noe::problem::value::fields(&pb));
+    let direct = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();
+    assert!(direct.feasible, "{:?}", direct.outcome);
+    let r = noe::search::roughness::continue_in_roughness(&pb, &mut ev, &opts).unwrap();
+    assert_eq!(r.reached, Some(0.0));
+    let a = r.answer.expect("an answer over the scenario's terrain");
+    let (j_h, j_d) = (a.outcome.c1 + a.outcome.c2, direct.outcome.c1 + direct.outcome.c2);
+    // The search's optimum here sits on the kink of max tᵢ (both arrive at 24.3766 s), which
+    // the multiple-shooting system (transversality after the first arrival) has no equation
+    // for: the homotopy ends with the shares held, arrivals 23.93 / 24.72 s, J 0.18 % above
+    // (31.4746 against 31.4168). The bound is what this fallback promises: within 0.5 %.
+    assert!(j_h <= j_d * 1.005, "homotopy J {j_h} against the search's {j_d}");
+    for i in 0..2 {
+        assert!(a.outcome.arrived[i] && a.outcome.miss[i] < 1e-6, "vehicle {i}: {:?}", a.outcome);
+    }
+    // No H check: at the kink transversality does not hold (the search's H after the first
+    // arrival is 0.058).
+}

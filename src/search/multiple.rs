@@ -682,9 +682,10 @@ impl Solution {
         Some(Solution { times, nodes, flying, jacobian: None, ..self.clone() })
     }
 
-    /// This layout with the shares held (`free_shares` off).
-    pub fn holding_shares(&self) -> Solution {
-        Solution { free_shares: false, jacobian: None, ..self.clone() }
+    /// This layout with the shares held (`free: false`) or solved for with the
+    /// transversality rows (`free: true`).
+    pub fn with_free_shares(&self, free: bool) -> Solution {
+        Solution { free_shares: free, jacobian: None, ..self.clone() }
     }
 
     /// The single shot of this solution's parameters over `pb` (whether the nodes are

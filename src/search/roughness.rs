@@ -119,7 +119,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
                 continue;
             };
             let solved =
-                cut.solve(&smoothed, evaluations).or_else(|| cut.holding_shares().solve(&smoothed, evaluations));
+                cut.solve(&smoothed, evaluations).or_else(|| cut.with_free_shares(false).solve(&smoothed, evaluations));
             if let Some(s) = solved.filter(|s| feasible(&smoothed, &s.outcome)) {
                 if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
                     best = Some(s);
@@ -149,8 +149,16 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         tries += 1;
         let next_sigma = |f: f64| if sigma * f < 0.25 * cell { 0.0 } else { sigma * f };
         let target = next_sigma(q);
-        match sol.solve(&at(target)?, &mut evaluations) {
+        let there = at(target)?;
+        match sol.solve(&there, &mut evaluations) {
             Some(next) => {
+                // Shares held where J had no stationary point near: freed again where one is
+                // (over smooth hills they stayed held to σ = 0 otherwise, H 0.09, J 0.18 %
+                // above the search's).
+                let next = match next.free_shares {
+                    true => next,
+                    false => next.with_free_shares(true).solve(&there, &mut evaluations).unwrap_or(next),
+                };
                 (sol, sigma) = (next, target);
                 q = (2.0 * q - 1.0).max(0.5);
             }
