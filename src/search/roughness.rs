@@ -153,8 +153,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         match sol.solve(&there, &mut evaluations) {
             Some(next) => {
                 // Shares held where J had no stationary point near: freed again where one is
-                // (over smooth hills they stayed held to σ = 0 otherwise, H 0.09, J 0.18 %
-                // above the search's).
+                // (davos at 50 ft: J 192.184 held to σ = 0, 192.175 freed). `along` starts
+                // every layout free, so one vehicle never gets here.
                 let next = match next.free_shares {
                     true => next,
                     false => next.with_free_shares(true).solve(&there, &mut evaluations).unwrap_or(next),
