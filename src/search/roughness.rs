@@ -118,8 +118,12 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
             let Some(cut) = Solution::along(&smoothed, &from_genes(&hit.x), multiple::CELLS_PER_SEGMENT) else {
                 continue;
             };
-            let solved =
-                cut.solve(&smoothed, evaluations).or_else(|| cut.with_free_shares(false).solve(&smoothed, evaluations));
+            // One vehicle has no shares: its held system is the same one again.
+            let solved = cut.solve(&smoothed, evaluations).or_else(|| {
+                (smoothed.scenario.vehicles.len() > 1)
+                    .then(|| cut.with_free_shares(false).solve(&smoothed, evaluations))
+                    .flatten()
+            });
             if let Some(s) = solved.filter(|s| feasible(&smoothed, &s.outcome)) {
                 if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
                     best = Some(s);
@@ -129,7 +133,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         Ok((any_feasible, best))
     };
     let mut sigma = coarsest(pb);
-    // Where the coarsest plan is feasible but its nodes do not solve, that σ is still the
+    // Where a coarsest hit is feasible but no solve from it converges, that σ is still the
     // finest a feasible extremal was found at.
     let mut sol = match start_at(sigma, &mut evaluations)? {
         (_, Some(s)) => s,
@@ -153,8 +157,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         match sol.solve(&there, &mut evaluations) {
             Some(next) => {
                 // Shares held where J had no stationary point near: freed again where one is
-                // (davos at 50 ft: J 192.184 held to σ = 0, 192.175 freed). `along` starts
-                // every layout free, so one vehicle never gets here.
+                // (davos at 50 ft: J 192.184 held to σ = 0, 192.175 freed). One vehicle's
+                // layouts are never held (above).
                 let next = match next.free_shares {
                     true => next,
                     false => next.with_free_shares(true).solve(&there, &mut evaluations).unwrap_or(next),
@@ -164,8 +168,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
             }
             None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
             // Stuck: once, the segments cut in two (their growth square-rooted); then a fresh
-            // search at half the σ reached, or where its plan is not feasible at three quarters
-            // of it (over the scenario's own terrain it has failed already).
+            // start at half the σ reached, or where it solves nothing at three quarters of it
+            // (over the scenario's own terrain the search has failed already).
             None => {
                 if !halved {
                     halved = true;
