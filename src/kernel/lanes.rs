@@ -24,6 +24,12 @@ pub const L: usize = 16;
 
 /// Integrates candidates through the lane kernel; results in input order.
 pub fn integrate<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    T::integrate_lanes(dy, y0s, set)
+}
+
+/// The dispatch on the CPU's vector instructions, for one precision.
+#[inline(always)]
+fn by_cpu<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
@@ -60,11 +66,23 @@ unsafe fn integrate_avx2<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set:
 /// code with the shape a run-time value (correct and bit for bit the same, not vectorised).
 /// Each compiled shape is a large function (its vehicle and pair loops unrolled), so the
 /// list is what the build can afford.
+///
+/// [`LaneKernel::integrate_lanes`] is a plain (non-generic, never inlined) function of each
+/// precision, so the kernel is compiled once, in this crate: a caller in another crate (a
+/// test, a bench) that goes through the generic [`integrate`] calls it rather than compiling
+/// every shape again (in release builds rustc does not share generic instances between
+/// crates; two test crates each spent ~160 s compiling their own copy).
 pub trait LaneKernel: Real {
+    fn integrate_lanes(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
     fn by_shape(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
 }
 
 impl LaneKernel for f32 {
+    #[inline(never)]
+    fn integrate_lanes(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
+        by_cpu(dy, y0s, set)
+    }
+
     #[inline(always)]
     fn by_shape(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
         let s = dy.shape();
@@ -84,6 +102,11 @@ impl LaneKernel for f32 {
 }
 
 impl LaneKernel for f64 {
+    #[inline(never)]
+    fn integrate_lanes(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
+        by_cpu(dy, y0s, set)
+    }
+
     #[inline(always)]
     fn by_shape(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
         let s = dy.shape();
