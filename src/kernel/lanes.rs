@@ -33,32 +33,100 @@ fn by_cpu<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> 
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has the features the function is compiled for.
-            return unsafe { integrate_avx512(dy, y0s, set) };
+            return T::by_shape::<Avx512>(dy, y0s, set);
         }
         if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { integrate_avx2(dy, y0s, set) };
+            return T::by_shape::<Avx2>(dy, y0s, set);
         }
         // Without AVX2 (CPUs before 2013): the kernel compiled for any shape.
         run_any(dy, y0s, set)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        T::by_shape(dy, y0s, set)
+        T::by_shape::<Baseline>(dy, y0s, set)
+    }
+}
+
+/// An instruction set the kernel's shapes are compiled for. Each shape of each set is a
+/// function of its own ([`run`] inlined into one carrying the set's `target_feature`), so the
+/// build spreads them over its codegen units instead of inlining every shape into one
+/// function per set.
+pub trait Isa {
+    /// # Safety
+    /// The CPU has the instruction set's features.
+    unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+        dy: &Dynamics<T>,
+        y0s: &[State<T>],
+        set: &Settings,
+    ) -> Vec<Outcome>;
+}
+
+#[cfg(target_arch = "x86_64")]
+pub struct Avx512;
+#[cfg(target_arch = "x86_64")]
+pub struct Avx2;
+#[cfg(not(target_arch = "x86_64"))]
+pub struct Baseline;
+
+#[cfg(target_arch = "x86_64")]
+impl Isa for Avx512 {
+    unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+        dy: &Dynamics<T>,
+        y0s: &[State<T>],
+        set: &Settings,
+    ) -> Vec<Outcome> {
+        #[target_feature(enable = "avx512f,avx2,avx")]
+        #[inline(never)]
+        unsafe fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+            dy: &Dynamics<T>,
+            y0s: &[State<T>],
+            set: &Settings,
+        ) -> Vec<Outcome> {
+            run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+        }
+        // SAFETY: the caller checked the features.
+        unsafe { shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set) }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,avx")]
-unsafe fn integrate_avx512<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
-    T::by_shape(dy, y0s, set)
+impl Isa for Avx2 {
+    unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+        dy: &Dynamics<T>,
+        y0s: &[State<T>],
+        set: &Settings,
+    ) -> Vec<Outcome> {
+        #[target_feature(enable = "avx2,avx")]
+        #[inline(never)]
+        unsafe fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+            dy: &Dynamics<T>,
+            y0s: &[State<T>],
+            set: &Settings,
+        ) -> Vec<Outcome> {
+            run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+        }
+        // SAFETY: the caller checked the features.
+        unsafe { shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set) }
+    }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,avx")]
-unsafe fn integrate_avx2<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
-    T::by_shape(dy, y0s, set)
+#[cfg(not(target_arch = "x86_64"))]
+impl Isa for Baseline {
+    unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+        dy: &Dynamics<T>,
+        y0s: &[State<T>],
+        set: &Settings,
+    ) -> Vec<Outcome> {
+        #[inline(never)]
+        fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+            dy: &Dynamics<T>,
+            y0s: &[State<T>],
+            set: &Settings,
+        ) -> Vec<Outcome> {
+            run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+        }
+        shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+    }
 }
 
 /// The precisions the lane kernel is compiled for, and for which shapes: every vehicle count
@@ -74,7 +142,8 @@ unsafe fn integrate_avx2<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set:
 /// crates; two test crates each spent ~160 s compiling their own copy).
 pub trait LaneKernel: Real {
     fn integrate_lanes(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
-    fn by_shape(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
+    /// The compiled shape for this flight's; the CPU has `I`'s features.
+    fn by_shape<I: Isa>(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
 }
 
 impl LaneKernel for f32 {
@@ -83,19 +152,18 @@ impl LaneKernel for f32 {
         by_cpu(dy, y0s, set)
     }
 
-    #[inline(always)]
-    fn by_shape(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
+    fn by_shape<I: Isa>(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
         let s = dy.shape();
         match s.n {
-            _ if s.paper => by_form(dy, y0s, set),
-            1 => by_model::<f32, 1>(dy, y0s, set),
-            2 => by_model::<f32, 2>(dy, y0s, set),
-            3 => by_model::<f32, 3>(dy, y0s, set),
-            4 => by_model::<f32, 4>(dy, y0s, set),
-            5 => by_model::<f32, 5>(dy, y0s, set),
-            6 => by_model::<f32, 6>(dy, y0s, set),
-            7 => by_model::<f32, 7>(dy, y0s, set),
-            8 => by_model::<f32, 8>(dy, y0s, set),
+            _ if s.paper => by_form::<f32, I>(dy, y0s, set),
+            1 => by_model::<f32, 1, I>(dy, y0s, set),
+            2 => by_model::<f32, 2, I>(dy, y0s, set),
+            3 => by_model::<f32, 3, I>(dy, y0s, set),
+            4 => by_model::<f32, 4, I>(dy, y0s, set),
+            5 => by_model::<f32, 5, I>(dy, y0s, set),
+            6 => by_model::<f32, 6, I>(dy, y0s, set),
+            7 => by_model::<f32, 7, I>(dy, y0s, set),
+            8 => by_model::<f32, 8, I>(dy, y0s, set),
             _ => run_any(dy, y0s, set),
         }
     }
@@ -107,37 +175,38 @@ impl LaneKernel for f64 {
         by_cpu(dy, y0s, set)
     }
 
-    #[inline(always)]
-    fn by_shape(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
+    fn by_shape<I: Isa>(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
         let s = dy.shape();
         match s.n {
-            _ if s.paper => by_form(dy, y0s, set),
-            1 => by_model::<f64, 1>(dy, y0s, set),
-            2 => by_model::<f64, 2>(dy, y0s, set),
-            3 => by_model::<f64, 3>(dy, y0s, set),
-            4 => by_model::<f64, 4>(dy, y0s, set),
+            _ if s.paper => by_form::<f64, I>(dy, y0s, set),
+            1 => by_model::<f64, 1, I>(dy, y0s, set),
+            2 => by_model::<f64, 2, I>(dy, y0s, set),
+            3 => by_model::<f64, 3, I>(dy, y0s, set),
+            4 => by_model::<f64, 4, I>(dy, y0s, set),
             _ => run_any(dy, y0s, set),
         }
     }
 }
 
 /// The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
-#[inline(always)]
-fn by_form<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+fn by_form<T: Real, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+    // SAFETY (both): `by_shape`'s caller checked I's features.
     match dy.shape().terrain {
-        false => run::<T, 2, false, false, true>(dy, y0s, set),
-        true => run::<T, 2, false, true, true>(dy, y0s, set),
+        false => unsafe { I::run::<T, 2, false, false, true>(dy, y0s, set) },
+        true => unsafe { I::run::<T, 2, false, true, true>(dy, y0s, set) },
     }
 }
 
-#[inline(always)]
-fn by_model<T: Real, const N: usize>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+fn by_model<T: Real, const N: usize, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
     let s = dy.shape();
-    match (s.ltp, s.terrain) {
-        (false, false) => run::<T, N, false, false, false>(dy, y0s, set),
-        (false, true) => run::<T, N, false, true, false>(dy, y0s, set),
-        (true, false) => run::<T, N, true, false, false>(dy, y0s, set),
-        (true, true) => run::<T, N, true, true, false>(dy, y0s, set),
+    // SAFETY (all): `by_shape`'s caller checked I's features.
+    unsafe {
+        match (s.ltp, s.terrain) {
+            (false, false) => I::run::<T, N, false, false, false>(dy, y0s, set),
+            (false, true) => I::run::<T, N, false, true, false>(dy, y0s, set),
+            (true, false) => I::run::<T, N, true, false, false>(dy, y0s, set),
+            (true, true) => I::run::<T, N, true, true, false>(dy, y0s, set),
+        }
     }
 }
 
