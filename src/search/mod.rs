@@ -248,22 +248,29 @@ pub fn plan(
     // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show
     // its basin; the FINISHED best of them by score go on, up to ROUNDS (for two vehicles
     // this gave the same J as polishing all eight to the end on both paper cases, seeds
-    // 1–6, the screen and polish taking 0.9 s instead of 1.5 s on case 1). Each polish runs
-    // independently, in parallel; the results are taken in seed order, so the answer does
-    // not depend on the thread count. Progress is reported as each polish finishes.
+    // 1–6, the screen and polish taking 0.9 s instead of 1.5 s on case 1). The scouting,
+    // and the finishing up to its last rounds, run at the GA's step (`ga_coarsen` × dt:
+    // the RK4 error there, ≲ 0.4 s at 8 × dt, moves the optimum far less than the basins
+    // differ); the finished points then polish again at the scenario's dt, a few rounds from
+    // so near its optimum, so the answer is the scenario-dt extremal as before. Each polish
+    // runs independently, in parallel; the results are taken in seed order, so the answer
+    // does not depend on the thread count. Progress is reported as each polish finishes.
     let score = |o: &Outcome| objective(pb, o, opts.select) + if feasible(pb, o) { 0.0 } else { 1e9 };
+    let mut rough = pb.clone();
+    rough.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
+    let two_steps = opts.ga_coarsen > 1;
     // Past two vehicles every seed is polished to the end (the Newton polish on a hitting set
     // of N − 1 dimensions is where those cases find their J; they polish 16/N seeds).
     let finished = if n > 2 { starts.len() } else { FINISHED.min(starts.len()) };
-    let total = starts.len() + finished;
+    let total = starts.len() + finished * if two_steps { 2 } else { 1 };
     progress(Progress::Polish(0, total));
     let done = std::sync::Mutex::new((0usize, &mut progress));
-    let run = |seeds: &[Params], rounds: usize| -> Vec<(Params, Outcome, u64)> {
+    let run = |at: &Problem, seeds: &[Params], rounds: usize| -> Vec<(Params, Outcome, u64)> {
         use rayon::prelude::*;
         seeds
             .par_iter()
             .map(|p| {
-                let r = polish(pb, p, opts.select, rounds, opts.deadline);
+                let r = polish(at, p, opts.select, rounds, opts.deadline);
                 let mut d = done.lock().unwrap_or_else(|e| e.into_inner());
                 d.0 += 1;
                 let k = d.0;
@@ -272,27 +279,53 @@ pub fn plan(
             })
             .collect()
     };
-    let mut polished = run(&starts.iter().map(|g| from_genes(g)).collect::<Vec<_>>(), SCOUT_ROUNDS);
-    let mut order: Vec<usize> = (0..polished.len()).collect();
-    order.sort_by(|&a, &b| score(&polished[a].1).total_cmp(&score(&polished[b].1)));
+    let scouted = run(&rough, &starts.iter().map(|g| from_genes(g)).collect::<Vec<_>>(), SCOUT_ROUNDS);
+    let rough_score = |o: &Outcome| objective(&rough, o, opts.select) + if feasible(&rough, o) { 0.0 } else { 1e9 };
+    let mut order: Vec<usize> = (0..scouted.len()).collect();
+    order.sort_by(|&a, &b| rough_score(&scouted[a].1).total_cmp(&rough_score(&scouted[b].1)));
     let mut go_on: Vec<usize> = Vec::new();
     for &k in &order {
-        let g = genes::genes(&polished[k].0);
-        if go_on.len() < finished && go_on.iter().all(|&j| distance(&genes::genes(&polished[j].0), &g) > 1e-6) {
+        let g = genes::genes(&scouted[k].0);
+        if go_on.len() < finished && go_on.iter().all(|&j| distance(&genes::genes(&scouted[j].0), &g) > 1e-6) {
             go_on.push(k);
         }
     }
-    let more = run(&go_on.iter().map(|&k| polished[k].0).collect::<Vec<_>>(), ROUNDS);
-    for (&k, (p, o, e)) in go_on.iter().zip(more) {
-        polished[k].2 += e;
-        if score(&o) <= score(&polished[k].1) {
-            (polished[k].0, polished[k].1) = (p, o);
+    evaluations += scouted.iter().map(|s| s.2).sum::<u64>();
+    let mut chosen: Vec<(Params, Outcome)>;
+    if two_steps {
+        let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
+        evaluations += near.iter().map(|s| s.2).sum::<u64>();
+        let fine = run(pb, &near.iter().map(|s| s.0).collect::<Vec<_>>(), ROUNDS);
+        evaluations += fine.iter().map(|s| s.2).sum::<u64>();
+        chosen = Vec::new();
+        for (&k, (p, o, _)) in go_on.iter().zip(fine) {
+            // Where the scenario's dt loses the point the GA's step converged to (its shot no
+            // longer hits), the scout is polished at the scenario's dt from where it was.
+            if feasible(pb, &o) {
+                chosen.push((p, o));
+            } else {
+                let again = polish(pb, &scouted[k].0, opts.select, ROUNDS, opts.deadline);
+                evaluations += again.evaluations;
+                chosen.push(if score(&again.outcome) <= score(&o) { (again.params, again.outcome) } else { (p, o) });
+            }
+        }
+    } else {
+        let more = run(pb, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
+        evaluations += more.iter().map(|s| s.2).sum::<u64>();
+        // At the scenario's own dt every scout is an answer too; a finished polish that ends
+        // worse than its scout keeps the scout.
+        chosen = scouted.iter().map(|s| (s.0, s.1.clone())).collect();
+        for (&k, (p, o, _)) in go_on.iter().zip(more) {
+            if score(&o) <= score(&chosen[k].1) {
+                chosen[k] = (p, o);
+            }
         }
     }
     drop(done);
+    // With the two steps only finished points are answers: they carry the scenario's dt (a
+    // scout at the GA's step need not hit at it).
     let mut best: Option<(f64, Params, Outcome)> = None;
-    for (p, o, e) in polished {
-        evaluations += e;
+    for (p, o) in chosen {
         let s = score(&o);
         if best.as_ref().is_none_or(|b| s < b.0) {
             best = Some((s, p, o));
