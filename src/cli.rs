@@ -137,10 +137,12 @@ pub struct PlanArgs {
     /// selected cost there; the best --polish of them are polished.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     pub screen: u64,
-    /// The GA and the screen integrate with N × the scenario's dt (they only rank candidates
-    /// and find basins; the polish runs at the scenario's dt). 1: the scenario's dt throughout.
-    #[arg(long, default_value_t = 8, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
-    pub ga_coarsen: u32,
+    /// The GA, the screen and the polish's first stages integrate with N × the scenario's dt
+    /// (they rank candidates and find basins; the answer is polished at the scenario's dt).
+    /// 1: the scenario's dt throughout. Default: 8, halved until the fastest vehicle's step
+    /// is at most half a terrain cell.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=16))]
+    pub ga_coarsen: Option<u32>,
     /// The GA stops when its best cost has not improved for N generations (0: runs all
     /// --generations).
     #[arg(long, default_value_t = 4, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000))]

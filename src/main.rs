@@ -284,11 +284,12 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let mut ev = Evaluator::open_for(a.backend, Precision::F32, &pb, a.population.unwrap_or(16384) as usize)?;
     let t0 = Instant::now();
     // Without --population, the size from the problem (the mean flight's steps at the GA's dt).
+    let ga_coarsen = a.ga_coarsen.unwrap_or_else(|| noe::search::budget::coarsening(&pb));
     let (population, mean_flight_steps) = match a.population {
         Some(p) => (p as usize, None),
         None => {
             let mut coarse = pb.clone();
-            coarse.settings.dt *= a.ga_coarsen as f64;
+            coarse.settings.dt *= ga_coarsen as f64;
             let (p, mean) = noe::search::budget::population(&coarse, ev.is_hardware_gpu());
             check_memory("the sized population", p as u64, per)?;
             (p, Some(mean))
@@ -305,7 +306,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         generations: a.generations as usize,
         select: a.select,
         polish: a.polish as usize,
-        ga_coarsen: a.ga_coarsen,
+        ga_coarsen,
         islands: a.islands as usize,
         screen: a.screen as usize,
         patience: a.patience as usize,
@@ -364,6 +365,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             candidate_steps: noe::backend::cpu::candidate_steps() - steps_at_start,
             population,
             mean_flight_steps,
+            ga_coarsen,
         },
     )?;
     set.commit()?;

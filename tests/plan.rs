@@ -237,3 +237,25 @@ fn the_early_stop_gives_the_same_ga_with_fewer_steps() {
     }
     assert!(total > 0, "nothing pruned in any case");
 }
+
+/// The GA's default step factor keeps the fastest vehicle's step within half a terrain
+/// cell: 8 over flat ground and 150-ft grids (a step of 19 ft at 120 ft/s), 4 over davos'
+/// 10 m grid (32.8 ft: 9.6 ft a step), and down to 1 where even dt steps over half a cell.
+#[test]
+fn the_gas_step_factor_follows_the_terrain_cell() {
+    use noe::problem::Overrides;
+    use noe::search::budget::coarsening;
+    let o = Overrides::default;
+    assert_eq!(coarsening(&common::load("collision-avoidance", o())), 8);
+    assert_eq!(coarsening(&common::load("mountain-white", o())), 8);
+    let davos = common::load("davos", o());
+    assert_eq!(coarsening(&davos), 4);
+    let step = |pb: &noe::problem::Problem, f: u32| {
+        pb.scenario.vehicles.iter().map(|v| v.speed).fold(0.0, f64::max) * pb.settings.dt * f as f64
+    };
+    let cell = davos.terrain.dx.min(davos.terrain.dy);
+    assert!(step(&davos, 4) <= 0.5 * cell && step(&davos, 8) > 0.5 * cell);
+    // At 4000 ft/s even dt (80 ft a step) is over half mountain-white's 150-ft cell.
+    let fast = common::from_text(&common::variant("mountain-white", &[("speed = 120.0", "speed = 4000.0")]), o());
+    assert_eq!(coarsening(&fast), 1);
+}

@@ -199,6 +199,8 @@ pub struct PlanReport<'a> {
     /// --population).
     pub population: usize,
     pub mean_flight_steps: Option<f64>,
+    /// The GA's step factor (`--ga-coarsen`, or `search::budget::coarsening`).
+    pub ga_coarsen: u32,
 }
 
 /// What [`write_plan`] made, beside the files: the summary for stdout.
@@ -294,6 +296,7 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         "pruned": result.pruned,
         "population": r.population,
         "population_sized_from_mean_flight_steps": r.mean_flight_steps,
+        "ga_coarsen": r.ga_coarsen,
         "value_seeded": r.value_seeded,
         "fast_marching_seconds": r.fmm_seconds,
         "phase_seconds": {

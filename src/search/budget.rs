@@ -30,3 +30,24 @@ pub fn population(coarse: &Problem, hardware_gpu: bool) -> (usize, f64) {
     let pow2 = 1usize << (want.log2().floor() as u32).min(16);
     (pow2.clamp(floor, 65536), mean)
 }
+
+/// The largest step factor [`coarsening`] allows.
+pub const MAX_COARSEN: u32 = 8;
+
+/// The GA's step factor (`--ga-coarsen` unset): [`MAX_COARSEN`], halved while the fastest
+/// vehicle's step at it is longer than half a terrain cell. A coarse step steps over the
+/// terrain's features, and the basins it ranks are then not the scenario's: over a 20-ft DEM
+/// (dem-hills, 120 ft/s, dt 0.02) the GA at 8 × dt (19 ft a step) found J 38.68 on every
+/// seed, at 4 × dt (9.6 ft) 37.28.
+pub fn coarsening(pb: &Problem) -> u32 {
+    if pb.terrain.is_flat {
+        return MAX_COARSEN;
+    }
+    let cell = pb.terrain.dx.min(pb.terrain.dy);
+    let fastest = pb.scenario.vehicles.iter().map(|v| v.speed).fold(0.0, f64::max);
+    let mut f = MAX_COARSEN;
+    while f > 1 && fastest * pb.settings.dt * f as f64 > 0.5 * cell {
+        f /= 2;
+    }
+    f
+}
