@@ -33,17 +33,20 @@ fn by_cpu<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> 
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
-            return T::by_shape::<Avx512>(dy, y0s, set);
+            // SAFETY: the CPU has the features the shapes are compiled for.
+            return unsafe { T::by_shape::<Avx512>(dy, y0s, set) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
-            return T::by_shape::<Avx2>(dy, y0s, set);
+            // SAFETY: as above.
+            return unsafe { T::by_shape::<Avx2>(dy, y0s, set) };
         }
         // Without AVX2 (CPUs before 2013): the kernel compiled for any shape.
         run_any(dy, y0s, set)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        T::by_shape::<Baseline>(dy, y0s, set)
+        // SAFETY: the baseline needs no features.
+        unsafe { T::by_shape::<Baseline>(dy, y0s, set) }
     }
 }
 
@@ -68,47 +71,35 @@ pub struct Avx2;
 #[cfg(not(target_arch = "x86_64"))]
 pub struct Baseline;
 
-#[cfg(target_arch = "x86_64")]
-impl Isa for Avx512 {
-    unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
-        dy: &Dynamics<T>,
-        y0s: &[State<T>],
-        set: &Settings,
-    ) -> Vec<Outcome> {
-        #[target_feature(enable = "avx512f,avx2,avx")]
-        #[inline(never)]
-        unsafe fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
-            dy: &Dynamics<T>,
-            y0s: &[State<T>],
-            set: &Settings,
-        ) -> Vec<Outcome> {
-            run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+/// `impl Isa` for an instruction set: its shapes compiled with these target features.
+macro_rules! isa {
+    ($set:ty, $features:literal) => {
+        impl Isa for $set {
+            unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+                dy: &Dynamics<T>,
+                y0s: &[State<T>],
+                set: &Settings,
+            ) -> Vec<Outcome> {
+                #[target_feature(enable = $features)]
+                #[inline(never)]
+                unsafe fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+                    dy: &Dynamics<T>,
+                    y0s: &[State<T>],
+                    set: &Settings,
+                ) -> Vec<Outcome> {
+                    run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+                }
+                // SAFETY: the caller checked the features.
+                unsafe { shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set) }
+            }
         }
-        // SAFETY: the caller checked the features.
-        unsafe { shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set) }
-    }
+    };
 }
 
 #[cfg(target_arch = "x86_64")]
-impl Isa for Avx2 {
-    unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
-        dy: &Dynamics<T>,
-        y0s: &[State<T>],
-        set: &Settings,
-    ) -> Vec<Outcome> {
-        #[target_feature(enable = "avx2,avx")]
-        #[inline(never)]
-        unsafe fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
-            dy: &Dynamics<T>,
-            y0s: &[State<T>],
-            set: &Settings,
-        ) -> Vec<Outcome> {
-            run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
-        }
-        // SAFETY: the caller checked the features.
-        unsafe { shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set) }
-    }
-}
+isa!(Avx512, "avx512f,avx2,avx");
+#[cfg(target_arch = "x86_64")]
+isa!(Avx2, "avx2,avx");
 
 #[cfg(not(target_arch = "x86_64"))]
 impl Isa for Baseline {
@@ -142,8 +133,11 @@ impl Isa for Baseline {
 /// crates; two test crates each spent ~160 s compiling their own copy).
 pub trait LaneKernel: Real {
     fn integrate_lanes(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
-    /// The compiled shape for this flight's; the CPU has `I`'s features.
-    fn by_shape<I: Isa>(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
+    /// The compiled shape for this flight's.
+    ///
+    /// # Safety
+    /// The CPU has `I`'s features.
+    unsafe fn by_shape<I: Isa>(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
 }
 
 impl LaneKernel for f32 {
@@ -152,7 +146,7 @@ impl LaneKernel for f32 {
         by_cpu(dy, y0s, set)
     }
 
-    fn by_shape<I: Isa>(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
+    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
         let s = dy.shape();
         match s.n {
             _ if s.paper => by_form::<f32, I>(dy, y0s, set),
@@ -175,7 +169,7 @@ impl LaneKernel for f64 {
         by_cpu(dy, y0s, set)
     }
 
-    fn by_shape<I: Isa>(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
+    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
         let s = dy.shape();
         match s.n {
             _ if s.paper => by_form::<f64, I>(dy, y0s, set),
@@ -189,7 +183,10 @@ impl LaneKernel for f64 {
 }
 
 /// The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
-fn by_form<T: Real, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+///
+/// # Safety
+/// As [`LaneKernel::by_shape`].
+unsafe fn by_form<T: Real, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
     // SAFETY (both): `by_shape`'s caller checked I's features.
     match dy.shape().terrain {
         false => unsafe { I::run::<T, 2, false, false, true>(dy, y0s, set) },
@@ -197,7 +194,13 @@ fn by_form<T: Real, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) 
     }
 }
 
-fn by_model<T: Real, const N: usize, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+/// # Safety
+/// As [`LaneKernel::by_shape`].
+unsafe fn by_model<T: Real, const N: usize, I: Isa>(
+    dy: &Dynamics<T>,
+    y0s: &[State<T>],
+    set: &Settings,
+) -> Vec<Outcome> {
     let s = dy.shape();
     // SAFETY (all): `by_shape`'s caller checked I's features.
     unsafe {

@@ -45,12 +45,13 @@ pub struct Options {
     pub select: Select,
     /// Distinct screened candidates polished.
     pub polish: usize,
-    /// The GA and the screen integrate with a step this many times the scenario's dt (1: the
-    /// same). They only rank candidates and find basins: RK4's error grows as the fourth
-    /// power of the step (≤ 1e-4 s at dt in the dt-halving checks, so ≲ 0.4 s at 8 × dt),
-    /// far less than the differences between basins, and the polish then runs at the
-    /// scenario's dt. 8 gives the same answers as 4 on every scenario and seed tried, in
-    /// half the GA time.
+    /// The GA, the screen and the polish's scouting and finishing integrate with a step this
+    /// many times the scenario's dt (1: the same). They rank candidates and find basins:
+    /// RK4's error grows as the fourth power of the step (≤ 1e-4 s at dt in the dt-halving
+    /// checks, so ≲ 0.4 s at 8 × dt), far less than the differences between basins, and
+    /// the answer is then polished at the scenario's dt. 8 gives the same answers as 4 on
+    /// the scenarios whose step stays within half a terrain cell (`budget::coarsening`
+    /// picks the default so), in half the GA time.
     pub ga_coarsen: u32,
     /// Groups the population is split into, each evolving apart (at most one per 32).
     pub islands: usize,
@@ -251,8 +252,10 @@ pub fn plan(
     // 1–6, the screen and polish taking 0.9 s instead of 1.5 s on case 1). The scouting,
     // and the finishing up to its last rounds, run at the GA's step (`ga_coarsen` × dt:
     // the RK4 error there, ≲ 0.4 s at 8 × dt, moves the optimum far less than the basins
-    // differ); the finished points then polish again at the scenario's dt, a few rounds from
-    // so near its optimum, so the answer is the scenario-dt extremal as before. Each polish
+    // differ); the finished points then polish again at the scenario's dt (a few rounds on
+    // the paper cases and most tiles; over the rough LTP tiles up to the evaluation budget,
+    // still ~half the time of polishing at dt throughout), so the answer is the scenario-dt
+    // extremal as before. Each polish
     // runs independently, in parallel; the results are taken in seed order, so the answer
     // does not depend on the thread count. Progress is reported as each polish finishes.
     let score = |o: &Outcome| objective(pb, o, opts.select) + if feasible(pb, o) { 0.0 } else { 1e9 };
