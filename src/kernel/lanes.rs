@@ -103,20 +103,14 @@ isa!(Avx2, "avx2,avx");
 
 #[cfg(not(target_arch = "x86_64"))]
 impl Isa for Baseline {
+    // Each instance (one per shape) is a function of its own already: no features to add.
+    #[inline(never)]
     unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
         dy: &Dynamics<T>,
         y0s: &[State<T>],
         set: &Settings,
     ) -> Vec<Outcome> {
-        #[inline(never)]
-        fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
-            dy: &Dynamics<T>,
-            y0s: &[State<T>],
-            set: &Settings,
-        ) -> Vec<Outcome> {
-            run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
-        }
-        shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+        run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
     }
 }
 

@@ -71,6 +71,13 @@ pub struct Options {
 }
 
 impl Options {
+    /// The problem at the GA's step (`ga_coarsen` × dt).
+    pub fn at_ga_step(&self, pb: &Problem) -> Problem {
+        let mut coarse = pb.clone();
+        coarse.settings.dt = pb.settings.dt * self.ga_coarsen.max(1) as f64;
+        coarse
+    }
+
     fn past_deadline(&self) -> bool {
         self.deadline.is_some_and(|d| std::time::Instant::now() >= d)
     }
@@ -157,8 +164,7 @@ pub fn basins(
     seeds: &[Vec<f64>],
     progress: &mut (impl FnMut(Progress) + Send),
 ) -> Result<Basins> {
-    let mut coarse = pb.clone();
-    coarse.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
+    let coarse = opts.at_ga_step(pb);
     // Seeds of another vehicle count (none are made so, but a caller could) are left out.
     let seeds_in: Vec<Vec<f64>> =
         seeds.iter().filter(|g| g.len() == 2 * pb.scenario.vehicles.len() - 1).cloned().collect();
@@ -259,8 +265,7 @@ pub fn plan(
     // runs independently, in parallel; the results are taken in seed order, so the answer
     // does not depend on the thread count. Progress is reported as each polish finishes.
     let score = |o: &Outcome| objective(pb, o, opts.select) + if feasible(pb, o) { 0.0 } else { 1e9 };
-    let mut rough = pb.clone();
-    rough.settings.dt = pb.settings.dt * opts.ga_coarsen.max(1) as f64;
+    let rough = opts.at_ga_step(pb);
     let two_steps = opts.ga_coarsen > 1;
     // Past two vehicles every seed is polished to the end (the Newton polish on a hitting set
     // of N − 1 dimensions is where those cases find their J; they polish 16/N seeds).

@@ -94,8 +94,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         // The best distinct screened candidates, polished (J along the hitting set) at the
         // screen's step: Newton on the multiple-shooting system finds the stationary point
         // nearest its start, not the minimum the polish descends to.
-        let mut coarse = smoothed.clone();
-        coarse.settings.dt *= small.ga_coarsen.max(1) as f64;
+        let coarse = small.at_ga_step(&smoothed);
         let polished: Vec<_> = {
             use rayon::prelude::*;
             found
