@@ -288,8 +288,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let (population, mean_flight_steps) = match a.population {
         Some(p) => (p as usize, None),
         None => {
-            let mut coarse = pb.clone();
-            coarse.settings.dt *= ga_coarsen as f64;
+            let coarse = noe::search::at_step_factor(&pb, ga_coarsen);
             let (p, mean) = noe::search::budget::population(&coarse, ev.is_hardware_gpu());
             check_memory("the sized population", p as u64, per)?;
             (p, Some(mean))

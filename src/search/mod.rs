@@ -73,14 +73,19 @@ pub struct Options {
 impl Options {
     /// The problem at the GA's step (`ga_coarsen` × dt).
     pub fn at_ga_step(&self, pb: &Problem) -> Problem {
-        let mut coarse = pb.clone();
-        coarse.settings.dt = pb.settings.dt * self.ga_coarsen.max(1) as f64;
-        coarse
+        at_step_factor(pb, self.ga_coarsen)
     }
 
     fn past_deadline(&self) -> bool {
         self.deadline.is_some_and(|d| std::time::Instant::now() >= d)
     }
+}
+
+/// The problem integrated with `factor` × its dt (at least 1 ×).
+pub fn at_step_factor(pb: &Problem, factor: u32) -> Problem {
+    let mut coarse = pb.clone();
+    coarse.settings.dt = pb.settings.dt * factor.max(1) as f64;
+    coarse
 }
 
 /// Where the work stands, for a progress bar.
@@ -261,10 +266,11 @@ pub fn plan(
     // differ); the finished points then polish again at the scenario's dt (a few rounds on
     // the paper cases and most tiles; over the rough LTP tiles up to the evaluation budget,
     // still ~half the time of polishing at dt throughout), so the answer is the scenario-dt
-    // extremal as before. Each polish
-    // runs independently, in parallel; the results are taken in seed order, so the answer
-    // does not depend on the thread count. Progress is reported as each polish finishes.
-    let score = |o: &Outcome| objective(pb, o, opts.select) + if feasible(pb, o) { 0.0 } else { 1e9 };
+    // extremal as before. Each polish runs independently, in parallel; the results are taken
+    // in seed order, so the answer does not depend on the thread count. Progress is reported
+    // as each polish finishes.
+    let score_at = |at: &Problem, o: &Outcome| objective(at, o, opts.select) + if feasible(at, o) { 0.0 } else { 1e9 };
+    let score = |o: &Outcome| score_at(pb, o);
     let rough = opts.at_ga_step(pb);
     let two_steps = opts.ga_coarsen > 1;
     // Past two vehicles every seed is polished to the end (the Newton polish on a hitting set
@@ -288,9 +294,8 @@ pub fn plan(
             .collect()
     };
     let scouted = run(&rough, &starts.iter().map(|g| from_genes(g)).collect::<Vec<_>>(), SCOUT_ROUNDS);
-    let rough_score = |o: &Outcome| objective(&rough, o, opts.select) + if feasible(&rough, o) { 0.0 } else { 1e9 };
     let mut order: Vec<usize> = (0..scouted.len()).collect();
-    order.sort_by(|&a, &b| rough_score(&scouted[a].1).total_cmp(&rough_score(&scouted[b].1)));
+    order.sort_by(|&a, &b| score_at(&rough, &scouted[a].1).total_cmp(&score_at(&rough, &scouted[b].1)));
     let mut go_on: Vec<usize> = Vec::new();
     for &k in &order {
         let g = genes::genes(&scouted[k].0);
@@ -299,13 +304,12 @@ pub fn plan(
         }
     }
     evaluations += scouted.iter().map(|s| s.2).sum::<u64>();
-    let mut chosen: Vec<(Params, Outcome)>;
-    if two_steps {
+    let chosen: Vec<(Params, Outcome)> = if two_steps {
         let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
         evaluations += near.iter().map(|s| s.2).sum::<u64>();
         let fine = run(pb, &near.iter().map(|s| s.0).collect::<Vec<_>>(), ROUNDS);
         evaluations += fine.iter().map(|s| s.2).sum::<u64>();
-        chosen = Vec::new();
+        let mut chosen = Vec::new();
         for (&k, (p, o, _)) in go_on.iter().zip(fine) {
             // Where the scenario's dt loses the point the GA's step converged to (its shot no
             // longer hits), the scout is polished at the scenario's dt from where it was.
@@ -317,18 +321,20 @@ pub fn plan(
                 chosen.push(if score(&again.outcome) <= score(&o) { (again.params, again.outcome) } else { (p, o) });
             }
         }
+        chosen
     } else {
         let more = run(pb, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
         evaluations += more.iter().map(|s| s.2).sum::<u64>();
         // At the scenario's own dt every scout is an answer too; a finished polish that ends
         // worse than its scout keeps the scout.
-        chosen = scouted.iter().map(|s| (s.0, s.1.clone())).collect();
+        let mut chosen: Vec<(Params, Outcome)> = scouted.iter().map(|s| (s.0, s.1.clone())).collect();
         for (&k, (p, o, _)) in go_on.iter().zip(more) {
             if score(&o) <= score(&chosen[k].1) {
                 chosen[k] = (p, o);
             }
         }
-    }
+        chosen
+    };
     drop(done);
     // With the two steps only finished points are answers: they carry the scenario's dt (a
     // scout at the GA's step need not hit at it).
