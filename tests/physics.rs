@@ -500,6 +500,65 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
     }
 }
 
+/// Resumed flights (the segments of multiple shooting, `kernel::Launch::Resume`) through the
+/// lane kernel end as the scalar flight resumed from the same state ends them, bit for bit:
+/// state, flying vehicles and outcome, for segments that time out at their node and for last
+/// segments flown to the end (arrivals, misses, separations), in f64 over hills in both
+/// models and for one to four vehicles (the compiled f64 shapes) and six (the run-time shape).
+#[test]
+fn lane_kernel_resumes_segments_as_the_scalar_flight() {
+    use noe::kernel::flight::{Flight, Launch};
+    let mut cases = vec![common::load("collision-avoidance", Default::default()), hills()];
+    for n in [1, 2, 3, 4, 6] {
+        for model in [Model::Simplified, Model::Ltp] {
+            cases.push(from_text(&common::hills_with(n), Overrides { model: Some(model), ..Default::default() }));
+        }
+    }
+    for pb in &cases {
+        let dy = Dynamics::<f64>::of(pb);
+        let dt = pb.settings.dt;
+        let pop = random_population(&pb.geom, 61, 5);
+        let mut launches = Vec::new();
+        for (k, p) in pop.iter().enumerate() {
+            // The state at a node: the flight from t = 0 stopped there.
+            let t0 = (40 + 17 * (k % 5)) as f64 * dt;
+            let to_node = noe::problem::Settings { t_max: t0, ..pb.settings };
+            let mut f = Flight::start(&dy, &to_node, initial_state::<f64>(&pb.geom, p, pb.form), &mut ());
+            while !f.done {
+                f.step(&dy, &to_node, &mut ());
+            }
+            if f.out.status != Status::Timeout {
+                continue;
+            }
+            let at = f.landed();
+            let mut out = Outcome::new(dy.n);
+            for i in 0..dy.n {
+                out.arrived[i] = !at.active[i];
+            }
+            // A segment to the next node, or the last one to the flight's end.
+            let t_max = if k % 3 == 0 { pb.settings.t_max } else { t0 + (25 + k % 7) as f64 * dt };
+            launches.push(Launch::Resume { y0: at.y, t0, t_max, active: at.active, out });
+        }
+        assert!(launches.len() > 20, "most candidates fly past their node: {}", launches.len());
+        let lanes = noe::kernel::lanes::integrate_launches(&dy, &launches, &pb.settings);
+        let mut statuses = std::collections::BTreeSet::new();
+        for (k, (l, got)) in launches.iter().zip(&lanes).enumerate() {
+            let (mut f, own) = l.flight(&dy, &pb.settings);
+            while !f.done {
+                f.step(&dy, &own, &mut ());
+            }
+            let want = f.landed();
+            let same_y = want.y.iter().zip(&got.y).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(
+                same_y && want.active == got.active && want.out.same_bits(&got.out),
+                "segment {k}: scalar {want:?} vs lanes {got:?}"
+            );
+            statuses.insert(got.out.status.name());
+        }
+        assert!(statuses.len() >= 2, "the segments should mix timeouts and ends: {statuses:?}");
+    }
+}
+
 /// The early stop (`kernel::prune`) at thresholds of the finished flights' median and 90th
 /// percentile of the selected cost:
 /// the lane kernel and the scalar kernel stop the same flights at the same step (bit for bit,

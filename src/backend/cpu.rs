@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
-use crate::kernel::{initial_state, integrate, lanes, Dynamics, Outcome};
+use crate::kernel::{initial_state, integrate, lanes, Dynamics, Landed, Launch, Outcome};
 use crate::problem::{Params, Problem};
 use crate::real::Real;
 
@@ -59,6 +59,23 @@ pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
 pub fn evaluate_f64_batch(pb: &Problem, ps: &[Params]) -> Vec<Outcome> {
     let out = evaluate::<f64>(pb, ps);
     count_steps(&out);
+    out
+}
+
+/// Flights from their start or resumed (the segments of multiple shooting) in f64 through
+/// the lane kernel, in parallel: where each ended, as the scalar kernel's `Flight` would
+/// end it, bit for bit. Their steps count as candidate-steps (resumed outcomes start their
+/// count at 0).
+pub fn integrate_launches_f64(
+    dy: &Dynamics<f64>,
+    flights: &[Launch<f64>],
+    set: &crate::problem::Settings,
+) -> Vec<Landed<f64>> {
+    // Segments are short (tens to hundreds of steps): a block of lanes per task at least.
+    let chunk = (flights.len() / (4 * rayon::current_num_threads().max(1))).max(lanes::L);
+    let out: Vec<Landed<f64>> =
+        flights.par_chunks(chunk).flat_map_iter(|c| lanes::integrate_launches(dy, c, set)).collect();
+    STEPS.fetch_add(out.iter().map(|l| l.out.steps).sum(), Ordering::Relaxed);
     out
 }
 

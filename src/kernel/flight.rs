@@ -155,6 +155,45 @@ impl<T: Real> Flight<T> {
     }
 }
 
+/// A flight for the lane kernel to fly (`kernel::lanes`).
+#[derive(Clone, Copy, Debug)]
+pub enum Launch<T: Real> {
+    /// From t = 0 with every vehicle flying ([`Flight::start`]), up to the settings' t_max.
+    Start(State<T>),
+    /// A segment of multiple shooting (`search::multiple`): resumed at `t0`
+    /// ([`Flight::resume`]) and flown up to its own `t_max`.
+    Resume { y0: State<T>, t0: f64, t_max: f64, active: [bool; MAX_VEHICLES], out: Outcome },
+}
+
+impl<T: Real> Launch<T> {
+    /// The flight and the settings it flies under (the segment's own t_max).
+    pub fn flight(&self, dy: &Dynamics<T>, set: &Settings) -> (Flight<T>, Settings) {
+        match *self {
+            Launch::Start(y0) => (Flight::start(dy, set, y0, &mut ()), *set),
+            Launch::Resume { y0, t0, t_max, active, out } => {
+                let s = Settings { t_max, ..*set };
+                (Flight::resume(dy, &s, y0, t0, active, out), s)
+            }
+        }
+    }
+}
+
+/// Where a flight ended: its outcome, its state there and which vehicles still fly (a
+/// segment's end, for the next one's matching conditions).
+#[derive(Clone, Copy, Debug)]
+pub struct Landed<T: Real> {
+    pub out: Outcome,
+    pub y: State<T>,
+    pub active: [bool; MAX_VEHICLES],
+}
+
+impl<T: Real> Flight<T> {
+    /// The ended flight's outcome, state and flying vehicles.
+    pub fn landed(&self) -> Landed<T> {
+        Landed { out: self.out, y: self.y(), active: self.active() }
+    }
+}
+
 /// The largest `since` for which a plain step of a full dt fits before t_max, i.e. for
 /// which `t_max − (t_base + since·dt) ≥ dt` holds in f64 (the same expression, evaluated
 /// once per event instead of every step; it is monotone in `since`, so the search from the

@@ -10,7 +10,7 @@
 //! constant bounds and the branches on the shape vanish.
 
 use super::dynamics::{Dynamics, Shape};
-use super::flight::Flight;
+use super::flight::{Flight, Landed, Launch};
 use super::outcome::Outcome;
 use super::state::{State, NS};
 use super::step::{accept, step, Lanes, Scratch};
@@ -24,29 +24,36 @@ pub const L: usize = 16;
 
 /// Integrates candidates through the lane kernel; results in input order.
 pub fn integrate<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
-    T::integrate_lanes(dy, y0s, set)
+    let flights: Vec<Launch<T>> = y0s.iter().map(|&y| Launch::Start(y)).collect();
+    T::integrate_lanes(dy, &flights, set).into_iter().map(|l| l.out).collect()
+}
+
+/// Integrates flights (from their start or resumed segments) through the lane kernel, each
+/// up to its own t_max; where each ended, in input order.
+pub fn integrate_launches<T: LaneKernel>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings) -> Vec<Landed<T>> {
+    T::integrate_lanes(dy, flights, set)
 }
 
 /// The dispatch on the CPU's vector instructions, for one precision.
 #[inline(always)]
-fn by_cpu<T: LaneKernel>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+fn by_cpu<T: LaneKernel>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings) -> Vec<Landed<T>> {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has the features the shapes are compiled for.
-            return unsafe { T::by_shape::<Avx512>(dy, y0s, set) };
+            return unsafe { T::by_shape::<Avx512>(dy, flights, set) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: as above.
-            return unsafe { T::by_shape::<Avx2>(dy, y0s, set) };
+            return unsafe { T::by_shape::<Avx2>(dy, flights, set) };
         }
         // Without AVX2 (CPUs before 2013): the kernel compiled for any shape.
-        run_any(dy, y0s, set)
+        run_any(dy, flights, set)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         // SAFETY: the baseline needs no features.
-        unsafe { T::by_shape::<Baseline>(dy, y0s, set) }
+        unsafe { T::by_shape::<Baseline>(dy, flights, set) }
     }
 }
 
@@ -59,9 +66,9 @@ pub trait Isa {
     /// The CPU has the instruction set's features.
     unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
         dy: &Dynamics<T>,
-        y0s: &[State<T>],
+        flights: &[Launch<T>],
         set: &Settings,
-    ) -> Vec<Outcome>;
+    ) -> Vec<Landed<T>>;
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -77,20 +84,20 @@ macro_rules! isa {
         impl Isa for $set {
             unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
                 dy: &Dynamics<T>,
-                y0s: &[State<T>],
+                flights: &[Launch<T>],
                 set: &Settings,
-            ) -> Vec<Outcome> {
+            ) -> Vec<Landed<T>> {
                 #[target_feature(enable = $features)]
                 #[inline(never)]
                 unsafe fn shape<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
                     dy: &Dynamics<T>,
-                    y0s: &[State<T>],
+                    flights: &[Launch<T>],
                     set: &Settings,
-                ) -> Vec<Outcome> {
-                    run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+                ) -> Vec<Landed<T>> {
+                    run::<T, N, LTP, TERRAIN, PAPER>(dy, flights, set)
                 }
                 // SAFETY: the caller checked the features.
-                unsafe { shape::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set) }
+                unsafe { shape::<T, N, LTP, TERRAIN, PAPER>(dy, flights, set) }
             }
         }
     };
@@ -107,10 +114,10 @@ impl Isa for Baseline {
     #[inline(never)]
     unsafe fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
         dy: &Dynamics<T>,
-        y0s: &[State<T>],
+        flights: &[Launch<T>],
         set: &Settings,
-    ) -> Vec<Outcome> {
-        run::<T, N, LTP, TERRAIN, PAPER>(dy, y0s, set)
+    ) -> Vec<Landed<T>> {
+        run::<T, N, LTP, TERRAIN, PAPER>(dy, flights, set)
     }
 }
 
@@ -126,52 +133,52 @@ impl Isa for Baseline {
 /// every shape again (in release builds rustc does not share generic instances between
 /// crates; two test crates each spent ~160 s compiling their own copy).
 pub trait LaneKernel: Real {
-    fn integrate_lanes(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
+    fn integrate_lanes(dy: &Dynamics<Self>, flights: &[Launch<Self>], set: &Settings) -> Vec<Landed<Self>>;
     /// The compiled shape for this flight's.
     ///
     /// # Safety
     /// The CPU has `I`'s features.
-    unsafe fn by_shape<I: Isa>(dy: &Dynamics<Self>, y0s: &[State<Self>], set: &Settings) -> Vec<Outcome>;
+    unsafe fn by_shape<I: Isa>(dy: &Dynamics<Self>, flights: &[Launch<Self>], set: &Settings) -> Vec<Landed<Self>>;
 }
 
 impl LaneKernel for f32 {
     #[inline(never)]
-    fn integrate_lanes(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
-        by_cpu(dy, y0s, set)
+    fn integrate_lanes(dy: &Dynamics<f32>, flights: &[Launch<f32>], set: &Settings) -> Vec<Landed<f32>> {
+        by_cpu(dy, flights, set)
     }
 
-    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f32>, y0s: &[State<f32>], set: &Settings) -> Vec<Outcome> {
+    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f32>, flights: &[Launch<f32>], set: &Settings) -> Vec<Landed<f32>> {
         let s = dy.shape();
         match s.n {
-            _ if s.paper => by_form::<f32, I>(dy, y0s, set),
-            1 => by_model::<f32, 1, I>(dy, y0s, set),
-            2 => by_model::<f32, 2, I>(dy, y0s, set),
-            3 => by_model::<f32, 3, I>(dy, y0s, set),
-            4 => by_model::<f32, 4, I>(dy, y0s, set),
-            5 => by_model::<f32, 5, I>(dy, y0s, set),
-            6 => by_model::<f32, 6, I>(dy, y0s, set),
-            7 => by_model::<f32, 7, I>(dy, y0s, set),
-            8 => by_model::<f32, 8, I>(dy, y0s, set),
-            _ => run_any(dy, y0s, set),
+            _ if s.paper => by_form::<f32, I>(dy, flights, set),
+            1 => by_model::<f32, 1, I>(dy, flights, set),
+            2 => by_model::<f32, 2, I>(dy, flights, set),
+            3 => by_model::<f32, 3, I>(dy, flights, set),
+            4 => by_model::<f32, 4, I>(dy, flights, set),
+            5 => by_model::<f32, 5, I>(dy, flights, set),
+            6 => by_model::<f32, 6, I>(dy, flights, set),
+            7 => by_model::<f32, 7, I>(dy, flights, set),
+            8 => by_model::<f32, 8, I>(dy, flights, set),
+            _ => run_any(dy, flights, set),
         }
     }
 }
 
 impl LaneKernel for f64 {
     #[inline(never)]
-    fn integrate_lanes(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
-        by_cpu(dy, y0s, set)
+    fn integrate_lanes(dy: &Dynamics<f64>, flights: &[Launch<f64>], set: &Settings) -> Vec<Landed<f64>> {
+        by_cpu(dy, flights, set)
     }
 
-    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f64>, y0s: &[State<f64>], set: &Settings) -> Vec<Outcome> {
+    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f64>, flights: &[Launch<f64>], set: &Settings) -> Vec<Landed<f64>> {
         let s = dy.shape();
         match s.n {
-            _ if s.paper => by_form::<f64, I>(dy, y0s, set),
-            1 => by_model::<f64, 1, I>(dy, y0s, set),
-            2 => by_model::<f64, 2, I>(dy, y0s, set),
-            3 => by_model::<f64, 3, I>(dy, y0s, set),
-            4 => by_model::<f64, 4, I>(dy, y0s, set),
-            _ => run_any(dy, y0s, set),
+            _ if s.paper => by_form::<f64, I>(dy, flights, set),
+            1 => by_model::<f64, 1, I>(dy, flights, set),
+            2 => by_model::<f64, 2, I>(dy, flights, set),
+            3 => by_model::<f64, 3, I>(dy, flights, set),
+            4 => by_model::<f64, 4, I>(dy, flights, set),
+            _ => run_any(dy, flights, set),
         }
     }
 }
@@ -180,11 +187,11 @@ impl LaneKernel for f64 {
 ///
 /// # Safety
 /// As [`LaneKernel::by_shape`].
-unsafe fn by_form<T: Real, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
+unsafe fn by_form<T: Real, I: Isa>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings) -> Vec<Landed<T>> {
     // SAFETY (both): `by_shape`'s caller checked I's features.
     match dy.shape().terrain {
-        false => unsafe { I::run::<T, 2, false, false, true>(dy, y0s, set) },
-        true => unsafe { I::run::<T, 2, false, true, true>(dy, y0s, set) },
+        false => unsafe { I::run::<T, 2, false, false, true>(dy, flights, set) },
+        true => unsafe { I::run::<T, 2, false, true, true>(dy, flights, set) },
     }
 }
 
@@ -192,17 +199,17 @@ unsafe fn by_form<T: Real, I: Isa>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Set
 /// As [`LaneKernel::by_shape`].
 unsafe fn by_model<T: Real, const N: usize, I: Isa>(
     dy: &Dynamics<T>,
-    y0s: &[State<T>],
+    flights: &[Launch<T>],
     set: &Settings,
-) -> Vec<Outcome> {
+) -> Vec<Landed<T>> {
     let s = dy.shape();
     // SAFETY (all): `by_shape`'s caller checked I's features.
     unsafe {
         match (s.ltp, s.terrain) {
-            (false, false) => I::run::<T, N, false, false, false>(dy, y0s, set),
-            (false, true) => I::run::<T, N, false, true, false>(dy, y0s, set),
-            (true, false) => I::run::<T, N, true, false, false>(dy, y0s, set),
-            (true, true) => I::run::<T, N, true, true, false>(dy, y0s, set),
+            (false, false) => I::run::<T, N, false, false, false>(dy, flights, set),
+            (false, true) => I::run::<T, N, false, true, false>(dy, flights, set),
+            (true, false) => I::run::<T, N, true, false, false>(dy, flights, set),
+            (true, true) => I::run::<T, N, true, true, false>(dy, flights, set),
         }
     }
 }
@@ -211,18 +218,18 @@ unsafe fn by_model<T: Real, const N: usize, I: Isa>(
 #[inline(always)]
 fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
     dy: &Dynamics<T>,
-    y0s: &[State<T>],
+    flights: &[Launch<T>],
     set: &Settings,
-) -> Vec<Outcome> {
+) -> Vec<Landed<T>> {
     let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER };
     debug_assert_eq!(shape, dy.shape());
-    run_shape(dy, y0s, set, shape)
+    run_shape(dy, flights, set, shape)
 }
 
 /// The kernel with the shape a run-time value.
 #[inline(never)]
-fn run_any<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings) -> Vec<Outcome> {
-    run_shape(dy, y0s, set, dy.shape())
+fn run_any<T: Real>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings) -> Vec<Landed<T>> {
+    run_shape(dy, flights, set, dy.shape())
 }
 
 /// Copies lane 0 of a flight into lane l of the block.
@@ -262,13 +269,14 @@ fn store<T: Real>(ln: &Lanes<T, L>, l: usize, f: &mut Lanes<T, 1>) {
 /// The driver: blocks of lanes take plain steps together, a lane with an event hands its
 /// candidate to the flight's event step, a finished lane takes the next candidate.
 #[inline(always)]
-fn run_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings, shape: Shape) -> Vec<Outcome> {
-    let mut out: Vec<Option<Outcome>> = vec![None; y0s.len()];
+fn run_shape<T: Real>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings, shape: Shape) -> Vec<Landed<T>> {
+    let mut out: Vec<Option<Landed<T>>> = vec![None; flights.len()];
     let mut next = 0usize;
     let mut ln = Box::new(Lanes::<T, L>::empty());
     let mut s = Box::new(Scratch::<T, L>::new());
-    // The candidate in each lane and its flight (the event step's state).
-    let mut lanes: Vec<Option<(usize, Box<Flight<T>>)>> = (0..L).map(|_| None).collect();
+    // The candidate in each lane, its flight (the event step's state) and the settings it
+    // flies under (a segment's own t_max; the plain step takes only the common dt).
+    let mut lanes: Vec<Option<(usize, Box<Flight<T>>, Settings)>> = (0..L).map(|_| None).collect();
     // Whether a lane may take plain steps, and up to which `since`.
     let mut live = [false; L];
     let mut until = [0u64; L];
@@ -283,31 +291,33 @@ fn run_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings, shape:
     };
     // Puts the next candidate that does not finish at once into lane l; an emptied lane is
     // parked once (with no vehicle active its state stays ordinary numbers).
-    let mut fill =
-        |l: usize, ln: &mut Lanes<T, L>, out: &mut Vec<Option<Outcome>>| -> Option<(usize, Box<Flight<T>>)> {
-            while next < y0s.len() {
-                let index = next;
-                next += 1;
-                let f = Box::new(Flight::start(dy, set, y0s[index], &mut ()));
-                if f.done {
-                    out[index] = Some(f.out);
-                    continue;
-                }
-                load(ln, l, &f.ln);
-                return Some((index, f));
+    let mut fill = |l: usize,
+                    ln: &mut Lanes<T, L>,
+                    out: &mut Vec<Option<Landed<T>>>|
+     -> Option<(usize, Box<Flight<T>>, Settings)> {
+        while next < flights.len() {
+            let index = next;
+            next += 1;
+            let (f, own) = flights[index].flight(dy, set);
+            if f.done {
+                out[index] = Some(f.landed());
+                continue;
             }
-            for i in 0..MAX_VEHICLES {
-                ln.act[i][l] = false;
-            }
-            for j in 0..NS {
-                ln.y[j][l] = benign[j];
-                ln.k[j][l] = T::zero();
-            }
-            None
-        };
+            load(ln, l, &f.ln);
+            return Some((index, Box::new(f), own));
+        }
+        for i in 0..MAX_VEHICLES {
+            ln.act[i][l] = false;
+        }
+        for j in 0..NS {
+            ln.y[j][l] = benign[j];
+            ln.k[j][l] = T::zero();
+        }
+        None
+    };
     for l in 0..L {
         lanes[l] = fill(l, &mut ln, &mut out);
-        if let Some((_, f)) = &lanes[l] {
+        if let Some((_, f, _)) = &lanes[l] {
             (live[l], until[l]) = (f.until.is_some(), f.until.unwrap_or(0));
         }
     }
@@ -330,7 +340,7 @@ fn run_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings, shape:
         // Lanes with something else to do: their flight takes the state before this step.
         for l in 0..L {
             if !plain[l] {
-                if let Some((_, f)) = &mut lanes[l] {
+                if let Some((_, f, _)) = &mut lanes[l] {
                     store(&ln, l, &mut f.ln);
                 }
             }
@@ -342,19 +352,19 @@ fn run_shape<T: Real>(dy: &Dynamics<T>, y0s: &[State<T>], set: &Settings, shape:
             if plain[l] {
                 continue;
             }
-            let Some((index, mut f)) = lanes[l].take() else { continue };
-            f.step(dy, set, &mut ());
+            let Some((index, mut f, own)) = lanes[l].take() else { continue };
+            f.step(dy, &own, &mut ());
             if f.done {
-                out[index] = Some(f.out);
+                out[index] = Some(f.landed());
                 lanes[l] = fill(l, &mut ln, &mut out);
                 live[l] = false;
-                if let Some((_, g)) = &lanes[l] {
+                if let Some((_, g, _)) = &lanes[l] {
                     (live[l], until[l]) = (g.until.is_some(), g.until.unwrap_or(0));
                 }
             } else {
                 load(&mut ln, l, &f.ln);
                 (live[l], until[l]) = (f.until.is_some(), f.until.unwrap_or(0));
-                lanes[l] = Some((index, f));
+                lanes[l] = Some((index, f, own));
             }
         }
     }

@@ -39,7 +39,7 @@ pub mod step;
 pub mod trace;
 
 pub use dynamics::{Dynamics, Eval, Fault, Shape};
-pub use flight::Flight;
+pub use flight::{Flight, Landed, Launch};
 pub use integrate::integrate;
 pub use outcome::{Outcome, Status};
 pub use state::{initial_state, State, C1, C2, NS};

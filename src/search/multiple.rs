@@ -22,8 +22,10 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::shoot::NOT_A_CLOSEST_APPROACH;
-use crate::backend::cpu::{candidate_steps_add, evaluate_f64};
-use crate::kernel::{initial_state, Dynamics, Flight, Outcome, Recorder, State, Status, Trace, TracePoint, C1, C2};
+use crate::backend::cpu::{candidate_steps_add, evaluate_f64, integrate_launches_f64};
+use crate::kernel::{
+    initial_state, Dynamics, Flight, Landed, Launch, Outcome, Recorder, State, Status, Trace, TracePoint, C1, C2,
+};
 use crate::problem::{Params, Problem, Settings};
 use crate::scenario::MAX_VEHICLES;
 
@@ -129,11 +131,7 @@ fn max_speed(pb: &Problem) -> f64 {
 }
 
 /// A segment's end.
-struct End {
-    y: State<f64>,
-    active: [bool; MAX_VEHICLES],
-    out: Outcome,
-}
+type End = Landed<f64>;
 
 /// Integrates from state y at t0 (vehicles `active` flying, outcome so far `out`) up to t1
 /// (or, for the last segment, `None`, to the end of the flight).
@@ -155,7 +153,7 @@ fn run<R: Recorder<f64>>(
         f.step(dy, &s, rec);
     }
     candidate_steps_add(f.out.steps - steps0);
-    End { y: f.y(), active: f.active(), out: f.out }
+    f.landed()
 }
 
 /// An outcome with the vehicles not `active` marked as arrived (so a resumed flight numbers
@@ -297,10 +295,18 @@ impl<'a> System<'a> {
         y
     }
 
-    fn segment(&self, s: usize, y: State<f64>) -> End {
+    /// Segment s flown from state y, for the lane kernel: from its node's time and flying
+    /// vehicles, nothing flown before, up to the next node (the last: to the flight's end).
+    fn launch(&self, s: usize, y: State<f64>) -> Launch<f64> {
         let (t0, active) = self.begins(s);
-        let t1 = self.times.get(s).copied();
-        run(&self.dy, &self.pb.settings, y, t0, t1, active, fresh(self.n, &active), &mut ())
+        let t_max = self.times.get(s).copied().unwrap_or(self.pb.settings.t_max);
+        Launch::Resume { y0: y, t0, t_max, active, out: fresh(self.n, &active) }
+    }
+
+    /// Segments flown together through the f64 lane kernel (its ends are the scalar
+    /// flight's, bit for bit, several segments at once).
+    fn fly(&self, launches: &[Launch<f64>]) -> Vec<End> {
+        integrate_launches_f64(&self.dy, launches, &self.pb.settings)
     }
 
     /// The transversality rows of segment s's arrivals: one per arrival after which some
@@ -384,10 +390,9 @@ impl<'a> System<'a> {
         if !self.shares_ok(u) {
             return None;
         }
-        let parts: Vec<Option<Vec<f64>>> = (0..self.segments())
-            .into_par_iter()
-            .map(|s| self.rows(s, &self.segment(s, self.start(u, s, base))))
-            .collect();
+        let launches: Vec<Launch<f64>> = (0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))).collect();
+        let parts: Vec<Option<Vec<f64>>> =
+            self.fly(&launches).iter().enumerate().map(|(s, end)| self.rows(s, end)).collect();
         let mut r = Vec::new();
         for (s, p) in parts.into_iter().enumerate() {
             let mut p = p?;
@@ -411,27 +416,42 @@ impl<'a> System<'a> {
             return None;
         }
         let first_node = self.offset.first().copied().unwrap_or(self.unknowns);
-        let cols: Vec<Option<(usize, Vec<f64>)>> = (0..self.unknowns)
-            .into_par_iter()
+        // Each column's segment and step, then every flight at once: the two sides of each
+        // column, then each segment from u (a one-sided difference's other point).
+        let steps: Vec<(usize, f64)> = (0..self.unknowns)
             .map(|c| {
-                let (s, h) = if c < first_node {
+                if c < first_node {
                     (0, 1e-6)
                 } else {
                     let k = self.offset.iter().rposition(|&o| o <= c).expect("a node");
                     let j = self.slots[k][c - self.offset[k]];
                     (k + 1, if j % 4 < 2 { 1e-3 } else { 1e-6 * self.seg_len() / self.weight[j] })
-                };
-                let (mut a, mut b) = (u.to_vec(), u.to_vec());
-                a[c] += h;
-                b[c] -= h;
-                let ra = self.rows(s, &self.segment(s, self.start(&a, s, base)));
-                let rb = self.rows(s, &self.segment(s, self.start(&b, s, base)));
+                }
+            })
+            .collect();
+        let mut launches = Vec::with_capacity(2 * self.unknowns + self.segments());
+        for (c, &(s, h)) in steps.iter().enumerate() {
+            for side in [h, -h] {
+                let mut a = u.to_vec();
+                a[c] += side;
+                launches.push(self.launch(s, self.start(&a, s, base)));
+            }
+        }
+        launches.extend((0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))));
+        let ends = self.fly(&launches);
+        let at_u = &ends[2 * self.unknowns..];
+        let cols: Vec<Option<(usize, Vec<f64>)>> = steps
+            .par_iter()
+            .enumerate()
+            .map(|(c, &(s, h))| {
+                let ra = self.rows(s, &ends[2 * c]);
+                let rb = self.rows(s, &ends[2 * c + 1]);
                 // Where one side changes the layout (an arrival across a node), the other
                 // side's one-sided difference.
                 let (ra, rb, width) = match (ra, rb) {
                     (Some(ra), Some(rb)) => (ra, rb, 2.0 * h),
-                    (Some(ra), None) => (ra, self.rows(s, &self.segment(s, self.start(u, s, base)))?, h),
-                    (None, Some(rb)) => (self.rows(s, &self.segment(s, self.start(u, s, base)))?, rb, h),
+                    (Some(ra), None) => (ra, self.rows(s, &at_u[s])?, h),
+                    (None, Some(rb)) => (self.rows(s, &at_u[s])?, rb, h),
                     (None, None) => return None,
                 };
                 (ra.len() == rb.len()).then_some(())?;
