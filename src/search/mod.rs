@@ -28,7 +28,7 @@ use crate::problem::{Params, Problem};
 use genes::{distance, from_genes};
 pub use objective::{feasible, objective, Select};
 use polish::{polish, ROUNDS};
-use shoot::screen;
+use shoot::screen_all;
 
 /// Rounds of the polish every seed takes before the best go on (see `plan`).
 pub const SCOUT_ROUNDS: usize = 3;
@@ -220,8 +220,7 @@ pub fn basins(
         stopped.push("screen skipped by --time-limit".into());
         Vec::new()
     } else {
-        use rayon::prelude::*;
-        picked.par_iter().map(|g| screen(&coarse, g, opts.select)).collect()
+        screen_all(&coarse, &picked, opts.select)
     };
     let mut on_manifold: Vec<(f64, Vec<f64>)> = Vec::new();
     for (r, e) in screened {

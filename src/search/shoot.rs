@@ -31,6 +31,15 @@ pub fn screen(pb: &Problem, x: &[f64], select: Select) -> (Option<(f64, Vec<f64>
     (hit.map(|h| (charged_cost(pb, &h.outcome, select), h.x)), evals)
 }
 
+/// [`screen`] of many candidates at once ([`shoot_all`]): the same results, bit for bit,
+/// in the order given.
+pub fn screen_all(pb: &Problem, xs: &[Vec<f64>], select: Select) -> Vec<(Option<(f64, Vec<f64>)>, u64)> {
+    shoot_all(pb, xs, Active::default(), 20)
+        .into_iter()
+        .map(|(hit, evals)| (hit.map(|h| (charged_cost(pb, &h.outcome, select), h.x)), evals))
+        .collect()
+}
+
 /// The inequalities held as equations: the separation, and the arrival orders by their
 /// index in the scenario's list (a bit each).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -135,6 +144,154 @@ pub fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &
         }
     }
     (norm(&r) < SHOOT_TOL).then_some(Hit { x, outcome: o })
+}
+
+/// A shot of [`shoot_all`] under way.
+struct Shot {
+    x: Vec<f64>,
+    r: Vec<f64>,
+    o: Outcome,
+    evals: u64,
+    /// Gauss–Newton iterations begun.
+    iterations: usize,
+    /// The step's direction while its line search runs.
+    dx: Option<DVector<f64>>,
+    /// Ended: `Some(hit or not)`.
+    ended: Option<bool>,
+}
+
+/// [`shoot_to`] from many starts in lockstep: each iteration's Jacobian points of every shot
+/// still going, then each round of their line searches (one trial step each), are one batch
+/// through the f64 lane kernel, in parallel and in full blocks (one shot's six points fill
+/// a third of a block). Each shot takes exactly the steps [`shoot_to`] takes alone, with the
+/// same arithmetic in the same order and outcomes the scalar kernel's bit for bit, so the
+/// hits and the evaluation counts are the same; with its evaluations, per start.
+pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -> Vec<(Option<Hit>, u64)> {
+    let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+    // Flies the points of `wanted` (shot index, genes) together: their outcomes in order.
+    let fly = |wanted: &[(usize, Vec<f64>)]| -> Vec<Outcome> {
+        let params: Vec<Params> = wanted.iter().map(|(_, x)| from_genes(x)).collect();
+        evaluate_f64_batch(pb, &params)
+    };
+    // The starts (`eval` of shoot_to: outside the box no evaluation, no shot).
+    let inside: Vec<(usize, Vec<f64>)> =
+        x0s.iter().enumerate().filter(|(_, x)| in_box(x)).map(|(k, x)| (k, x.clone())).collect();
+    let mut shots: Vec<Option<Shot>> = (0..x0s.len()).map(|_| None).collect();
+    let mut evals0 = vec![0u64; x0s.len()];
+    for ((k, x), o) in inside.iter().zip(fly(&inside)) {
+        evals0[*k] = 1;
+        if let Some(r) = residuals(pb, &o, active) {
+            shots[*k] = Some(Shot { x: x.clone(), r, o, evals: 1, iterations: 0, dx: None, ended: None });
+        }
+    }
+    loop {
+        // Iterations: shots at their tolerance or out of iterations end; the others take
+        // their Jacobians together.
+        let mut going: Vec<usize> = Vec::new();
+        for (k, s) in shots.iter_mut().enumerate() {
+            let Some(s) = s.as_mut().filter(|s| s.ended.is_none()) else { continue };
+            if s.iterations == iters || norm(&s.r) < SHOOT_TOL {
+                s.ended = Some(norm(&s.r) < SHOOT_TOL);
+            } else {
+                s.iterations += 1;
+                going.push(k);
+            }
+        }
+        if going.is_empty() {
+            break;
+        }
+        let h = 1e-6;
+        let mut points: Vec<(usize, Vec<f64>)> = Vec::new();
+        let mut jac_of: Vec<usize> = Vec::new();
+        for &k in &going {
+            let s = shots[k].as_mut().expect("a shot going");
+            let mut mine = Vec::with_capacity(2 * s.x.len());
+            for d in 0..s.x.len() {
+                let (mut a, mut b) = (s.x.clone(), s.x.clone());
+                a[d] += h;
+                b[d] -= h;
+                mine.push((k, a));
+                mine.push((k, b));
+            }
+            if !mine.iter().all(|(_, p)| in_box(p)) {
+                s.ended = Some(false);
+                continue;
+            }
+            s.evals += mine.len() as u64;
+            jac_of.push(k);
+            points.extend(mine);
+        }
+        let outs = fly(&points);
+        let mut at = 0;
+        for &k in &jac_of {
+            let s = shots[k].as_mut().expect("a shot going");
+            let m = 2 * s.x.len();
+            let pairs = &outs[at..at + m];
+            at += m;
+            let mut cols = Vec::with_capacity(s.x.len());
+            for pair in pairs.chunks_exact(2) {
+                match (residuals(pb, &pair[0], active), residuals(pb, &pair[1], active)) {
+                    (Some(ra), Some(rb)) => cols.push(DVector::from_iterator(
+                        ra.len(),
+                        ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h)),
+                    )),
+                    _ => break,
+                }
+            }
+            if cols.len() < s.x.len() {
+                s.ended = Some(false);
+                continue;
+            }
+            let jac = DMatrix::from_columns(&cols);
+            let Some(inv) = (&jac * jac.transpose()).try_inverse() else {
+                s.ended = Some(false);
+                continue;
+            };
+            s.dx = Some(-(jac.transpose() * (inv * DVector::from_vec(s.r.clone()))));
+        }
+        // The line searches, a round per halving of the step.
+        let mut step = 1.0;
+        for _ in 0..12 {
+            let mut trial: Vec<(usize, Vec<f64>)> = Vec::new();
+            for &k in &jac_of {
+                let s = shots[k].as_ref().expect("a shot going");
+                if let Some(dx) = s.dx.as_ref().filter(|_| s.ended.is_none()) {
+                    let cand: Vec<f64> = (0..s.x.len()).map(|d| s.x[d] + step * dx[d]).collect();
+                    if in_box(&cand) {
+                        trial.push((k, cand));
+                    }
+                }
+            }
+            for ((k, cand), oc) in trial.iter().zip(fly(&trial)) {
+                let s = shots[*k].as_mut().expect("a shot going");
+                s.evals += 1;
+                if let Some(rc) = residuals(pb, &oc, active) {
+                    if norm(&rc) < norm(&s.r) {
+                        (s.x, s.r, s.o, s.dx) = (cand.clone(), rc, oc, None);
+                    }
+                }
+            }
+            step *= 0.5;
+        }
+        // A line search that found no better point ends its shot (a miss).
+        for &k in &jac_of {
+            let s = shots[k].as_mut().expect("a shot going");
+            if s.ended.is_none() && s.dx.take().is_some() {
+                s.ended = Some(norm(&s.r) < SHOOT_TOL);
+            }
+        }
+    }
+    shots
+        .into_iter()
+        .zip(evals0)
+        .map(|(s, e0)| match s {
+            Some(s) => {
+                let hit = s.ended == Some(true);
+                (hit.then_some(Hit { x: s.x, outcome: s.o }), s.evals)
+            }
+            None => (None, e0),
+        })
+        .collect()
 }
 
 /// Jacobian (rows: residuals) by central differences; 1e-6 balances truncation (h²) against
