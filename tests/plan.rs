@@ -259,3 +259,41 @@ fn the_gas_step_factor_follows_the_terrain_cell() {
     let fast = common::from_text(&common::variant("mountain-white", &[("speed = 120.0", "speed = 4000.0")]), o());
     assert_eq!(coarsening(&fast), 1);
 }
+
+/// The screen's lockstep shots (`shoot::shoot_all`: every shot's Jacobian points, then each
+/// line-search round, one lane-kernel batch) land where each shot alone (`shoot_to`) lands,
+/// bit for bit, with the same evaluation counts: over hills (LTP, two and three vehicles)
+/// from the value functions' route seeds and random genes, hits and misses both.
+#[test]
+fn the_lockstep_screen_shoots_as_each_shot_alone() {
+    use noe::problem::{population::random_population, value, Overrides};
+    use noe::search::genes::{genes, route_seeds};
+    use noe::search::shoot::{shoot_all, shoot_to, Active};
+    for fine in [
+        common::from_text(common::HILLS_LTP, Overrides::default()),
+        common::from_text(&common::hills_with(3), Overrides::default()),
+    ] {
+        // At the GA's step, as the screen shoots.
+        let pb = noe::search::at_step_factor(&fine, 8);
+        let mut xs = route_seeds(&pb, &value::fields(&pb));
+        xs.truncate(20);
+        xs.extend(random_population(&pb.geom, 12, 3).iter().map(genes));
+        let together = shoot_all(&pb, &xs, Active::default(), 20);
+        let (mut hits, mut misses) = (0, 0);
+        for (k, (x, (hit, evals))) in xs.iter().zip(&together).enumerate() {
+            let mut alone_evals = 0;
+            let alone = shoot_to(&pb, x, Active::default(), 20, &mut alone_evals);
+            assert_eq!(*evals, alone_evals, "start {k}: evaluations");
+            match (hit, &alone) {
+                (Some(a), Some(b)) => {
+                    assert!(a.x.iter().zip(&b.x).all(|(p, q)| p.to_bits() == q.to_bits()), "start {k}");
+                    assert!(a.outcome.same_bits(&b.outcome), "start {k}: {:?} vs {:?}", a.outcome, b.outcome);
+                    hits += 1;
+                }
+                (None, None) => misses += 1,
+                _ => panic!("start {k}: lockstep hit {} alone hit {}", hit.is_some(), alone.is_some()),
+            }
+        }
+        assert!(hits > 0 && misses > 0, "the sample should mix hits ({hits}) and misses ({misses})");
+    }
+}

@@ -34,6 +34,8 @@ use shoot::screen_all;
 pub const SCOUT_ROUNDS: usize = 3;
 /// Seeds of one or two vehicles polished to the end.
 pub const FINISHED: usize = 2;
+/// The GA's picks screened beyond the seeds: at least the screen over this.
+pub const GA_SHARE_OF_SCREEN: usize = 1;
 /// Basins of a one-vehicle scan screened.
 pub const SCAN_SCREENED: usize = 32;
 
@@ -199,8 +201,12 @@ pub fn basins(
     // near the hitting set the GA's ranking still mixes misses with cost.
     let mut picked: Vec<Vec<f64>> = seeds_in;
     let mut cursor = vec![0usize; ranked.len()];
-    // One vehicle: every basin of the scan (up to SCAN_SCREENED; its shots are cheap).
-    let want = if n == 1 { SCAN_SCREENED } else { opts.screen.max(opts.polish).max(1) };
+    // One vehicle: every basin of the scan (up to SCAN_SCREENED; its shots are cheap). Past
+    // one, `screen` of the GA's picks beyond the seeds: over terrain the route seeds alone
+    // outnumber the screen (245 for two vehicles, 133 for three): were the seeds counted in
+    // it, no GA pick would be screened there, the GA's work unused where the seeds miss the
+    // best basin (README, "Seeding").
+    let want = if n == 1 { SCAN_SCREENED } else { opts.screen.max(opts.polish).max(1) + picked.len() };
     while picked.len() < want && cursor.iter().zip(&ranked).any(|(&c, r)| c < r.len()) {
         for (i, r) in ranked.iter().enumerate() {
             while cursor[i] < r.len() {

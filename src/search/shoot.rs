@@ -231,10 +231,8 @@ pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -
             let mut cols = Vec::with_capacity(s.x.len());
             for pair in pairs.chunks_exact(2) {
                 match (residuals(pb, &pair[0], active), residuals(pb, &pair[1], active)) {
-                    (Some(ra), Some(rb)) => cols.push(DVector::from_iterator(
-                        ra.len(),
-                        ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h)),
-                    )),
+                    (Some(ra), Some(rb)) => cols
+                        .push(DVector::from_iterator(ra.len(), ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h)))),
                     _ => break,
                 }
             }
