@@ -205,7 +205,7 @@ pub fn basins(
     // one, `screen` of the GA's picks beyond the seeds: over terrain the route seeds alone
     // outnumber the screen (245 for two vehicles, 133 for three): were the seeds counted in
     // it, no GA pick would be screened there, the GA's work unused where the seeds miss the
-    // best basin (README, "Seeding").
+    // best basin (README, "Value functions").
     let want = if n == 1 { SCAN_SCREENED } else { opts.screen.max(opts.polish).max(1) + picked.len() };
     while picked.len() < want && cursor.iter().zip(&ranked).any(|(&c, r)| c < r.len()) {
         for (i, r) in ranked.iter().enumerate() {
