@@ -34,8 +34,6 @@ use shoot::screen_all;
 pub const SCOUT_ROUNDS: usize = 3;
 /// Seeds of one or two vehicles polished to the end.
 pub const FINISHED: usize = 2;
-/// The GA's picks screened beyond the seeds: at least the screen over this.
-pub const GA_SHARE_OF_SCREEN: usize = 1;
 /// Basins of a one-vehicle scan screened.
 pub const SCAN_SCREENED: usize = 32;
 

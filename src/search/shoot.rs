@@ -22,17 +22,10 @@ pub(crate) const NOT_A_CLOSEST_APPROACH: f64 = 1e-3;
 /// An active ordering constraint is held this far inside (seconds).
 const ORDER_MARGIN: f64 = 1e-4;
 
-/// Screening of a GA candidate: shot onto the hitting manifold (at whatever dt `pb` has),
-/// its genes there and the selected cost with the inequalities charged. `None` when the shot
-/// fails.
-pub fn screen(pb: &Problem, x: &[f64], select: Select) -> (Option<(f64, Vec<f64>)>, u64) {
-    let mut evals = 0;
-    let hit = shoot_to(pb, x, Active::default(), 20, &mut evals);
-    (hit.map(|h| (charged_cost(pb, &h.outcome, select), h.x)), evals)
-}
-
-/// [`screen`] of many candidates at once ([`shoot_all`]): the same results, bit for bit,
-/// in the order given.
+/// Screening of GA candidates: each shot onto the hitting manifold (at whatever dt `pb`
+/// has; all in lockstep, [`shoot_all`]), its genes there and the selected cost with the
+/// inequalities charged (`None` where the shot fails), with its evaluations, in the order
+/// given.
 pub fn screen_all(pb: &Problem, xs: &[Vec<f64>], select: Select) -> Vec<(Option<(f64, Vec<f64>)>, u64)> {
     shoot_all(pb, xs, Active::default(), 20)
         .into_iter()
@@ -122,9 +115,7 @@ pub fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &
         }
         let jac = jacobian(pb, &x, active, evals)?;
         let (m, nx) = (r.len(), x.len());
-        let jjt = &jac * jac.transpose();
-        let w = jjt.try_inverse()? * DVector::from_vec(r.clone());
-        let dx = -(jac.transpose() * w);
+        let dx = gauss_newton_step(&jac, &r)?;
         let mut step = 1.0;
         let mut improved = false;
         for _ in 0..12 {
@@ -168,20 +159,20 @@ struct Shot {
 /// hits and the evaluation counts are the same; with its evaluations, per start.
 pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -> Vec<(Option<Hit>, u64)> {
     let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
-    // Flies the points of `wanted` (shot index, genes) together: their outcomes in order.
-    let fly = |wanted: &[(usize, Vec<f64>)]| -> Vec<Outcome> {
-        let params: Vec<Params> = wanted.iter().map(|(_, x)| from_genes(x)).collect();
+    // Flies points (genes) together: their outcomes in order.
+    let fly = |points: &[Vec<f64>]| -> Vec<Outcome> {
+        let params: Vec<Params> = points.iter().map(|x| from_genes(x)).collect();
         evaluate_f64_batch(pb, &params)
     };
     // The starts (`eval` of shoot_to: outside the box no evaluation, no shot).
-    let inside: Vec<(usize, Vec<f64>)> =
-        x0s.iter().enumerate().filter(|(_, x)| in_box(x)).map(|(k, x)| (k, x.clone())).collect();
+    let inside: Vec<usize> = (0..x0s.len()).filter(|&k| in_box(&x0s[k])).collect();
     let mut shots: Vec<Option<Shot>> = (0..x0s.len()).map(|_| None).collect();
     let mut evals0 = vec![0u64; x0s.len()];
-    for ((k, x), o) in inside.iter().zip(fly(&inside)) {
-        evals0[*k] = 1;
+    let starts: Vec<Vec<f64>> = inside.iter().map(|&k| x0s[k].clone()).collect();
+    for ((&k, x), o) in inside.iter().zip(&starts).zip(fly(&starts)) {
+        evals0[k] = 1;
         if let Some(r) = residuals(pb, &o, active) {
-            shots[*k] = Some(Shot { x: x.clone(), r, o, evals: 1, iterations: 0, dx: None, ended: None });
+            shots[k] = Some(Shot { x: x.clone(), r, o, evals: 1, iterations: 0, dx: None, ended: None });
         }
     }
     loop {
@@ -200,72 +191,51 @@ pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -
         if going.is_empty() {
             break;
         }
-        let h = 1e-6;
-        let mut points: Vec<(usize, Vec<f64>)> = Vec::new();
+        let mut points: Vec<Vec<f64>> = Vec::new();
         let mut jac_of: Vec<usize> = Vec::new();
         for &k in &going {
             let s = shots[k].as_mut().expect("a shot going");
-            let mut mine = Vec::with_capacity(2 * s.x.len());
-            for d in 0..s.x.len() {
-                let (mut a, mut b) = (s.x.clone(), s.x.clone());
-                a[d] += h;
-                b[d] -= h;
-                mine.push((k, a));
-                mine.push((k, b));
+            match jacobian_points(&s.x) {
+                Some(mine) => {
+                    s.evals += mine.len() as u64;
+                    jac_of.push(k);
+                    points.extend(mine);
+                }
+                None => s.ended = Some(false),
             }
-            if !mine.iter().all(|(_, p)| in_box(p)) {
-                s.ended = Some(false);
-                continue;
-            }
-            s.evals += mine.len() as u64;
-            jac_of.push(k);
-            points.extend(mine);
         }
         let outs = fly(&points);
         let mut at = 0;
         for &k in &jac_of {
             let s = shots[k].as_mut().expect("a shot going");
             let m = 2 * s.x.len();
-            let pairs = &outs[at..at + m];
+            s.dx = jacobian_of(pb, &outs[at..at + m], active).and_then(|jac| gauss_newton_step(&jac, &s.r));
             at += m;
-            let mut cols = Vec::with_capacity(s.x.len());
-            for pair in pairs.chunks_exact(2) {
-                match (residuals(pb, &pair[0], active), residuals(pb, &pair[1], active)) {
-                    (Some(ra), Some(rb)) => cols
-                        .push(DVector::from_iterator(ra.len(), ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h)))),
-                    _ => break,
-                }
-            }
-            if cols.len() < s.x.len() {
+            if s.dx.is_none() {
                 s.ended = Some(false);
-                continue;
             }
-            let jac = DMatrix::from_columns(&cols);
-            let Some(inv) = (&jac * jac.transpose()).try_inverse() else {
-                s.ended = Some(false);
-                continue;
-            };
-            s.dx = Some(-(jac.transpose() * (inv * DVector::from_vec(s.r.clone()))));
         }
         // The line searches, a round per halving of the step.
         let mut step = 1.0;
         for _ in 0..12 {
-            let mut trial: Vec<(usize, Vec<f64>)> = Vec::new();
+            let (mut who, mut trial) = (Vec::new(), Vec::new());
             for &k in &jac_of {
                 let s = shots[k].as_ref().expect("a shot going");
                 if let Some(dx) = s.dx.as_ref().filter(|_| s.ended.is_none()) {
                     let cand: Vec<f64> = (0..s.x.len()).map(|d| s.x[d] + step * dx[d]).collect();
                     if in_box(&cand) {
-                        trial.push((k, cand));
+                        who.push(k);
+                        trial.push(cand);
                     }
                 }
             }
-            for ((k, cand), oc) in trial.iter().zip(fly(&trial)) {
-                let s = shots[*k].as_mut().expect("a shot going");
+            let outs = fly(&trial);
+            for ((k, cand), oc) in who.into_iter().zip(trial).zip(outs) {
+                let s = shots[k].as_mut().expect("a shot going");
                 s.evals += 1;
                 if let Some(rc) = residuals(pb, &oc, active) {
                     if norm(&rc) < norm(&s.r) {
-                        (s.x, s.r, s.o, s.dx) = (cand.clone(), rc, oc, None);
+                        (s.x, s.r, s.o, s.dx) = (cand, rc, oc, None);
                     }
                 }
             }
@@ -292,31 +262,49 @@ pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -
         .collect()
 }
 
-/// Jacobian (rows: residuals) by central differences; 1e-6 balances truncation (h²) against
-/// f64 noise of the integration. Its 2n points are integrated together through the f64 lane
-/// kernel (the scalar kernel's outcomes bit for bit, several at once); `evals` counts them.
+/// The central-difference step of [`jacobian`]: 1e-6 balances truncation (h²) against f64
+/// noise of the integration.
+const JACOBIAN_STEP: f64 = 1e-6;
+
+/// Jacobian (rows: residuals) by central differences ([`JACOBIAN_STEP`]). Its 2n points are
+/// integrated together through the f64 lane kernel (the scalar kernel's outcomes bit for
+/// bit, several at once); `evals` counts them.
 pub fn jacobian(pb: &Problem, x: &[f64], active: Active, evals: &mut u64) -> Option<DMatrix<f64>> {
-    let h = 1e-6;
+    let points = jacobian_points(x)?;
+    let params: Vec<Params> = points.iter().map(|p| from_genes(p)).collect();
+    *evals += params.len() as u64;
+    jacobian_of(pb, &evaluate_f64_batch(pb, &params), active)
+}
+
+/// The points [`jacobian`] flies about x (each gene + and − the step, in turn); `None` where
+/// one leaves the box.
+fn jacobian_points(x: &[f64]) -> Option<Vec<Vec<f64>>> {
     let mut points = Vec::with_capacity(2 * x.len());
     for k in 0..x.len() {
         let (mut a, mut b) = (x.to_vec(), x.to_vec());
-        a[k] += h;
-        b[k] -= h;
+        a[k] += JACOBIAN_STEP;
+        b[k] -= JACOBIAN_STEP;
         points.push(a);
         points.push(b);
     }
-    if !points.iter().all(|p| in_box(p)) {
-        return None;
-    }
-    let params: Vec<Params> = points.iter().map(|p| from_genes(p)).collect();
-    *evals += params.len() as u64;
-    let outs = evaluate_f64_batch(pb, &params);
-    let mut cols = Vec::with_capacity(x.len());
+    points.iter().all(|p| in_box(p)).then_some(points)
+}
+
+/// The Jacobian from the outcomes at [`jacobian_points`]; `None` where a residual is not
+/// defined there.
+fn jacobian_of(pb: &Problem, outs: &[Outcome], active: Active) -> Option<DMatrix<f64>> {
+    let mut cols = Vec::with_capacity(outs.len() / 2);
     for pair in outs.chunks_exact(2) {
         let (ra, rb) = (residuals(pb, &pair[0], active)?, residuals(pb, &pair[1], active)?);
-        cols.push(DVector::from_iterator(ra.len(), ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * h))));
+        cols.push(DVector::from_iterator(ra.len(), ra.iter().zip(&rb).map(|(p, q)| (p - q) / (2.0 * JACOBIAN_STEP))));
     }
     Some(DMatrix::from_columns(&cols))
+}
+
+/// The minimum-norm Gauss–Newton step dx = −Jᵀ(JJᵀ)⁻¹r; `None` where JJᵀ is singular.
+fn gauss_newton_step(jac: &DMatrix<f64>, r: &[f64]) -> Option<DVector<f64>> {
+    let w = (jac * jac.transpose()).try_inverse()? * DVector::from_vec(r.to_vec());
+    Some(-(jac.transpose() * w))
 }
 
 /// Shoots a candidate onto the targets (and the coordinated-arrival gap); returns it
