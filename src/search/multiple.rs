@@ -416,8 +416,7 @@ impl<'a> System<'a> {
             return None;
         }
         let first_node = self.offset.first().copied().unwrap_or(self.unknowns);
-        // Each column's segment and step, then every flight at once: the two sides of each
-        // column, then each segment from u (a one-sided difference's other point).
+        // Each column's segment and step, then both sides of every column flown at once.
         let steps: Vec<(usize, f64)> = (0..self.unknowns)
             .map(|c| {
                 if c < first_node {
@@ -429,7 +428,7 @@ impl<'a> System<'a> {
                 }
             })
             .collect();
-        let mut launches = Vec::with_capacity(2 * self.unknowns + self.segments());
+        let mut launches = Vec::with_capacity(2 * self.unknowns);
         for (c, &(s, h)) in steps.iter().enumerate() {
             for side in [h, -h] {
                 let mut a = u.to_vec();
@@ -437,21 +436,30 @@ impl<'a> System<'a> {
                 launches.push(self.launch(s, self.start(&a, s, base)));
             }
         }
-        launches.extend((0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))));
         let ends = self.fly(&launches);
-        let at_u = &ends[2 * self.unknowns..];
-        let cols: Vec<Option<(usize, Vec<f64>)>> = steps
+        let sides: Vec<(Option<Vec<f64>>, Option<Vec<f64>>)> = steps
             .par_iter()
             .enumerate()
-            .map(|(c, &(s, h))| {
-                let ra = self.rows(s, &ends[2 * c]);
-                let rb = self.rows(s, &ends[2 * c + 1]);
-                // Where one side changes the layout (an arrival across a node), the other
-                // side's one-sided difference.
+            .map(|(c, &(s, _))| (self.rows(s, &ends[2 * c]), self.rows(s, &ends[2 * c + 1])))
+            .collect();
+        // Where one side changes the layout (an arrival across a node), the other side's
+        // one-sided difference: its segment flown from u too (rare, so only those).
+        let mut one_sided: Vec<usize> =
+            (0..self.unknowns).filter(|&c| sides[c].0.is_some() != sides[c].1.is_some()).map(|c| steps[c].0).collect();
+        one_sided.dedup();
+        let at_u: Vec<(usize, Option<Vec<f64>>)> = {
+            let from_u: Vec<Launch<f64>> = one_sided.iter().map(|&s| self.launch(s, self.start(u, s, base))).collect();
+            one_sided.iter().zip(self.fly(&from_u)).map(|(&s, end)| (s, self.rows(s, &end))).collect()
+        };
+        let at = |s: usize| at_u.iter().find(|(t, _)| *t == s).and_then(|(_, r)| r.clone());
+        let cols: Vec<Option<(usize, Vec<f64>)>> = sides
+            .into_iter()
+            .zip(&steps)
+            .map(|((ra, rb), &(s, h))| {
                 let (ra, rb, width) = match (ra, rb) {
                     (Some(ra), Some(rb)) => (ra, rb, 2.0 * h),
-                    (Some(ra), None) => (ra, self.rows(s, &at_u[s])?, h),
-                    (None, Some(rb)) => (self.rows(s, &at_u[s])?, rb, h),
+                    (Some(ra), None) => (ra, at(s)?, h),
+                    (None, Some(rb)) => (at(s)?, rb, h),
                     (None, None) => return None,
                 };
                 (ra.len() == rb.len()).then_some(())?;
