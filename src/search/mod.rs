@@ -88,6 +88,19 @@ pub fn at_step_factor(pb: &Problem, factor: u32) -> Problem {
     coarse
 }
 
+/// Walks a point found at `factor` × dt down to the problem's dt: at each halved step a shot
+/// from the last hit (kept where it misses); the point and the evaluations.
+pub fn down_the_steps(pb: &Problem, p: &Params, factor: u32) -> (Params, u64) {
+    let (mut at, mut evaluations) = (*p, 0);
+    let mut f = factor / 2;
+    while f >= 1 {
+        let (next, e) = shoot::shoot(&at_step_factor(pb, f), &at, 30);
+        (at, evaluations) = (next, evaluations + e);
+        f /= 2;
+    }
+    (at, evaluations)
+}
+
 /// Where the work stands, for a progress bar.
 pub enum Progress {
     Generation(usize, usize, f64),
@@ -279,7 +292,9 @@ pub fn plan(
     // Past two vehicles every seed is polished to the end (the Newton polish on a hitting set
     // of N − 1 dimensions is where those cases find their J; they polish 16/N seeds).
     let finished = if n > 2 { starts.len() } else { FINISHED.min(starts.len()) };
-    let total = starts.len() + finished * if two_steps { 2 } else { 1 };
+    // Of those, the FINISHED best at the GA's step go on to the scenario's dt.
+    let at_dt = FINISHED.min(finished);
+    let total = starts.len() + finished + if two_steps { at_dt } else { 0 };
     progress(Progress::Polish(0, total));
     let done = std::sync::Mutex::new((0usize, &mut progress));
     let run = |at: &Problem, seeds: &[Params], rounds: usize| -> Vec<(Params, Outcome, u64)> {
@@ -310,19 +325,39 @@ pub fn plan(
     let chosen: Vec<(Params, Outcome)> = if two_steps {
         let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
         evaluations += near.iter().map(|s| s.2).sum::<u64>();
-        let fine = run(pb, &near.iter().map(|s| s.0).collect::<Vec<_>>(), ROUNDS);
+        // The GA's step ranks the finished basins as the scenario's dt does (held-out
+        // three-vehicle gabon crossing: J at 8 × dt within 0.07 of J at dt, 3.4e-4, the
+        // basins 1–3 % apart), and a polish at dt costs `ga_coarsen` × as much per
+        // evaluation, so only the FINISHED best are polished again at dt.
+        let mut best_near: Vec<usize> = (0..near.len()).collect();
+        best_near.sort_by(|&a, &b| score_at(&rough, &near[a].1).total_cmp(&score_at(&rough, &near[b].1)));
+        best_near.truncate(at_dt);
+        let fine = run(pb, &best_near.iter().map(|&i| near[i].0).collect::<Vec<_>>(), ROUNDS);
         evaluations += fine.iter().map(|s| s.2).sum::<u64>();
         let mut chosen = Vec::new();
-        for (&k, (p, o, _)) in go_on.iter().zip(fine) {
-            // Where the scenario's dt loses the point the GA's step converged to (its shot no
-            // longer hits), the scout is polished at the scenario's dt from where it was.
+        for (&i, (p, o, _)) in best_near.iter().zip(fine) {
             if feasible(pb, &o) {
                 chosen.push((p, o));
-            } else {
-                let again = polish(pb, &scouted[k].0, opts.select, ROUNDS, opts.deadline);
-                evaluations += again.evaluations;
-                chosen.push(if score(&again.outcome) <= score(&o) { (again.params, again.outcome) } else { (p, o) });
+                continue;
             }
+            // The scenario's dt lost the point the GA's step converged to (its shot from there
+            // no longer hits: over the held-out gabon crossing a 12.9-ft miss Gauss–Newton at
+            // dt did not close). The step is halved down to dt, each time shooting from the
+            // last hit, and that point polished at dt; failing that, the scout is polished at
+            // dt from where it was.
+            let (stepped, e) = down_the_steps(pb, &near[i].0, opts.ga_coarsen);
+            evaluations += e;
+            let mut polished_at_dt = |from: &Params| {
+                let r = polish(pb, from, opts.select, ROUNDS, opts.deadline);
+                evaluations += r.evaluations;
+                (r.params, r.outcome)
+            };
+            let mut tries = vec![(p, o), polished_at_dt(&stepped)];
+            if !feasible(pb, &tries[1].1) {
+                tries.push(polished_at_dt(&scouted[go_on[i]].0));
+            }
+            tries.sort_by(|a, b| score(&a.1).total_cmp(&score(&b.1)));
+            chosen.push(tries.swap_remove(0));
         }
         chosen
     } else {
