@@ -312,6 +312,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         deadline: a.time_limit.map(|s| t0 + std::time::Duration::from_secs_f64(s)),
         prune: !a.no_prune,
         homotopy: true,
+        rough_first: false,
     };
     // Each vehicle's value function (fast marching): its decoupled optimum seeds the GA.
     let t_fmm = Instant::now();
@@ -319,6 +320,38 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let fmm_seconds = t_fmm.elapsed().as_secs_f64();
     let seeds: Vec<Vec<f64>> =
         if a.no_value_seeds { Vec::new() } else { noe::search::genes::route_seeds(&pb, &fields) };
+    // Alone paths: each vehicle on its own (one unknown, ψ), over the same grid, from the
+    // heading down its value function's gradient (a small GA beside it, as before). First,
+    // because they tell the plan about the terrain: where one needed the roughness homotopy
+    // (no single shot flies that route here), the plan starts with it (davos: the
+    // single-shooting search spent ~6 s finding nothing).
+    let mut alone = Vec::new();
+    let t_alone = Instant::now();
+    bar.set_prefix("alone");
+    bar.set_message("each vehicle on its own");
+    if pb.scenario.vehicles.len() > 1 {
+        let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
+        let alone_of = |i: usize, ev: &mut Evaluator| {
+            optimize::alone::alone_path(&pb, i, (!a.no_value_seeds).then_some(&fields[i]), ev, &o)
+        };
+        if let Evaluator::Cpu(precision) = ev {
+            // On the CPU each vehicle's path on a thread of its own (each path alone is
+            // deterministic, so the same paths either way).
+            use rayon::prelude::*;
+            alone = (0..pb.scenario.vehicles.len())
+                .into_par_iter()
+                .map(|i| alone_of(i, &mut Evaluator::Cpu(precision)))
+                .collect::<noe::error::Result<Vec<_>>>()?;
+        } else {
+            for i in 0..pb.scenario.vehicles.len() {
+                alone.push(alone_of(i, &mut ev)?);
+            }
+        }
+    }
+    let alone_seconds = t_alone.elapsed().as_secs_f64();
+    bar.set_prefix("GA");
+    bar.set_message("");
+    let opts = Options { rough_first: alone.iter().any(|(_, r)| r.smoothing_reached.is_some()), ..opts };
     let result = optimize::plan(&pb, &mut ev, &opts, &seeds, |p| match p {
         Progress::Generation(g, _, best) => {
             bar.set_position(g as u64);
@@ -333,17 +366,6 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             bar.set_position(k as u64);
         }
     })?;
-    // Alone paths: each vehicle on its own (one unknown, ψ), over the same grid, from the
-    // heading down its value function's gradient (a small GA beside it, as before).
-    let mut alone = Vec::new();
-    let t_alone = Instant::now();
-    if pb.scenario.vehicles.len() > 1 {
-        for i in 0..pb.scenario.vehicles.len() {
-            let o = Options { population: 256, generations: 12, polish: 2, screen: 8, ..opts };
-            let field = (!a.no_value_seeds).then_some(&fields[i]);
-            alone.push(optimize::alone::alone_path(&pb, i, field, &mut ev, &o)?);
-        }
-    }
     bar.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
     let written = report::write_plan(
@@ -354,7 +376,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
             alone: &alone,
             fields: &fields,
             fmm_seconds,
-            alone_seconds: t_alone.elapsed().as_secs_f64(),
+            alone_seconds,
             value_seeded: !seeds.is_empty(),
             backend: ev.backend(),
             adapter: ev.adapter(),

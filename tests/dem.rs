@@ -599,6 +599,7 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
             deadline: None,
             prune: true,
             homotopy: true,
+            rough_first: false,
         };
         let seeds: Vec<Vec<f64>> =
             noe::problem::value::decoupled_genes(&pb, &noe::problem::value::fields(&pb)).into_iter().collect();

@@ -216,6 +216,7 @@ fn the_early_stop_gives_the_same_ga_with_fewer_steps() {
                     deadline: None,
                     prune,
                     homotopy: false,
+                    rough_first: false,
                 };
                 let mut coarse = pb.clone();
                 coarse.settings.dt *= 8.0;

@@ -68,15 +68,30 @@ pub fn in_box(x: &[f64]) -> bool {
 /// leaves the start (±35° found dted-islands' best route, not mountain-white's).
 pub const FAN: [f64; 6] = [-1.2, -0.8, -0.4, 0.4, 0.8, 1.2];
 
+/// How [`route_seeds_fanned`] turns a base's headings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fanning {
+    /// Every combination of the vehicles' offsets for two vehicles, one vehicle at a time
+    /// beyond.
+    Combined,
+    /// One vehicle at a time for any number (1 + 6N per base).
+    OneAtATime,
+}
+
+/// [`route_seeds_fanned`] with [`Fanning::Combined`].
+pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
+    route_seeds_fanned(pb, fields, Fanning::Combined)
+}
+
 /// The decoupled candidates and their alternative routes. The bases: the decoupled candidate
 /// of [`decoupled_genes`] (every vehicle on its alone field) and, for each vehicle j, the
 /// decoupled optimum with j arriving last ([`decoupled_genes_with_last`]: the others on their
 /// masking-only fields or on their alone headings, with the role shares). Each base's headings are then
-/// turned by the offsets of [`FAN`], every combination for two vehicles (49 per base), one
-/// vehicle at a time beyond (1 + 6N), so the GA's first generation and the screen start in
-/// the basins of routes down other valleys too, not only the steepest descent's. On flat
-/// ground (T the distance, one route) only the bases.
-pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
+/// turned by the offsets of [`FAN`] as `fanning` says (combined: 49 per base for two
+/// vehicles), so the GA's first generation and the screen start in the basins of routes
+/// down other valleys too, not only the steepest descent's. On flat ground (T the
+/// distance, one route) only the bases.
+pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField], fanning: Fanning) -> Vec<Vec<f64>> {
     let Some(first) = decoupled_genes(pb, fields) else { return Vec::new() };
     let n = pb.scenario.vehicles.len();
     let mut bases = vec![first];
@@ -99,7 +114,7 @@ pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
     let mut out = Vec::new();
     for base in &bases {
         out.push(base.clone());
-        if n == 2 {
+        if n == 2 && fanning == Fanning::Combined {
             for &a in &offsets {
                 for &b in &offsets {
                     if a != 0.0 || b != 0.0 {

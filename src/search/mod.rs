@@ -68,6 +68,10 @@ pub struct Options {
     /// Whether an infeasible search goes on with the homotopies (in W, then in the
     /// terrain's roughness); off inside them.
     pub homotopy: bool,
+    /// Whether the plan starts with the roughness homotopy, before the single-shooting
+    /// search (which runs after it only where it finds nothing): set where a vehicle's
+    /// alone route needed that homotopy, so no single shot flies it over this terrain.
+    pub rough_first: bool,
 }
 
 impl Options {
@@ -250,13 +254,55 @@ pub fn basins(
 }
 
 /// Runs the GA and the screen ([`basins`]) and the polish, then where nothing is feasible
-/// the homotopies; deterministic for a seed on a backend.
+/// the homotopies; deterministic for a seed on a backend. With `rough_first` the roughness
+/// homotopy runs first, and the rest only where it finds no feasible answer.
 pub fn plan(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
     seeds: &[Vec<f64>],
+    progress: impl FnMut(Progress) + Send,
+) -> Result<Plan> {
+    if !(opts.homotopy && opts.rough_first && !pb.terrain.is_flat) {
+        return plan_direct(pb, ev, opts, seeds, progress, false);
+    }
+    let clock = std::time::Instant::now();
+    let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts })?;
+    let seconds = clock.elapsed().as_secs_f64();
+    let why = "the roughness homotopy ran first: a vehicle's alone route needed it (no single shot flies it over this terrain)";
+    if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
+        return Ok(Plan {
+            params: a.params,
+            outcome: a.outcome,
+            feasible: true,
+            evaluations: r.evaluations,
+            pruned: 0,
+            history: Vec::new(),
+            stopped: vec![format!("{why}; the single-shooting search was not run")],
+            smoothing_reached: Some(r.reached),
+            phases: Phases { homotopy: seconds, ..Phases::default() },
+            nodes: a.nodes,
+        });
+    }
+    let mut p = plan_direct(pb, ev, opts, seeds, progress, true)?;
+    p.evaluations += r.evaluations;
+    p.phases.homotopy += seconds;
+    p.stopped.push(format!("{why} and found no feasible answer"));
+    if !p.feasible && p.smoothing_reached.is_none() {
+        p.smoothing_reached = Some(r.reached);
+    }
+    Ok(p)
+}
+
+/// [`plan`]'s single-shooting search and then the homotopies (the roughness one unless
+/// `roughness_tried`).
+fn plan_direct(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    seeds: &[Vec<f64>],
     mut progress: impl FnMut(Progress) + Send,
+    roughness_tried: bool,
 ) -> Result<Plan> {
     let clock = std::time::Instant::now();
     let mut found = basins(pb, ev, opts, seeds, &mut progress)?;
@@ -394,7 +440,7 @@ pub fn plan(
     let mut smoothing_reached = None;
     let mut nodes = None;
     let inner = Options { homotopy: false, ..*opts };
-    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
+    if opts.homotopy && !roughness_tried && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);

@@ -13,7 +13,7 @@
 
 use std::sync::Arc;
 
-use super::genes::{from_genes, genes, route_seeds};
+use super::genes::{from_genes, genes, route_seeds_fanned, Fanning};
 use super::multiple::{self, Solution};
 use super::objective::{feasible, selected_cost, Select};
 use super::polish::{polish, ROUNDS};
@@ -87,7 +87,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     // where none is feasible or no solve converges).
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
-        let seeds = route_seeds(&smoothed, &value::fields(&smoothed));
+        let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed), Fanning::OneAtATime);
         let found = basins(&smoothed, ev, &small, &seeds, &mut |_| {})?;
         *evaluations += found.evaluations;
         let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);

@@ -145,5 +145,6 @@ pub fn search_options(
         deadline: None,
         prune: true,
         homotopy,
+        rough_first: false,
     }
 }
