@@ -172,3 +172,28 @@ fn over_smooth_hills_the_roughness_homotopy_comes_down_to_an_extremal_near_the_s
     // No H check: at the kink transversality does not hold (the search's H after the first
     // arrival is 0.058).
 }
+
+#[test]
+fn a_basin_the_scenario_dt_loses_is_solved_there_by_nodes() {
+    // gabon-crossing's best basin (J 263.88, found by the GA on seeds 1 and 2): polished at
+    // the GA's step (8 × dt), then its flight there cut into nodes and solved at dt with the
+    // shares held (`search::at_dt_by_nodes`, the plan's fallback where single shooting at dt
+    // loses such a point: on seed 2 it missed by 75 ft there and nothing closed it).
+    let Some(pb) = over_shared_terrain("srtm", "gabon-crossing") else { return };
+    let rough = noe::search::at_step_factor(&pb, 8);
+    let start = noe::search::genes::from_genes(&[0.6901329194379683, 0.09515237357227946, 2.561177721332461]);
+    let near = polish(&rough, &start, Select::Cost, 40, None);
+    assert!(noe::search::feasible(&rough, &near.outcome), "{:?}", near.outcome);
+    let mut evals = 0;
+    let s = noe::search::at_dt_by_nodes(&pb, &rough, &near.params, Select::Cost, &mut evals)
+        .expect("the nodes solve at dt");
+    assert!(noe::search::feasible(&pb, &s.outcome), "{:?}", s.outcome);
+    assert!(!s.times.is_empty(), "an answer by nodes");
+    // RK4's error at 8 × dt moves J by ~1e-5 of itself here (263.8833 at 8 × dt, 263.8840
+    // at dt); 1e-4 also bounds the second-order loss of the held shares.
+    let (j, j_rough) = (s.outcome.c1 + s.outcome.c2, near.outcome.c1 + near.outcome.c2);
+    assert!((j / j_rough - 1.0).abs() < 1e-4, "J at dt {j}, at 8 × dt {j_rough}");
+    for i in 0..2 {
+        assert!(s.outcome.miss[i] < 1.0, "vehicle {i}: miss {}", s.outcome.miss[i]);
+    }
+}

@@ -105,6 +105,34 @@ pub fn down_the_steps(pb: &Problem, p: &Params, factor: u32) -> (Params, u64) {
     (at, evaluations)
 }
 
+/// A point polished at `rough` (the GA's step) solved at `pb`'s dt by multiple shooting where
+/// single shooting at dt loses it (gabon-crossing seed 2: its best basin, J 263.883 at 8 ×
+/// dt, missed by 75 ft at dt and no shot or polish there closed it): the flight at the GA's
+/// step cut into nodes every [`multiple::CELLS_PER_SEGMENT`] cells, solved over `pb` with
+/// its shares held (the misses and matching conditions only: the shares of the minimum at
+/// the GA's step, whose cost differs from the minimum at dt's to second order), then for
+/// `--select cost` with the shares freed (J's transversality) where that solves and costs
+/// less. `None` where no feasible solve converges.
+pub fn at_dt_by_nodes(
+    pb: &Problem,
+    rough: &Problem,
+    p: &Params,
+    select: Select,
+    evals: &mut u64,
+) -> Option<multiple::Solution> {
+    let cut = multiple::Solution::along(rough, p, multiple::CELLS_PER_SEGMENT)?;
+    let held = cut.with_free_shares(false).solve_with(pb, evals, multiple::Effort::FROM_GUESS)?;
+    if !feasible(pb, &held.outcome) {
+        return None;
+    }
+    let cost = |s: &multiple::Solution| objective::selected_cost(&s.outcome, select);
+    let freed = (select == Select::Cost && pb.scenario.vehicles.len() > 1)
+        .then(|| held.with_free_shares(true).solve(pb, evals))
+        .flatten()
+        .filter(|s| feasible(pb, &s.outcome) && cost(s) < cost(&held));
+    Some(freed.unwrap_or(held))
+}
+
 /// Where the work stands, for a progress bar.
 pub enum Progress {
     Generation(usize, usize, f64),
@@ -368,7 +396,7 @@ fn plan_direct(
         }
     }
     evaluations += scouted.iter().map(|s| s.2).sum::<u64>();
-    let chosen: Vec<(Params, Outcome)> = if two_steps {
+    let chosen: Vec<(Params, Outcome, Option<multiple::Nodes>)> = if two_steps {
         let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
         evaluations += near.iter().map(|s| s.2).sum::<u64>();
         // The GA's step ranks the finished basins as the scenario's dt does (held-out
@@ -383,22 +411,28 @@ fn plan_direct(
         let mut chosen = Vec::new();
         for (&i, (p, o, _)) in best_near.iter().zip(fine) {
             if feasible(pb, &o) {
-                chosen.push((p, o));
+                chosen.push((p, o, None));
                 continue;
             }
             // The scenario's dt lost the point the GA's step converged to (its shot from there
-            // no longer hits: over the held-out gabon crossing a 12.9-ft miss Gauss–Newton at
-            // dt did not close). The step is halved down to dt, each time shooting from the
-            // last hit, and that point polished at dt; failing that, the scout is polished at
-            // dt from where it was.
+            // no longer hits). First that flight is cut into nodes and solved at dt by
+            // multiple shooting (`at_dt_by_nodes`: a few Jacobians where it converges);
+            // failing that, the step is halved down to dt, each time shooting from the last
+            // hit, and that point polished at dt (the held-out three-vehicle gabon crossing:
+            // a 12.9-ft miss Gauss–Newton at dt did not close); failing that too, the scout
+            // is polished at dt from where it was.
+            if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].0, opts.select, &mut evaluations) {
+                chosen.push((s.params, s.outcome.clone(), Some(s.nodes())));
+                continue;
+            }
             let (stepped, e) = down_the_steps(pb, &near[i].0, opts.ga_coarsen);
             evaluations += e;
             let mut polished_at_dt = |from: &Params| {
                 let r = polish(pb, from, opts.select, ROUNDS, opts.deadline);
                 evaluations += r.evaluations;
-                (r.params, r.outcome)
+                (r.params, r.outcome, None)
             };
-            let mut tries = vec![(p, o), polished_at_dt(&stepped)];
+            let mut tries = vec![(p, o, None), polished_at_dt(&stepped)];
             if !feasible(pb, &tries[1].1) {
                 tries.push(polished_at_dt(&scouted[go_on[i]].0));
             }
@@ -411,10 +445,11 @@ fn plan_direct(
         evaluations += more.iter().map(|s| s.2).sum::<u64>();
         // At the scenario's own dt every scout is an answer too; a finished polish that ends
         // worse than its scout keeps the scout.
-        let mut chosen: Vec<(Params, Outcome)> = scouted.iter().map(|s| (s.0, s.1.clone())).collect();
+        let mut chosen: Vec<(Params, Outcome, Option<multiple::Nodes>)> =
+            scouted.iter().map(|s| (s.0, s.1.clone(), None)).collect();
         for (&k, (p, o, _)) in go_on.iter().zip(more) {
             if score(&o) <= score(&chosen[k].1) {
-                chosen[k] = (p, o);
+                chosen[k] = (p, o, None);
             }
         }
         chosen
@@ -422,14 +457,14 @@ fn plan_direct(
     drop(done);
     // With the two steps only finished points are answers: they carry the scenario's dt (a
     // scout at the GA's step need not hit at it).
-    let mut best: Option<(f64, Params, Outcome)> = None;
-    for (p, o) in chosen {
+    let mut best: Option<(f64, Params, Outcome, Option<multiple::Nodes>)> = None;
+    for (p, o, at) in chosen {
         let s = score(&o);
         if best.as_ref().is_none_or(|b| s < b.0) {
-            best = Some((s, p, o));
+            best = Some((s, p, o, at));
         }
     }
-    let (_, mut params, mut outcome) = best.expect("at least one candidate");
+    let (_, mut params, mut outcome, mut nodes) = best.expect("at least one candidate");
     if opts.past_deadline() {
         stopped.push("the polish was cut short by --time-limit: the answer is the best found so far".into());
     }
@@ -438,7 +473,6 @@ fn plan_direct(
     // continuation spent 3 s finding nothing, single shooting being the obstacle there), then
     // W; over flat ground W only.
     let mut smoothing_reached = None;
-    let mut nodes = None;
     let inner = Options { homotopy: false, ..*opts };
     if opts.homotopy && !roughness_tried && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
