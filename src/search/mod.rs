@@ -409,8 +409,17 @@ fn plan_direct(
         let fine = run(pb, &best_near.iter().map(|&i| near[i].0).collect::<Vec<_>>(), ROUNDS);
         evaluations += fine.iter().map(|s| s.2).sum::<u64>();
         let mut chosen = Vec::new();
+        let mut best_at_dt = f64::INFINITY;
         for (&i, (p, o, _)) in best_near.iter().zip(fine) {
             if feasible(pb, &o) {
+                best_at_dt = best_at_dt.min(score(&o));
+                chosen.push((p, o, None));
+                continue;
+            }
+            // A lost point that cannot beat an answer already found at dt (its cost at the
+            // GA's step above that answer's by more than the step's error, ≲ 1e-4 of it) is
+            // left lost: the rescue below costs seconds (coordinated-arrival's second point).
+            if score_at(&rough, &near[i].1) > best_at_dt * (1.0 + 1e-3) {
                 chosen.push((p, o, None));
                 continue;
             }

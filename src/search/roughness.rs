@@ -87,6 +87,9 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     // where none is feasible or no solve converges).
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
+        // One vehicle's heading turned at a time (65 seeds for two vehicles, not 245): the
+        // smoothed terrain has fewer valleys, and davos and its 50-ft and crossing variants
+        // reached the same J with them, their starts' screens 1.5–5 s shorter.
         let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed), Fanning::OneAtATime);
         let found = basins(&smoothed, ev, &small, &seeds, &mut |_| {})?;
         *evaluations += found.evaluations;
