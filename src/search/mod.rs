@@ -94,7 +94,7 @@ pub fn at_step_factor(pb: &Problem, factor: u32) -> Problem {
 
 /// Walks a point found at `factor` × dt down to the problem's dt: at each halved step a shot
 /// from the last hit (kept where it misses); the point and the evaluations.
-pub fn down_the_steps(pb: &Problem, p: &Params, factor: u32) -> (Params, u64) {
+fn down_the_steps(pb: &Problem, p: &Params, factor: u32) -> (Params, u64) {
     let (mut at, mut evaluations) = (*p, 0);
     let mut f = factor / 2;
     while f >= 1 {
@@ -396,7 +396,10 @@ fn plan_direct(
         }
     }
     evaluations += scouted.iter().map(|s| s.2).sum::<u64>();
-    let chosen: Vec<(Params, Outcome, Option<multiple::Nodes>)> = if two_steps {
+    // A polished point: its parameters, its flight, and its nodes where only multiple
+    // shooting flies it.
+    type Polished = (Params, Outcome, Option<multiple::Nodes>);
+    let chosen: Vec<Polished> = if two_steps {
         let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
         evaluations += near.iter().map(|s| s.2).sum::<u64>();
         // The GA's step ranks the finished basins as the scenario's dt does (held-out
@@ -419,7 +422,8 @@ fn plan_direct(
             // A lost point that cannot beat an answer already found at dt (its cost at the
             // GA's step above that answer's by more than the step's error, ≲ 1e-4 of it) is
             // left lost: the rescue below costs seconds (coordinated-arrival's second point).
-            if score_at(&rough, &near[i].1) > best_at_dt * (1.0 + 1e-3) {
+            // Past the --time-limit deadline no rescue starts either.
+            if score_at(&rough, &near[i].1) > best_at_dt * (1.0 + 1e-3) || opts.past_deadline() {
                 chosen.push((p, o, None));
                 continue;
             }
@@ -445,8 +449,7 @@ fn plan_direct(
             if !feasible(pb, &tries[1].1) {
                 tries.push(polished_at_dt(&scouted[go_on[i]].0));
             }
-            tries.sort_by(|a, b| score(&a.1).total_cmp(&score(&b.1)));
-            chosen.push(tries.swap_remove(0));
+            chosen.extend(tries.into_iter().min_by(|a, b| score(&a.1).total_cmp(&score(&b.1))));
         }
         chosen
     } else {
@@ -454,8 +457,7 @@ fn plan_direct(
         evaluations += more.iter().map(|s| s.2).sum::<u64>();
         // At the scenario's own dt every scout is an answer too; a finished polish that ends
         // worse than its scout keeps the scout.
-        let mut chosen: Vec<(Params, Outcome, Option<multiple::Nodes>)> =
-            scouted.iter().map(|s| (s.0, s.1.clone(), None)).collect();
+        let mut chosen: Vec<Polished> = scouted.iter().map(|s| (s.0, s.1.clone(), None)).collect();
         for (&k, (p, o, _)) in go_on.iter().zip(more) {
             if score(&o) <= score(&chosen[k].1) {
                 chosen[k] = (p, o, None);
@@ -466,14 +468,14 @@ fn plan_direct(
     drop(done);
     // With the two steps only finished points are answers: they carry the scenario's dt (a
     // scout at the GA's step need not hit at it).
-    let mut best: Option<(f64, Params, Outcome, Option<multiple::Nodes>)> = None;
+    let mut best: Option<(f64, Polished)> = None;
     for (p, o, at) in chosen {
         let s = score(&o);
         if best.as_ref().is_none_or(|b| s < b.0) {
-            best = Some((s, p, o, at));
+            best = Some((s, (p, o, at)));
         }
     }
-    let (_, mut params, mut outcome, mut nodes) = best.expect("at least one candidate");
+    let (_, (mut params, mut outcome, mut nodes)) = best.expect("at least one candidate");
     if opts.past_deadline() {
         stopped.push("the polish was cut short by --time-limit: the answer is the best found so far".into());
     }
