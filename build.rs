@@ -1,7 +1,11 @@
-//! Expands the `#import`s of every kernel in `shaders/`, specialises it for each vehicle count
-//! and validates every variant with naga, so that a broken shader fails the build (as
-//! `vello_shaders/build.rs` does). The module `shared/constants` is generated here from
-//! `src/constants.rs`, the one source of the kernels' tolerances, budgets and status codes.
+//! Expands the `#import`s of every kernel in `shaders/` and specialises it for each vehicle
+//! count (as `vello_shaders/build.rs` does). naga validates every variant where the library
+//! translates it (`backend::gpu::translate`, run on all of them by `tests/shaders.rs`, then
+//! SPIR-V and GLSL through their own validators) and again at pipeline creation; validating
+//! here too needed naga as a build dependency, a second naga build (~50 s of a fresh CI
+//! build on two cores) for a check those make. The module `shared/constants` is generated
+//! here from `src/constants.rs`, the one source of the kernels' tolerances, budgets and
+//! status codes.
 
 #[path = "src/constants.rs"]
 #[allow(dead_code)]
@@ -41,10 +45,6 @@ fn main() {
                 Ok(s) => s,
                 Err(e) => panic!("shaders/{name}: {e}"),
             };
-            let caps = match precision {
-                KernelPrecision::F32 => naga::valid::Capabilities::default(),
-                KernelPrecision::F64 => naga::valid::Capabilities::FLOAT64,
-            };
             // One variant per vehicle count (the per-vehicle loops unrolled).
             for nv in 1..=constants::MAX_VEHICLES as u32 {
                 let what = format!("shaders/{name} ({}, NV = {nv})", precision.name());
@@ -53,14 +53,6 @@ fn main() {
                     Err(e) => panic!("{what}: {e}"),
                 };
                 let vname = format!("{stem}.{}.nv{nv}.wgsl", precision.name());
-                let module = match naga::front::wgsl::parse_str(&variant) {
-                    Ok(m) => m,
-                    Err(e) => panic!("{what} does not parse:\n{}", e.emit_to_string_with_path(&variant, &vname)),
-                };
-                let mut v = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps);
-                if let Err(e) = v.validate(&module) {
-                    panic!("{what} does not validate:\n{}", e.emit_to_string_with_path(&variant, &vname));
-                }
                 std::fs::write(out.join(&vname), variant).unwrap();
             }
         }

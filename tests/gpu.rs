@@ -280,21 +280,33 @@ fn a_terrain_larger_than_the_texture_limit_is_refused() {
 }
 
 /// One to eight vehicles over hills (LTP for every count, the simplified model for 1, 2 and
-/// 8, which keeps the test's kernels at eleven): the GPU's NV-sized kernel variant against
-/// the CPU kernels at the same bounds as the two-vehicle cases above (the GPU is compared
-/// with CPU f32 where f32 itself reaches the f64 bound, as there).
+/// 3, which keeps the test's kernels at eleven: the model is a pipeline constant of one
+/// source, so LTP at 8 runs the eight-vehicle unrolling both models share; lavapipe compiles
+/// an eight-vehicle kernel in ~12 s, a three-vehicle one in ~2 s): the GPU's NV-sized kernel
+/// variant against the CPU kernels at the same bounds as the two-vehicle cases above (the GPU
+/// is compared with CPU f32 where f32 itself reaches the f64 bound, as there). Two tests, so
+/// that the harness compiles the large kernels on two threads.
 #[test]
-fn gpu_matches_cpu_for_one_to_eight_vehicles() {
+fn gpu_matches_cpu_for_one_to_five_vehicles() {
+    gpu_matches_cpu_for_vehicle_counts(1..=5);
+}
+
+#[test]
+fn gpu_matches_cpu_for_six_to_eight_vehicles() {
+    gpu_matches_cpu_for_vehicle_counts(6..=8);
+}
+
+fn gpu_matches_cpu_for_vehicle_counts(counts: std::ops::RangeInclusive<usize>) {
     let Some(mut g) = gpu() else { return };
     let tol = Tol { arrival: 0.01, miss_abs: 0.1, miss_rel_path: 2e-5, sep: 0.1 };
     // NOE_GPU_MAX_VEHICLES caps the counts: llvmpipe's GL driver takes minutes to compile
     // the unrolled kernels of many vehicles (.ci/run's GL pass uses 3; Vulkan runs all 8).
     let max: usize = std::env::var("NOE_GPU_MAX_VEHICLES").ok().and_then(|v| v.parse().ok()).unwrap_or(8);
-    if max < noe::scenario::MAX_VEHICLES {
+    if max < *counts.end() {
         eprintln!("NOE_GPU_MAX_VEHICLES = {max}: vehicle counts above it are not compared on this run");
     }
-    for n in 1..=max.min(noe::scenario::MAX_VEHICLES) {
-        let models: &[Model] = if [1, 2, 8].contains(&n) { &[Model::Simplified, Model::Ltp] } else { &[Model::Ltp] };
+    for n in counts.filter(|&n| n <= max.min(noe::scenario::MAX_VEHICLES)) {
+        let models: &[Model] = if n <= 3 { &[Model::Simplified, Model::Ltp] } else { &[Model::Ltp] };
         for &model in models {
             let mut pb = from_text(&hills_with(n), Overrides { model: Some(model), ..Default::default() });
             // 15 s of flight (the circle's diameter takes ~13 s) at dt = 0.02 (750 steps)

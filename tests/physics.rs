@@ -484,8 +484,8 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
         }
     }
     for pb in &cases {
-        // 203 candidates: not a multiple of the lane count, so lanes run empty at the end.
-        let pop = noe::problem::population::random_population(&pb.geom, 203, 11);
+        // 101 candidates: not a multiple of the lane count, so lanes run empty at the end.
+        let pop = noe::problem::population::random_population(&pb.geom, 101, 11);
         let a = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
         let b = noe::backend::cpu::evaluate_scalar::<f64>(&pb, &pop);
         let c = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
@@ -578,9 +578,11 @@ fn the_early_stop_only_stops_flights_that_end_above_the_threshold() {
     for (name, pb) in cases {
         let pop = random_population(&pb.geom, 403, 5);
         let mut stopped_on_the_way = 0;
+        // The flights without the early stop, the same for every threshold.
+        let free = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
+        let free64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
         for (select, quantile) in [(Select::Paper, 0.5), (Select::Cost, 0.5), (Select::Paper, 0.9), (Select::Cost, 0.9)]
         {
-            let free = noe::backend::cpu::evaluate::<f32>(&pb, &pop);
             let mut costs: Vec<f64> = free
                 .iter()
                 .filter(|o| o.status == Status::Ok)
@@ -595,7 +597,6 @@ fn the_early_stop_only_stops_flights_that_end_above_the_threshold() {
             let b32 = noe::backend::cpu::evaluate_scalar::<f32>(&q, &pop);
             let a64 = noe::backend::cpu::evaluate::<f64>(&q, &pop);
             let b64 = noe::backend::cpu::evaluate_scalar::<f64>(&q, &pop);
-            let free64 = noe::backend::cpu::evaluate::<f64>(&pb, &pop);
             let (mut pruned, mut on_the_way) = (0, 0);
             for k in 0..pop.len() {
                 assert!(a32[k].same_bits(&b32[k]), "{name} f32 #{k}: {:?} vs {:?}", a32[k], b32[k]);

@@ -1,7 +1,7 @@
 //! A small preprocessor for WGSL (as vello's): `#import shared/x` is replaced by the text of
 //! `shaders/shared/x.wgsl` (or of a generated module), each module at most once; then
 //! [`specialise`] makes the vehicle count a constant and unrolls `#for` blocks. Used by
-//! `build.rs` (which validates every result with naga) and by tests. Every directive that is
+//! `build.rs` and by tests; naga validates every result in `translate`. Every directive that is
 //! not understood, and every pattern that must be replaced but is missing, is an error: a
 //! silent miss would leave a kernel that naga still validates but that computes the wrong
 //! vehicle count.

@@ -8,7 +8,8 @@ use noe::problem::{Overrides, Problem};
 use noe::scenario::Model;
 
 fn problem(name: &str, model: Model, steps: f64) -> Problem {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(format!("{name}.toml"));
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("scenarios").join(format!("{name}.toml"));
     let mut pb = Problem::load(&path, Overrides { model: Some(model), ..Default::default() }).unwrap();
     pb.settings.t_max = steps * pb.settings.dt;
     pb

@@ -3,7 +3,7 @@
 # default population and generations, one line per run (feasible, arrival times, misses,
 # separation, c1, J, the Hamiltonian after the first arrival, seconds); SELECT=cost for
 # --select cost. Usage, from the project root after `cargo build --release`:
-#   benches/plan_seeds.sh [SEEDS=10] [CASES="collision-avoidance ..."] [MODELS="simplified ltp"]
+#   bench/plan_seeds.sh [SEEDS=10] [CASES="collision-avoidance ..."] [MODELS="simplified ltp"]
 set -u
 seeds=${1:-10}
 cases=${2:-"collision-avoidance passing collision-avoidance-w1000 passing-overtake coordinated-arrival"}

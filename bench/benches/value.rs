@@ -19,7 +19,7 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     g.bench_function("3601x3601", |b| b.iter(|| fast_march(0.0, 0.0, 1.0, 1.0, n, n, &slow, [1800.3, 1200.7])));
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     if root.join("../shared/terrain").is_dir() {
         std::env::set_current_dir(&root).unwrap();
         let pb = Problem::load(&root.join("scenarios/coordinated-arrival.toml"), Overrides::default()).unwrap();

@@ -9,7 +9,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use noe::problem::{Overrides, Problem};
 
 fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
 fn bench(c: &mut Criterion) {
