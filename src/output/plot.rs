@@ -238,22 +238,33 @@ pub fn write_plot(path: &Path, pb: &Problem, paths: &[Path2], legend: &[String])
     write_png(&path.with_extension("png"), &s)
 }
 
+/// The system's fonts, loaded once per process (a plan writes a PNG per vehicle beside the
+/// plot). fontdb maps `sans-serif` to Arial, which Linux machines rarely have: the first
+/// installed of the common free sans faces (else any face) takes its place, so the PNGs
+/// carry their text.
+fn system_fonts() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
+    static FONTS: std::sync::OnceLock<std::sync::Arc<resvg::usvg::fontdb::Database>> = std::sync::OnceLock::new();
+    FONTS
+        .get_or_init(|| {
+            let mut db = resvg::usvg::fontdb::Database::new();
+            db.load_system_fonts();
+            let families: Vec<String> = db.faces().flat_map(|f| f.families.iter().map(|(n, _)| n.clone())).collect();
+            let pick = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans", "Arial", "Helvetica"]
+                .iter()
+                .map(|s| s.to_string())
+                .find(|want| families.contains(want))
+                .or_else(|| families.first().cloned());
+            if let Some(name) = pick {
+                db.set_sans_serif_family(name);
+            }
+            std::sync::Arc::new(db)
+        })
+        .clone()
+}
+
 /// Rasterises the SVG (resvg) to a PNG beside it; text uses the system's fonts.
 fn write_png(path: &Path, svg: &str) -> Result<()> {
-    let mut opt = resvg::usvg::Options::default();
-    let db = opt.fontdb_mut();
-    db.load_system_fonts();
-    // fontdb maps `sans-serif` to Arial, which Linux machines rarely have: take the first
-    // installed of the common free sans faces (else any face), so the PNG carries its text.
-    let families: Vec<String> = db.faces().flat_map(|f| f.families.iter().map(|(n, _)| n.clone())).collect();
-    let pick = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans", "Arial", "Helvetica"]
-        .iter()
-        .map(|s| s.to_string())
-        .find(|want| families.contains(want))
-        .or_else(|| families.first().cloned());
-    if let Some(name) = pick {
-        db.set_sans_serif_family(name);
-    }
+    let opt = resvg::usvg::Options { fontdb: system_fonts(), ..Default::default() };
     let tree = resvg::usvg::Tree::from_str(svg, &opt).map_err(|e| Error::Terrain(format!("plot: {e}")))?;
     let size = tree.size().to_int_size();
     let mut pix = resvg::tiny_skia::Pixmap::new(size.width(), size.height())

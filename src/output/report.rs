@@ -239,10 +239,19 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
         legend.push(format!("min separation {:.1} {}", o.min_separation, pb.scenario.units));
     }
     legend.push(if result.feasible { "feasible".into() } else { "NOT feasible".into() });
-    super::plot::write_plot(&set.path("plot.svg"), pb, &paths, &legend)?;
-    for (i, f) in r.fields.iter().enumerate() {
-        super::plot::write_value_plot(&set.path(&format!("value-{}.png", i + 1)), pb, f, i, &paths)?;
-    }
+    // The plot and each vehicle's value map are rendered side by side (each is one thread's
+    // rasterisation; together most of the outputs' time).
+    let (plot, values) = rayon::join(
+        || super::plot::write_plot(&set.path("plot.svg"), pb, &paths, &legend),
+        || {
+            use rayon::prelude::*;
+            r.fields.par_iter().enumerate().try_for_each(|(i, f)| {
+                super::plot::write_value_plot(&set.path(&format!("value-{}.png", i + 1)), pb, f, i, &paths)
+            })
+        },
+    );
+    plot?;
+    values?;
     let miss_ok = pb.scenario.requirements.miss;
     // An alone path counts as arrived only when it reached its target (miss within the
     // requirement); else it has no arrival time.
