@@ -318,7 +318,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let t_fmm = Instant::now();
     let fields = noe::problem::value::fields(&pb);
     let fmm_seconds = t_fmm.elapsed().as_secs_f64();
-    let seeds: Vec<Vec<f64>> =
+    let mut seeds: Vec<Vec<f64>> =
         if a.no_value_seeds { Vec::new() } else { noe::search::genes::route_seeds(&pb, &fields) };
     // Alone paths: each vehicle on its own (one unknown, ψ), over the same grid, from the
     // heading down its value function's gradient (a small GA beside it, as before). First,
@@ -352,7 +352,17 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     bar.set_prefix("GA");
     bar.set_message("");
     let opts = Options { rough_first: alone.iter().any(|(_, r)| r.smoothing_reached.is_some()), ..opts };
-    let result = optimize::plan(&pb, &mut ev, &opts, &seeds, |p| match p {
+    // The best near-hits of a fixed cloud about each decoupled base join the seeds (where the
+    // plan starts with the roughness homotopy, its smoothed terrain has its own seeds: none).
+    let cloud_evaluations = if a.no_value_seeds || opts.rough_first {
+        0
+    } else {
+        let coarse = opts.at_ga_step(&pb);
+        let (picks, e) = noe::search::cloud::cloud_seeds(&coarse, &fields, &mut ev, a.select)?;
+        seeds.extend(picks);
+        e
+    };
+    let mut result = optimize::plan(&pb, &mut ev, &opts, &seeds, |p| match p {
         Progress::Generation(g, _, best) => {
             bar.set_position(g as u64);
             bar.set_message(format!("best {best:.4}"));
@@ -367,6 +377,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         }
     })?;
     bar.finish_and_clear();
+    result.evaluations += cloud_evaluations;
     let seconds = t0.elapsed().as_secs_f64();
     let written = report::write_plan(
         &set,

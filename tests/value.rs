@@ -196,3 +196,42 @@ fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     // H, so its share is off by ~H/L0 (measured 0.6 %): 2 % holds that with room.
     assert!((got - want).abs() < 0.02 * want, "early vehicle {early}: share {got} against {want}");
 }
+
+/// The clouds about the decoupled bases (`search::cloud`). Over gabon-crossing, where a
+/// base's own shot misses (a vehicle's cross-track moves ~2.5e7 ft per radian of its
+/// heading), some pick shoots onto the hitting set in the basin of the best answer known
+/// (vehicle 1 last: 262.97 at dt, its hits 262.8–263.9 at 8 × dt), below the vehicle-2-last
+/// basin (265.02) that seeds 3–5 of the GA found without the clouds; the picks depend on the
+/// problem only (the same for every `--seed`), one batch of CLOUD flights per base. Over flat
+/// ground, where the bases' shots hit, there are none.
+#[test]
+fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
+    use noe::backend::{BackendKind, Evaluator, Precision};
+    use noe::search::cloud::{cloud_seeds, CLOUD, PICKS};
+    use noe::search::{at_step_factor, genes::route_bases, shoot::screen_all, Select};
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let flat = common::load("collision-avoidance", Default::default());
+    let f = noe::problem::value::fields(&flat);
+    assert_eq!(cloud_seeds(&flat, &f, &mut ev, Select::Cost).unwrap(), (Vec::new(), 0));
+    let dir = common::root().join("../shared/terrain/srtm");
+    if !dir.is_dir() {
+        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dir.display());
+        eprintln!("skipped the gabon-crossing part: {} is not here", dir.display());
+        return;
+    }
+    std::env::set_current_dir(common::root()).unwrap();
+    let pb = noe::problem::Problem::load(&common::scenario_path("gabon-crossing"), Default::default()).unwrap();
+    let coarse = at_step_factor(&pb, 8);
+    let fields = noe::problem::value::fields(&pb);
+    let (picks, evaluations) = cloud_seeds(&coarse, &fields, &mut ev, Select::Cost).unwrap();
+    let bases = route_bases(&coarse, &fields).len();
+    assert_eq!(evaluations, (bases * CLOUD) as u64);
+    assert!(!picks.is_empty() && picks.len() <= bases * PICKS, "{} picks of {bases} clouds", picks.len());
+    let again = cloud_seeds(&coarse, &fields, &mut ev, Select::Cost).unwrap().0;
+    assert!(picks.iter().flatten().zip(again.iter().flatten()).all(|(a, b)| a.to_bits() == b.to_bits()));
+    let best = screen_all(&coarse, &picks, Select::Cost)
+        .into_iter()
+        .filter_map(|(hit, _)| hit.map(|(cost, _)| cost))
+        .fold(f64::INFINITY, f64::min);
+    assert!(best < 264.0, "the clouds' best hit costs {best}: not the vehicle-1-last basin");
+}

@@ -78,20 +78,8 @@ pub enum Fanning {
     OneAtATime,
 }
 
-/// [`route_seeds_fanned`] with [`Fanning::Combined`].
-pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
-    route_seeds_fanned(pb, fields, Fanning::Combined)
-}
-
-/// The decoupled candidates and their alternative routes. The bases: the decoupled candidate
-/// of [`decoupled_genes`] (every vehicle on its alone field) and, for each vehicle j, the
-/// decoupled optimum with j arriving last ([`decoupled_genes_with_last`]: the others on their
-/// masking-only fields or on their alone headings, with the role shares). Each base's headings are then
-/// turned by the offsets of [`FAN`] as `fanning` says (combined: 49 per base for two
-/// vehicles), so the GA's first generation and the screen start in the basins of routes
-/// down other valleys too, not only the steepest descent's. On flat ground (T the
-/// distance, one route) only the bases.
-pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField], fanning: Fanning) -> Vec<Vec<f64>> {
+/// The decoupled bases (see [`route_seeds_fanned`]), distinct.
+pub fn route_bases(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
     let Some(first) = decoupled_genes(pb, fields) else { return Vec::new() };
     let n = pb.scenario.vehicles.len();
     let mut bases = vec![first];
@@ -107,9 +95,28 @@ pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField], fanning: Fanning)
             }
         }
     }
+    bases
+}
+
+/// [`route_seeds_fanned`] with [`Fanning::Combined`].
+pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
+    route_seeds_fanned(pb, fields, Fanning::Combined)
+}
+
+/// The decoupled candidates and their alternative routes. The bases: the decoupled candidate
+/// of [`decoupled_genes`] (every vehicle on its alone field) and, for each vehicle j, the
+/// decoupled optimum with j arriving last ([`decoupled_genes_with_last`]: the others on their
+/// masking-only fields or on their alone headings, with the role shares). Each base's headings are then
+/// turned by the offsets of [`FAN`] as `fanning` says (combined: 49 per base for two
+/// vehicles), so the GA's first generation and the screen start in the basins of routes
+/// down other valleys too, not only the steepest descent's. On flat ground (T the
+/// distance, one route) only the bases.
+pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField], fanning: Fanning) -> Vec<Vec<f64>> {
+    let bases = route_bases(pb, fields);
     if pb.terrain.is_flat {
         return bases;
     }
+    let n = pb.scenario.vehicles.len();
     let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
     let mut out = Vec::new();
     for base in &bases {

@@ -10,6 +10,7 @@
 
 pub mod alone;
 pub mod budget;
+pub mod cloud;
 pub mod continuation;
 pub mod descent;
 pub mod ga;
