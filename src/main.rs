@@ -318,8 +318,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let t_fmm = Instant::now();
     let fields = noe::problem::value::fields(&pb);
     let fmm_seconds = t_fmm.elapsed().as_secs_f64();
-    let mut seeds: Vec<Vec<f64>> =
-        if a.no_value_seeds { Vec::new() } else { noe::search::genes::route_seeds(&pb, &fields) };
+    // The decoupled bases (the Early fields' fast marching is in them: computed once), each
+    // with its alternative routes.
+    let bases = if a.no_value_seeds { Vec::new() } else { noe::search::genes::route_bases(&pb, &fields) };
+    let mut seeds = noe::search::genes::fanned(&pb, &bases, noe::search::genes::Fanning::Combined);
     // Alone paths: each vehicle on its own (one unknown, ψ), over the same grid, from the
     // heading down its value function's gradient (a small GA beside it, as before). First,
     // because they tell the plan about the terrain: where one needed the roughness homotopy
@@ -358,7 +360,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         0
     } else {
         let coarse = opts.at_ga_step(&pb);
-        let (picks, e) = noe::search::cloud::cloud_seeds(&coarse, &fields, &mut ev, a.select)?;
+        let (picks, e) = noe::search::cloud::cloud_seeds(&coarse, &bases, &mut ev, a.select)?;
         seeds.extend(picks);
         e
     };

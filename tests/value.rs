@@ -212,7 +212,9 @@ fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let flat = common::load("collision-avoidance", Default::default());
     let f = noe::problem::value::fields(&flat);
-    assert_eq!(cloud_seeds(&flat, &f, &mut ev, Select::Cost).unwrap(), (Vec::new(), 0));
+    let flat_bases = route_bases(&flat, &f);
+    assert!(!flat_bases.is_empty());
+    assert_eq!(cloud_seeds(&flat, &flat_bases, &mut ev, Select::Cost).unwrap(), (Vec::new(), 0));
     let dir = common::root().join("../shared/terrain/srtm");
     if !dir.is_dir() {
         assert!(std::env::var("CI").is_err(), "CI: {} is missing", dir.display());
@@ -223,11 +225,12 @@ fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
     let pb = noe::problem::Problem::load(&common::scenario_path("gabon-crossing"), Default::default()).unwrap();
     let coarse = at_step_factor(&pb, 8);
     let fields = noe::problem::value::fields(&pb);
-    let (picks, evaluations) = cloud_seeds(&coarse, &fields, &mut ev, Select::Cost).unwrap();
-    let bases = route_bases(&coarse, &fields).len();
-    assert_eq!(evaluations, (bases * CLOUD) as u64);
-    assert!(!picks.is_empty() && picks.len() <= bases * PICKS, "{} picks of {bases} clouds", picks.len());
-    let again = cloud_seeds(&coarse, &fields, &mut ev, Select::Cost).unwrap().0;
+    let bases = route_bases(&pb, &fields);
+    let (picks, evaluations) = cloud_seeds(&coarse, &bases, &mut ev, Select::Cost).unwrap();
+    let clouds = bases.len();
+    assert_eq!(evaluations, (clouds * CLOUD) as u64);
+    assert!(!picks.is_empty() && picks.len() <= clouds * PICKS, "{} picks of {clouds} clouds", picks.len());
+    let again = cloud_seeds(&coarse, &bases, &mut ev, Select::Cost).unwrap().0;
     assert!(picks.iter().flatten().zip(again.iter().flatten()).all(|(a, b)| a.to_bits() == b.to_bits()));
     let best = screen_all(&coarse, &picks, Select::Cost)
         .into_iter()

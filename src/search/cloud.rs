@@ -9,11 +9,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::genes::{distance, from_genes, is_share, route_bases};
+use super::genes::{distance, from_genes, is_share};
 use super::{objective, Select};
 use crate::backend::Evaluator;
 use crate::error::Result;
-use crate::problem::value::ValueField;
 use crate::problem::Problem;
 
 /// Points sampled about each base.
@@ -28,23 +27,22 @@ const APART: f64 = 0.01;
 /// The pattern's fixed seed: the clouds do not depend on `--seed`.
 const PATTERN: u64 = 0x5eed_c10d;
 
-/// The best [`PICKS`] distinct points of a cloud about each of the decoupled bases
+/// The best [`PICKS`] distinct points of a cloud about each of the decoupled `bases`
 /// (`genes::route_bases`), evaluated on `ev` at `coarse` (the problem at the GA's step), and
 /// the evaluations spent. Over flat ground (the bases' shots hit) and for one vehicle (the
 /// heading scan sees every basin) none.
 pub fn cloud_seeds(
     coarse: &Problem,
-    fields: &[ValueField],
+    bases: &[Vec<f64>],
     ev: &mut Evaluator,
     select: Select,
 ) -> Result<(Vec<Vec<f64>>, u64)> {
     if coarse.terrain.is_flat || coarse.scenario.vehicles.len() < 2 {
         return Ok((Vec::new(), 0));
     }
-    let bases = route_bases(coarse, fields);
     let mut rng = ChaCha8Rng::seed_from_u64(PATTERN);
     let mut points: Vec<Vec<f64>> = Vec::with_capacity(bases.len() * CLOUD);
-    for b in &bases {
+    for b in bases {
         for _ in 0..CLOUD {
             let x: Vec<f64> = b
                 .iter()

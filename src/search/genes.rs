@@ -112,14 +112,19 @@ pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
 /// down other valleys too, not only the steepest descent's. On flat ground (T the
 /// distance, one route) only the bases.
 pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField], fanning: Fanning) -> Vec<Vec<f64>> {
-    let bases = route_bases(pb, fields);
+    fanned(pb, &route_bases(pb, fields), fanning)
+}
+
+/// The bases (`route_bases`) each followed by its alternative routes, as
+/// [`route_seeds_fanned`] lays them out.
+pub fn fanned(pb: &Problem, bases: &[Vec<f64>], fanning: Fanning) -> Vec<Vec<f64>> {
     if pb.terrain.is_flat {
-        return bases;
+        return bases.to_vec();
     }
     let n = pb.scenario.vehicles.len();
     let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
     let mut out = Vec::new();
-    for base in &bases {
+    for base in bases {
         out.push(base.clone());
         if n == 2 && fanning == Fanning::Combined {
             for &a in &offsets {
