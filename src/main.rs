@@ -318,10 +318,6 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let t_fmm = Instant::now();
     let fields = noe::problem::value::fields(&pb);
     let fmm_seconds = t_fmm.elapsed().as_secs_f64();
-    // The decoupled bases (the Early fields' fast marching is in them: computed once), each
-    // with its alternative routes.
-    let bases = if a.no_value_seeds { Vec::new() } else { noe::search::genes::route_bases(&pb, &fields) };
-    let mut seeds = noe::search::genes::fanned(&pb, &bases, noe::search::genes::Fanning::Combined);
     // Alone paths: each vehicle on its own (one unknown, ψ), over the same grid, from the
     // heading down its value function's gradient (a small GA beside it, as before). First,
     // because they tell the plan about the terrain: where one needed the roughness homotopy
@@ -354,16 +350,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     bar.set_prefix("GA");
     bar.set_message("");
     let opts = Options { rough_first: alone.iter().any(|(_, r)| r.smoothing_reached.is_some()), ..opts };
-    // The best near-hits of a fixed cloud about each decoupled base join the seeds (where the
-    // plan starts with the roughness homotopy, its smoothed terrain has its own seeds: none).
-    let cloud_evaluations = if a.no_value_seeds || opts.rough_first {
-        0
-    } else {
-        let coarse = opts.at_ga_step(&pb);
-        let (picks, e) = noe::search::cloud::cloud_seeds(&coarse, &bases, &mut ev, a.select)?;
-        seeds.extend(picks);
-        e
-    };
+    // The decoupled optima, their alternative routes and the best near-hits of a fixed cloud
+    // about each.
+    let (seeds, cloud_evaluations) =
+        if a.no_value_seeds { (Vec::new(), 0) } else { noe::search::cloud::value_seeds(&pb, &fields, &mut ev, &opts)? };
     let mut result = optimize::plan(&pb, &mut ev, &opts, &seeds, |p| match p {
         Progress::Generation(g, _, best) => {
             bar.set_position(g as u64);

@@ -9,10 +9,11 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::genes::{distance, from_genes, is_share};
-use super::{objective, Select};
+use super::genes::{distance, fanned, from_genes, is_share, route_bases, Fanning};
+use super::{objective, Options, Select};
 use crate::backend::Evaluator;
 use crate::error::Result;
+use crate::problem::value::ValueField;
 use crate::problem::Problem;
 
 /// Points sampled about each base.
@@ -26,6 +27,27 @@ pub const SPREAD_SHARE: f64 = 0.15;
 const APART: f64 = 0.01;
 /// The pattern's fixed seed: the clouds do not depend on `--seed`.
 const PATTERN: u64 = 0x5eed_c10d;
+
+/// The plan's seeds from the value functions `fields` of `pb`: each decoupled base
+/// (`genes::route_bases`, computed once: the Early fields' fast marching is in them) with its
+/// alternative routes (`genes::fanned`), then the best near-hits of its cloud
+/// ([`cloud_seeds`]) unless the plan starts with the roughness homotopy (its smoothed terrain
+/// has seeds of its own); and the evaluations the clouds spent.
+pub fn value_seeds(
+    pb: &Problem,
+    fields: &[ValueField],
+    ev: &mut Evaluator,
+    opts: &Options,
+) -> Result<(Vec<Vec<f64>>, u64)> {
+    let bases = route_bases(pb, fields);
+    let mut seeds = fanned(pb, &bases, Fanning::Combined);
+    if opts.rough_first {
+        return Ok((seeds, 0));
+    }
+    let (picks, evaluations) = cloud_seeds(&opts.at_ga_step(pb), &bases, ev, opts.select)?;
+    seeds.extend(picks);
+    Ok((seeds, evaluations))
+}
 
 /// The best [`PICKS`] distinct points of a cloud about each of the decoupled `bases`
 /// (`genes::route_bases`), evaluated on `ev` at `coarse` (the problem at the GA's step), and

@@ -78,7 +78,10 @@ pub enum Fanning {
     OneAtATime,
 }
 
-/// The decoupled bases (see [`route_seeds_fanned`]), distinct.
+/// The decoupled bases, distinct: the decoupled candidate of [`decoupled_genes`] (every
+/// vehicle on its alone field) and, for each vehicle j, the decoupled optimum with j arriving
+/// last ([`decoupled_genes_with_last`]: the others on their masking-only fields or on their
+/// alone headings, with the role shares).
 pub fn route_bases(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
     let Some(first) = decoupled_genes(pb, fields) else { return Vec::new() };
     let n = pb.scenario.vehicles.len();
@@ -103,11 +106,8 @@ pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
     route_seeds_fanned(pb, fields, Fanning::Combined)
 }
 
-/// The decoupled candidates and their alternative routes. The bases: the decoupled candidate
-/// of [`decoupled_genes`] (every vehicle on its alone field) and, for each vehicle j, the
-/// decoupled optimum with j arriving last ([`decoupled_genes_with_last`]: the others on their
-/// masking-only fields or on their alone headings, with the role shares). Each base's headings are then
-/// turned by the offsets of [`FAN`] as `fanning` says (combined: 49 per base for two
+/// The decoupled candidates ([`route_bases`]) and their alternative routes. Each base's
+/// headings are turned by the offsets of [`FAN`] as `fanning` says (combined: 49 per base for two
 /// vehicles), so the GA's first generation and the screen start in the basins of routes
 /// down other valleys too, not only the steepest descent's. On flat ground (T the
 /// distance, one route) only the bases.
