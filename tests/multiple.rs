@@ -9,7 +9,11 @@ mod common;
 use noe::backend::cpu::evaluate_f64;
 use noe::backend::{BackendKind, Evaluator, Precision};
 use noe::search::multiple::{Solution, CELLS_PER_SEGMENT};
-use noe::search::{plan, polish::polish, Select};
+use noe::search::{
+    plan,
+    polish::{polish, Budget},
+    Select,
+};
 
 #[test]
 fn on_smooth_ground_multiple_shooting_finds_the_polished_extremal_again() {
@@ -21,7 +25,7 @@ fn on_smooth_ground_multiple_shooting_finds_the_polished_extremal_again() {
     let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
     let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
     assert!(r.feasible, "{:?}", r.outcome);
-    let polished = polish(&pb, &r.params, Select::Cost, 40, None);
+    let polished = polish(&pb, &r.params, Select::Cost, Budget::rounds(40), None);
     let single = evaluate_f64(&pb, &polished.params);
     let start = Solution::along(&pb, &polished.params, CELLS_PER_SEGMENT).expect("a layout");
     assert!(start.times.len() >= 4, "{} nodes", start.times.len());
@@ -182,7 +186,7 @@ fn a_basin_the_scenario_dt_loses_is_solved_there_by_nodes() {
     let Some(pb) = over_shared_terrain("srtm", "gabon-crossing") else { return };
     let rough = noe::search::at_step_factor(&pb, 8);
     let start = noe::search::genes::from_genes(&[0.6901329194379683, 0.09515237357227946, 2.561177721332461]);
-    let near = polish(&rough, &start, Select::Cost, 40, None);
+    let near = polish(&rough, &start, Select::Cost, Budget::rounds(40), None);
     assert!(noe::search::feasible(&rough, &near.outcome), "{:?}", near.outcome);
     let mut evals = 0;
     let s = noe::search::at_dt_by_nodes(&pb, &rough, &near.params, Select::Cost, &mut evals)

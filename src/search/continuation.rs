@@ -2,7 +2,7 @@
 //! the scenario's W.
 
 use super::objective::feasible;
-use super::polish::{polish, ROUNDS};
+use super::polish::{polish, Budget, ROUNDS};
 use super::shoot::shoot;
 use super::{plan, Options};
 use crate::backend::cpu::evaluate_f64;
@@ -56,6 +56,6 @@ pub fn continue_in_w(
             step *= 0.5;
         }
     }
-    let r = polish(pb, &p, opts.select, ROUNDS, opts.deadline);
+    let r = polish(pb, &p, opts.select, Budget::rounds(ROUNDS), opts.deadline);
     Ok(feasible(pb, &r.outcome).then_some((r.params, r.outcome, evaluations + r.evaluations)))
 }

@@ -28,7 +28,7 @@ use crate::kernel::Outcome;
 use crate::problem::{Params, Problem};
 use genes::{distance, from_genes};
 pub use objective::{feasible, objective, Select};
-use polish::{polish, ROUNDS};
+use polish::{polish, Budget, ROUNDS};
 use shoot::screen_all;
 
 /// Rounds of the polish every seed takes before the best go on (see `plan`).
@@ -355,9 +355,8 @@ fn plan_direct(
     // and the finishing up to its last rounds, run at the GA's step (`ga_coarsen` × dt:
     // the RK4 error there, ≲ 0.4 s at 8 × dt, moves the optimum far less than the basins
     // differ); the finished points then polish again at the scenario's dt (a few rounds on
-    // the paper cases and most tiles; over the rough LTP tiles up to the evaluation budget,
-    // still ~half the time of polishing at dt throughout), so the answer is the scenario-dt
-    // extremal as before. Each polish runs independently, in parallel; the results are taken
+    // the paper cases and most tiles; over the rough LTP tiles up to the smaller budget of
+    // `Budget::from_minimum`), so the answer is the scenario-dt extremal as before. Each polish runs independently, in parallel; the results are taken
     // in seed order, so the answer does not depend on the thread count. Progress is reported
     // as each polish finishes.
     let score_at = |at: &Problem, o: &Outcome| objective(at, o, opts.select) + if feasible(at, o) { 0.0 } else { 1e9 };
@@ -372,12 +371,12 @@ fn plan_direct(
     let total = starts.len() + finished + if two_steps { at_dt } else { 0 };
     progress(Progress::Polish(0, total));
     let done = std::sync::Mutex::new((0usize, &mut progress));
-    let run = |at: &Problem, seeds: &[Params], rounds: usize| -> Vec<(Params, Outcome, u64)> {
+    let run = |at: &Problem, seeds: &[Params], budget: Budget| -> Vec<(Params, Outcome, u64)> {
         use rayon::prelude::*;
         seeds
             .par_iter()
             .map(|p| {
-                let r = polish(at, p, opts.select, rounds, opts.deadline);
+                let r = polish(at, p, opts.select, budget, opts.deadline);
                 let mut d = done.lock().unwrap_or_else(|e| e.into_inner());
                 d.0 += 1;
                 let k = d.0;
@@ -386,7 +385,7 @@ fn plan_direct(
             })
             .collect()
     };
-    let scouted = run(&rough, &starts.iter().map(|g| from_genes(g)).collect::<Vec<_>>(), SCOUT_ROUNDS);
+    let scouted = run(&rough, &starts.iter().map(|g| from_genes(g)).collect::<Vec<_>>(), Budget::rounds(SCOUT_ROUNDS));
     let mut order: Vec<usize> = (0..scouted.len()).collect();
     order.sort_by(|&a, &b| score_at(&rough, &scouted[a].1).total_cmp(&score_at(&rough, &scouted[b].1)));
     let mut go_on: Vec<usize> = Vec::new();
@@ -401,7 +400,7 @@ fn plan_direct(
     // shooting flies it.
     type Polished = (Params, Outcome, Option<multiple::Nodes>);
     let chosen: Vec<Polished> = if two_steps {
-        let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
+        let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
         evaluations += near.iter().map(|s| s.2).sum::<u64>();
         // The GA's step ranks the finished basins as the scenario's dt does (held-out
         // three-vehicle gabon crossing: J at 8 × dt within 0.07 of J at dt, 3.4e-4, the
@@ -410,7 +409,9 @@ fn plan_direct(
         let mut best_near: Vec<usize> = (0..near.len()).collect();
         best_near.sort_by(|&a, &b| score_at(&rough, &near[a].1).total_cmp(&score_at(&rough, &near[b].1)));
         best_near.truncate(at_dt);
-        let fine = run(pb, &best_near.iter().map(|&i| near[i].0).collect::<Vec<_>>(), ROUNDS);
+        // A minimum at the GA's step moves at dt by the step's error only: a smaller budget
+        // (`Budget::from_minimum`).
+        let fine = run(pb, &best_near.iter().map(|&i| near[i].0).collect::<Vec<_>>(), Budget::from_minimum());
         evaluations += fine.iter().map(|s| s.2).sum::<u64>();
         let mut chosen = Vec::new();
         let mut best_at_dt = f64::INFINITY;
@@ -442,7 +443,7 @@ fn plan_direct(
             let (stepped, e) = down_the_steps(pb, &near[i].0, opts.ga_coarsen);
             evaluations += e;
             let mut polished_at_dt = |from: &Params| {
-                let r = polish(pb, from, opts.select, ROUNDS, opts.deadline);
+                let r = polish(pb, from, opts.select, Budget::rounds(ROUNDS), opts.deadline);
                 evaluations += r.evaluations;
                 (r.params, r.outcome, None)
             };
@@ -454,7 +455,7 @@ fn plan_direct(
         }
         chosen
     } else {
-        let more = run(pb, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), ROUNDS);
+        let more = run(pb, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
         evaluations += more.iter().map(|s| s.2).sum::<u64>();
         // At the scenario's own dt every scout is an answer too; a finished polish that ends
         // worse than its scout keeps the scout.

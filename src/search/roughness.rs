@@ -16,7 +16,7 @@ use std::sync::Arc;
 use super::genes::{from_genes, genes, route_seeds_fanned, Fanning};
 use super::multiple::{self, Solution};
 use super::objective::{feasible, selected_cost, Select};
-use super::polish::{polish, ROUNDS};
+use super::polish::{polish, Budget, ROUNDS};
 use super::shoot::{shoot_to, Active};
 use super::{basins, Options};
 use crate::backend::Evaluator;
@@ -103,7 +103,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
             found
                 .starts(STARTS_SOLVED)
                 .par_iter()
-                .map(|g| polish(&coarse, &from_genes(g), Select::Cost, ROUNDS, small.deadline))
+                .map(|g| polish(&coarse, &from_genes(g), Select::Cost, Budget::rounds(ROUNDS), small.deadline))
                 .collect()
         };
         let (mut any_feasible, mut best) = (false, None::<Solution>);
