@@ -356,9 +356,10 @@ fn plan_direct(
     // the RK4 error there, ≲ 0.4 s at 8 × dt, moves the optimum far less than the basins
     // differ); the finished points then polish again at the scenario's dt (a few rounds on
     // the paper cases and most tiles; over the rough LTP tiles up to the smaller budget of
-    // `Budget::from_minimum`), so the answer is the scenario-dt extremal as before. Each polish runs independently, in parallel; the results are taken
-    // in seed order, so the answer does not depend on the thread count. Progress is reported
-    // as each polish finishes.
+    // `Budget::from_minimum`), so the answer is the scenario-dt extremal as before. Each
+    // polish runs independently, in parallel; the results are taken in seed order, so the
+    // answer does not depend on the thread count. Progress is reported as each polish
+    // finishes.
     let score_at = |at: &Problem, o: &Outcome| objective(at, o, opts.select) + if feasible(at, o) { 0.0 } else { 1e9 };
     let score = |o: &Outcome| score_at(pb, o);
     let rough = opts.at_ga_step(pb);
