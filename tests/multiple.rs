@@ -2,7 +2,9 @@
 //! extremal again (same flight, transversality met), and over davos' 10 m DEM, where single
 //! shooting finds no hitting extremal, it gives an alone path that arrives, traced through
 //! its nodes. Started on a value function's descent path (`search::descent`) it is the
-//! straight extremal over flat ground and follows a valley single shooting cannot.
+//! straight extremal over flat ground and follows a valley single shooting cannot. A point
+//! polished at the GA's step is found at dt by nodes where single shooting loses it, and by
+//! the polish's small budget at dt where it does not.
 
 mod common;
 
@@ -200,4 +202,25 @@ fn a_basin_the_scenario_dt_loses_is_solved_there_by_nodes() {
     for i in 0..2 {
         assert!(s.outcome.miss[i] < 1.0, "vehicle {i}: miss {}", s.outcome.miss[i]);
     }
+}
+
+#[test]
+fn the_small_budget_at_dt_from_a_minimum_at_the_gas_step_reaches_the_full_polishs_answer() {
+    // `Budget::from_minimum` (the plan's polish at dt of a point polished at the GA's step):
+    // on case 1 that minimum moves at dt by the step's RK4 error only, so the small budget
+    // ends where the full one does. 1e-9 of J: the polish's stopping slope (1e-5 J per rad,
+    // curvature ~1e3 per rad²) moves J by ~1e-10 of itself.
+    let pb = common::load("collision-avoidance", Default::default());
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let answer =
+        plan(&pb, &mut ev, &common::search_options(1, 1024, 12, Select::Cost, 4, 16, false), &[], |_| {}).unwrap();
+    let rough = noe::search::at_step_factor(&pb, 8);
+    let near = polish(&rough, &answer.params, Select::Cost, Budget::rounds(40), None);
+    assert!(noe::search::feasible(&rough, &near.outcome), "{:?}", near.outcome);
+    let small = polish(&pb, &near.params, Select::Cost, Budget::from_minimum(), None);
+    let full = polish(&pb, &near.params, Select::Cost, Budget::rounds(40), None);
+    let j = |p: &noe::search::polish::Polished| p.outcome.c1 + p.outcome.c2;
+    assert!(noe::search::feasible(&pb, &small.outcome), "{:?}", small.outcome);
+    assert!((j(&small) / j(&full) - 1.0).abs() < 1e-9, "J small budget {} full {}", j(&small), j(&full));
+    assert!(small.evaluations <= full.evaluations, "{} > {}", small.evaluations, full.evaluations);
 }
