@@ -268,7 +268,7 @@ fn the_gas_step_factor_follows_the_terrain_cell() {
 #[test]
 fn the_lockstep_screen_shoots_as_each_shot_alone() {
     use noe::problem::{population::random_population, value, Overrides};
-    use noe::search::genes::{genes, route_seeds};
+    use noe::search::genes::{genes, route_seeds_fanned, Fanning};
     use noe::search::shoot::{shoot_all, shoot_to, Active};
     for fine in [
         common::from_text(common::HILLS_LTP, Overrides::default()),
@@ -276,7 +276,7 @@ fn the_lockstep_screen_shoots_as_each_shot_alone() {
     ] {
         // At the GA's step, as the screen shoots.
         let pb = noe::search::at_step_factor(&fine, 8);
-        let mut xs = route_seeds(&pb, &value::fields(&pb));
+        let mut xs = route_seeds_fanned(&pb, &value::fields(&pb), Fanning::Combined);
         xs.truncate(20);
         xs.extend(random_population(&pb.geom, 12, 3).iter().map(genes));
         let together = shoot_all(&pb, &xs, Active::default(), 20);

@@ -103,7 +103,7 @@ fn the_seed_heading_points_down_the_gradient() {
 #[test]
 fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
     use noe::problem::value::{decoupled_genes, decoupled_genes_with_last, fields, fields_as, Role};
-    use noe::search::genes::{distance, route_seeds, FAN};
+    use noe::search::genes::{distance, route_seeds_fanned, Fanning, FAN};
     let turned =
         |a: f64, b: f64| (a - b + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
@@ -130,7 +130,7 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
             assert!((g[i] - want).abs() < 1e-12 * (1.0 + want), "share {i}: {} vs {want}", g[i]);
         }
         let per_base = if n == 2 { offsets.len() * offsets.len() } else { 1 + FAN.len() * n };
-        let seeds = route_seeds(&pb, &f);
+        let seeds = route_seeds_fanned(&pb, &f, Fanning::Combined);
         assert_eq!(seeds.len(), per_base * bases.len(), "{n} vehicles");
         for (block, base) in seeds.chunks(per_base).zip(&bases) {
             assert_eq!(&block[0], base);
@@ -150,7 +150,7 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
     // Flat ground: the bases only, the decoupled candidate first.
     let flat = common::load("collision-avoidance", Default::default());
     let f = fields(&flat);
-    let seeds = route_seeds(&flat, &f);
+    let seeds = route_seeds_fanned(&flat, &f, Fanning::Combined);
     assert_eq!(seeds[0], decoupled_genes(&flat, &f).unwrap());
     assert!(seeds.len() <= 5, "{seeds:?}");
 }
@@ -162,7 +162,10 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
 #[test]
 fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     use noe::backend::{BackendKind, Evaluator, Precision};
-    use noe::search::{genes::route_seeds, plan, Select};
+    use noe::search::{
+        genes::{route_seeds_fanned, Fanning},
+        plan, Select,
+    };
     // The hills' second route moved west of the first (300 ft apart or more), from the
     // flank of the hills (K f̂ = 0.2 there): no separation constraint binds, so the optimum is
     // the smooth decoupled one.
@@ -173,7 +176,7 @@ fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     );
     assert_ne!(text, common::HILLS_LTP);
     let pb = common::from_text(&text, Default::default()).with_w(0.0);
-    let seeds = route_seeds(&pb, &noe::problem::value::fields(&pb));
+    let seeds = route_seeds_fanned(&pb, &noe::problem::value::fields(&pb), Fanning::Combined);
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let opts = common::search_options(1, 2048, 12, Select::Cost, 4, 16, false);
     let r = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();
@@ -231,6 +234,7 @@ fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
     assert_eq!(evaluations, (clouds * CLOUD) as u64);
     assert!(!picks.is_empty() && picks.len() <= clouds * PICKS, "{} picks of {clouds} clouds", picks.len());
     let again = cloud_seeds(&coarse, &bases, &mut ev, Select::Cost).unwrap().0;
+    assert_eq!(picks.len(), again.len());
     assert!(picks.iter().flatten().zip(again.iter().flatten()).all(|(a, b)| a.to_bits() == b.to_bits()));
     let best = screen_all(&coarse, &picks, Select::Cost)
         .into_iter()

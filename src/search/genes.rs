@@ -1,7 +1,7 @@
 //! The search's coordinates (PROBLEM.md §6, §10): a candidate's genes are its first n − 1
 //! costate shares, then its n headings — (s, ψ1, ψ2) for two vehicles, ψ alone for one —
 //! wrapped onto the GA box (shares on the open simplex, angles on the circle), and the
-//! distance between two of them; and the seeds the value functions give (`route_seeds`).
+//! distance between two of them; and the seeds the value functions give (`route_seeds_fanned`).
 
 use std::f64::consts::PI;
 
@@ -99,11 +99,6 @@ pub fn route_bases(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
         }
     }
     bases
-}
-
-/// [`route_seeds_fanned`] with [`Fanning::Combined`].
-pub fn route_seeds(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
-    route_seeds_fanned(pb, fields, Fanning::Combined)
 }
 
 /// The decoupled candidates ([`route_bases`]) and their alternative routes. Each base's

@@ -79,12 +79,12 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
         Options { select: Select::Cost, screen: opts.screen.min(16), population: opts.population.min(1024), ..*opts };
     let mut evaluations = 0;
     // A start over the terrain smoothed by σ: the GA and screen there from the route seeds
-    // (`genes::route_seeds`: with the decoupled candidate alone, davos at 50 ft found routes
-    // 3–11 % above the best, one per seed), the STARTS_SOLVED best distinct hits polished at
-    // the screen's step, each flight cut into nodes and solved by multiple shooting over the
-    // same terrain, with J's transversality or, where J has no stationary point near it,
-    // with its shares held: whether any hit is feasible, and the cheapest solution (`None`
-    // where none is feasible or no solve converges).
+    // (`genes::route_seeds_fanned`: with the decoupled candidate alone, davos at 50 ft found
+    // routes 3–11 % above the best, one per seed), the STARTS_SOLVED best distinct hits
+    // polished at the screen's step, each flight cut into nodes and solved by multiple
+    // shooting over the same terrain, with J's transversality or, where J has no stationary
+    // point near it, with its shares held: whether any hit is feasible, and the cheapest
+    // solution (`None` where none is feasible or no solve converges).
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
         // One vehicle's heading turned at a time (65 seeds for two vehicles, not 245): the
