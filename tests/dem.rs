@@ -440,6 +440,55 @@ fn smoothing_lowers_slopes_and_keeps_the_mean() {
     assert!(ratio < 0.9 && ratio > 0.7, "{ratio}");
 }
 
+/// The smoothing is a separable Gaussian truncated at 3σ with its edges renormalised: it
+/// equals, to the bit, a direct per-sample sum in tap order (the reference below), on a
+/// grid with dx ≠ dy, nx ≠ ny, and a σ whose taps reach past both edges.
+#[test]
+fn smoothing_equals_the_direct_separable_sum_to_the_bit() {
+    let (nx, ny, dx, dy) = (37, 23, 40.0, 25.0);
+    let heights: Vec<f64> =
+        (0..nx * ny).map(|k| ((k / ny) as f64 * 0.37).sin() * 300.0 + ((k % ny) as f64 * 0.71).cos() * 120.0).collect();
+    let t = noe::terrain::Terrain::from_grid(0.0, 0.0, dx, dy, nx, ny, heights.clone(), "test").unwrap();
+    let direct = |sigma: f64| -> Vec<f64> {
+        let blur = |n: usize, d: f64, get: &dyn Fn(usize) -> f64| -> Vec<f64> {
+            let r = (3.0 * sigma / d).ceil() as isize;
+            let w: Vec<f64> = (-r..=r).map(|k| (-0.5 * (k as f64 * d / sigma).powi(2)).exp()).collect();
+            (0..n as isize)
+                .map(|i| {
+                    let (mut s, mut ws) = (0.0, 0.0);
+                    for (j, wk) in (-r..=r).zip(&w) {
+                        let k = i + j;
+                        if k >= 0 && (k as usize) < n {
+                            s += wk * get(k as usize);
+                            ws += wk;
+                        }
+                    }
+                    s / ws
+                })
+                .collect()
+        };
+        let mut h = heights.clone();
+        for ix in 0..nx {
+            let row = blur(ny, dy, &|iy| heights[ix * ny + iy]);
+            h[ix * ny..(ix + 1) * ny].copy_from_slice(&row);
+        }
+        let mut out = h.clone();
+        for iy in 0..ny {
+            let col = blur(nx, dx, &|ix| h[ix * ny + iy]);
+            for ix in 0..nx {
+                out[ix * ny + iy] = col[ix];
+            }
+        }
+        out
+    };
+    // 30 ft: a tap or two; 100 ft: 8–12 taps; 400 ft: more than both sides of the grid.
+    for sigma in [30.0, 100.0, 400.0] {
+        let (got, want) = (t.smoothed(sigma).unwrap().heights, direct(sigma));
+        let differ = got.iter().zip(&want).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+        assert_eq!(differ, 0, "σ = {sigma}: {differ} of {} samples differ", got.len());
+    }
+}
+
 /// A region too large for one grid gets a coarser spacing (both backends use it), decided
 /// before anything is allocated; one that would need more than 4× the spacing is refused.
 #[test]

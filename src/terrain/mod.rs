@@ -15,6 +15,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub use bspline::{ltp_roots, tangent_basis, TerrainSample};
 use bspline::{prefilter_line, row_cubic_of, sample_lanes, Grid};
 
+use rayon::prelude::*;
+
 use crate::error::{Error, Result};
 use crate::real::Real;
 
@@ -170,36 +172,33 @@ impl Terrain {
     /// The same grid smoothed by a separable Gaussian of σ = `sigma` (the grid's unit),
     /// truncated at 3σ, edges renormalised: the interpolant is rebuilt from the result.
     pub fn smoothed(&self, sigma: f64) -> Result<Self> {
-        let blur = |n: usize, d: f64, get: &dyn Fn(usize) -> f64| -> Vec<f64> {
-            let r = (3.0 * sigma / d).ceil() as isize;
-            let w: Vec<f64> = (-r..=r).map(|k| (-0.5 * (k as f64 * d / sigma).powi(2)).exp()).collect();
-            (0..n as isize)
-                .map(|i| {
-                    let (mut s, mut ws) = (0.0, 0.0);
-                    for (j, wk) in (-r..=r).zip(&w) {
-                        let k = i + j;
-                        if k >= 0 && (k as usize) < n {
-                            s += wk * get(k as usize);
-                            ws += wk;
-                        }
-                    }
-                    s / ws
-                })
-                .collect()
-        };
         let (nx, ny) = (self.nx, self.ny);
-        let mut h = self.heights.clone();
-        for ix in 0..nx {
-            let row = blur(ny, self.dy, &|iy| self.heights[ix * ny + iy]);
-            h[ix * ny..(ix + 1) * ny].copy_from_slice(&row);
-        }
-        let mut out = h.clone();
-        for iy in 0..ny {
-            let col = blur(nx, self.dx, &|ix| h[ix * ny + iy]);
-            for ix in 0..nx {
-                out[ix * ny + iy] = col[ix];
+        // Along y (contiguous), then along x (whole rows at a time, so the inner loops run
+        // over contiguous memory): each sample's sum is made in the same tap order as a
+        // direct loop, so the result is the same to the bit; rows in parallel.
+        let (wy, wx) = (gaussian_taps(sigma, self.dy), gaussian_taps(sigma, self.dx));
+        let (sum_y, sum_x) = (tap_sums(ny, &wy), tap_sums(nx, &wx));
+        let mut h = vec![0.0; nx * ny];
+        h.par_chunks_mut(ny).zip(self.heights.par_chunks(ny)).for_each(|(out, line)| {
+            for (t, &w) in wy.iter().enumerate() {
+                let (lo, hi, j) = tap_range(t, wy.len(), ny);
+                for i in lo..hi {
+                    out[i] += w * line[i.wrapping_add_signed(j)];
+                }
             }
-        }
+            out.iter_mut().zip(&sum_y).for_each(|(o, s)| *o /= s);
+        });
+        let mut out = vec![0.0; nx * ny];
+        out.par_chunks_mut(ny).enumerate().for_each(|(ix, row)| {
+            for (t, &w) in wx.iter().enumerate() {
+                let (lo, hi, j) = tap_range(t, wx.len(), nx);
+                if (lo..hi).contains(&ix) {
+                    let k = ix.wrapping_add_signed(j);
+                    row.iter_mut().zip(&h[k * ny..(k + 1) * ny]).for_each(|(o, &v)| *o += w * v);
+                }
+            }
+            row.iter_mut().for_each(|o| *o /= sum_x[ix]);
+        });
         let mut t = Self::from_grid(
             self.x0,
             self.y0,
@@ -282,6 +281,38 @@ impl Terrain {
     pub fn min_max(&self) -> (f64, f64) {
         self.heights.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &h| (lo.min(h), hi.max(h)))
     }
+}
+
+/// The weights of a Gaussian of σ = `sigma` sampled every `d`, truncated at 3σ (taps −r..=r).
+fn gaussian_taps(sigma: f64, d: f64) -> Vec<f64> {
+    let r = (3.0 * sigma / d).ceil() as isize;
+    (-r..=r).map(|k| (-0.5 * (k as f64 * d / sigma).powi(2)).exp()).collect()
+}
+
+/// For each of `n` samples, the sum of the weights of its taps inside `0..n`, added in tap
+/// order (the edges are renormalised by it).
+fn tap_sums(n: usize, w: &[f64]) -> Vec<f64> {
+    (0..n)
+        .map(|i| {
+            let mut sum = 0.0;
+            for (t, wk) in w.iter().enumerate() {
+                let (lo, hi, _) = tap_range(t, w.len(), n);
+                if (lo..hi).contains(&i) {
+                    sum += wk;
+                }
+            }
+            sum
+        })
+        .collect()
+}
+
+/// Tap `t` of `taps` (offset j = t − r): the samples `lo..hi` of `0..n` whose sample i + j
+/// lies inside `0..n`, and j.
+fn tap_range(t: usize, taps: usize, n: usize) -> (usize, usize, isize) {
+    let j = t as isize - (taps / 2) as isize;
+    let lo = (-j).clamp(0, n as isize) as usize;
+    let hi = (n as isize - j).clamp(0, n as isize) as usize;
+    (lo, hi.max(lo), j)
 }
 
 /// The cubic in tv of each padded row on each cell (4 values per (row, cell), row-major, ny −
