@@ -79,6 +79,9 @@ fn over_davos_dem_the_alone_path_arrives_by_multiple_shooting() {
     let r = plan(&single, &mut ev, &opts, &[], |_| {}).unwrap();
     assert!(r.feasible, "{:?}", r.outcome);
     assert_eq!(r.smoothing_reached, Some(Some(0.0)));
+    // No screened heading hit over the DEM, so the homotopy ran without the polish first
+    // (which ends infeasible there, as `plain` did).
+    assert_eq!(r.phases.polish, 0.0, "the polish ran: {:?}", r.phases);
     let nodes = r.nodes.as_ref().expect("the answer flies through nodes");
     assert!(r.outcome.miss[0] < 1e-6, "miss {}", r.outcome.miss[0]);
     // The traced path (what the outputs draw) ends on the target, through the nodes.

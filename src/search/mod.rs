@@ -344,6 +344,35 @@ fn plan_direct(
     };
     let mut since = clock.elapsed().as_secs_f64();
     let n = pb.scenario.vehicles.len();
+    // Where no screened candidate hit over real terrain, the polish from the GA's picks ended
+    // infeasible on every scenario and held-out case traced (the alone paths over davos and
+    // its variants, 1.2–3.3 s each), so the roughness homotopy runs first there, and the
+    // polish only where it finds nothing.
+    let mut smoothing_reached = None;
+    let mut roughness_tried = roughness_tried;
+    let inner = Options { homotopy: false, ..*opts };
+    if opts.homotopy && !roughness_tried && !pb.terrain.is_flat && found.on_manifold.is_empty() && !opts.past_deadline()
+    {
+        roughness_tried = true;
+        let r = roughness::continue_in_roughness(pb, ev, &inner)?;
+        evaluations += r.evaluations;
+        smoothing_reached = Some(r.reached);
+        lap(&mut phases.homotopy, &mut since);
+        if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
+            return Ok(Plan {
+                params: a.params,
+                outcome: a.outcome,
+                feasible: true,
+                evaluations,
+                pruned: found.pruned,
+                history: found.history,
+                stopped,
+                smoothing_reached,
+                phases,
+                nodes: a.nodes,
+            });
+        }
+    }
     // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
     // two vehicles, fewer seeds are polished (16/n, at least 2).
     let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
@@ -486,8 +515,6 @@ fn plan_direct(
     // The homotopies: over real terrain the roughness first (over davos' 10 m DEM the W
     // continuation spent 3 s finding nothing, single shooting being the obstacle there), then
     // W; over flat ground W only.
-    let mut smoothing_reached = None;
-    let inner = Options { homotopy: false, ..*opts };
     if opts.homotopy && !roughness_tried && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
         evaluations += r.evaluations;
