@@ -298,3 +298,36 @@ fn the_lockstep_screen_shoots_as_each_shot_alone() {
         assert!(hits > 0 && misses > 0, "the sample should mix hits ({hits}) and misses ({misses})");
     }
 }
+
+/// `shoot::walk` follows the hitting manifold: from a hit towards another hit of the same
+/// branch (the first one's shares moved by 0.01 and shot back), each step shot from the last
+/// hit, it ends on that second hit (to 1e-6: each shot lands within its tolerance of the
+/// manifold, the last one from a point within a step's chord of it); towards a point past the
+/// box's edge it stops at its last hit inside, still a hit.
+#[test]
+fn the_walk_along_the_hitting_manifold_ends_at_its_target_or_at_its_last_hit() {
+    use noe::problem::{value, Overrides};
+    use noe::search::genes::{in_box, route_seeds_fanned, Fanning};
+    use noe::search::shoot::{residuals, shoot_to, walk, Active, SHOOT_TOL};
+    let pb = noe::search::at_step_factor(&common::from_text(common::HILLS_LTP, Overrides::default()), 8);
+    let targets = Active::default();
+    let mut evals = 0;
+    let hits = |x: &noe::search::shoot::Hit| {
+        residuals(&pb, &x.outcome, targets).is_some_and(|r| r.iter().map(|v| v * v).sum::<f64>().sqrt() < SHOOT_TOL)
+    };
+    let seeds = route_seeds_fanned(&pb, &value::fields(&pb), Fanning::Combined);
+    let from = seeds.iter().find_map(|g| shoot_to(&pb, g, targets, 30, &mut evals)).expect("a route seed hits");
+    let mut moved = from.x.clone();
+    moved[0] += 0.01;
+    let to = shoot_to(&pb, &moved, targets, 30, &mut evals).expect("the moved point shoots back");
+    let end = walk(&pb, from.clone(), &to.x, 8, targets, &mut evals);
+    assert!(hits(&end));
+    let off = end.x.iter().zip(&to.x).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(off < 1e-6, "the walk ends {off} from its target: {:?} vs {:?}", end.x, to.x);
+    // Towards shares of 1.5 (outside the box): the walk stops inside, at a hit past its start.
+    let mut past = from.x.clone();
+    past[0] = 1.5;
+    let end = walk(&pb, from.clone(), &past, 8, targets, &mut evals);
+    assert!(hits(&end) && in_box(&end.x), "{:?}", end.x);
+    assert!(end.x[0] > from.x[0], "the walk did not move: {} from {}", end.x[0], from.x[0]);
+}

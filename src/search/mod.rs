@@ -37,6 +37,9 @@ pub const SCOUT_ROUNDS: usize = 3;
 pub const FINISHED: usize = 2;
 /// Basins of a one-vehicle scan screened.
 pub const SCAN_SCREENED: usize = 32;
+/// Steps of the walk at dt from a scout's hit to its minimum lost there (see `plan`): at 4 the
+/// walk on gabon-crossing `--select paper` stopped at 3/4 of the way, at 8 at 7/8.
+const WALK_STEPS: usize = 8;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Options {
@@ -461,25 +464,33 @@ fn plan_direct(
             }
             // The scenario's dt lost the point the GA's step converged to (its shot from there
             // no longer hits). First that flight is cut into nodes and solved at dt by
-            // multiple shooting (`at_dt_by_nodes`: a few Jacobians where it converges);
-            // failing that, the step is halved down to dt, each time shooting from the last
-            // hit, and that point polished at dt (the held-out three-vehicle gabon crossing:
-            // a 12.9-ft miss Gauss–Newton at dt did not close); failing that too, the scout
-            // is polished at dt from where it was.
+            // multiple shooting (`at_dt_by_nodes`: a few Jacobians where it converges).
+            // Failing that, the scout's shot at dt is walked towards the lost point
+            // (`shoot::walk`, WALK_STEPS steps) and polished from there within
+            // `Budget::rescue` (gabon-crossing `--select paper`: c1 257.963159 in 3.3 s, where
+            // the scout polished at dt with the full budget gave 257.963454 in 10 s). Where the
+            // scout misses at dt too, the step is halved down to dt, each time shooting from
+            // the last hit, and that point polished at dt (the held-out three-vehicle gabon
+            // crossing: a 12.9-ft miss Gauss–Newton at dt did not close).
             if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].0, opts.select, &mut evaluations) {
                 chosen.push((s.params, s.outcome.clone(), Some(s.nodes())));
                 continue;
             }
-            let (stepped, e) = down_the_steps(pb, &near[i].0, opts.ga_coarsen);
-            evaluations += e;
-            let mut polished_at_dt = |from: &Params| {
-                let r = polish(pb, from, opts.select, Budget::rounds(ROUNDS), opts.deadline);
+            let targets = shoot::Active::default();
+            let walked = shoot::shoot_to(pb, &genes::genes(&scouted[go_on[i]].0), targets, 30, &mut evaluations)
+                .map(|hit| shoot::walk(pb, hit, &genes::genes(&near[i].0), WALK_STEPS, targets, &mut evaluations));
+            let mut tries = vec![(p, o, None)];
+            if let Some(hit) = walked {
+                let r = polish(pb, &from_genes(&hit.x), opts.select, Budget::rescue(), opts.deadline);
                 evaluations += r.evaluations;
-                (r.params, r.outcome, None)
-            };
-            let mut tries = vec![(p, o, None), polished_at_dt(&stepped)];
-            if !feasible(pb, &tries[1].1) {
-                tries.push(polished_at_dt(&scouted[go_on[i]].0));
+                tries.push((r.params, r.outcome, None));
+            }
+            if !tries.iter().any(|t| feasible(pb, &t.1)) {
+                let (stepped, e) = down_the_steps(pb, &near[i].0, opts.ga_coarsen);
+                evaluations += e;
+                let r = polish(pb, &stepped, opts.select, Budget::rounds(ROUNDS), opts.deadline);
+                evaluations += r.evaluations;
+                tries.push((r.params, r.outcome, None));
             }
             chosen.extend(tries.into_iter().min_by(|a, b| score(&a.1).total_cmp(&score(&b.1))));
         }

@@ -52,30 +52,41 @@ const EVAL_BUDGET: u64 = 1500;
 /// relative).
 const FROM_MINIMUM_BUDGET: u64 = 400;
 
-/// How far a polish may go: rounds, and evaluations after which it takes no further round.
+/// The evaluations of the polish at the scenario's dt that rescues a minimum lost there
+/// ([`Budget::rescue`]), within its round as well: it starts from a hit walked at dt to within
+/// the step's error of that minimum (`shoot::walk`). On gabon-crossing `--select paper` (seed
+/// 1, traced) its one round reached its best point within 230 evaluations and spent 546 more
+/// on trials that did not hit.
+const RESCUE_BUDGET: u64 = 200;
+
+/// How far a polish may go: rounds, evaluations after which it takes no further round, and
+/// evaluations after which it stops even inside a round.
 #[derive(Clone, Copy, Debug)]
 pub struct Budget {
     pub rounds: usize,
     pub evaluations: u64,
+    /// A round on a hitting set of many dimensions (eight vehicles: seven) takes thousands of
+    /// evaluations, a round on one of one dimension (two vehicles) well under a hundred where
+    /// its corrections work: 4 × `evaluations` but for [`Budget::rescue`].
+    pub hard: u64,
 }
 
 impl Budget {
     /// `rounds` rounds within [`EVAL_BUDGET`] evaluations.
     pub fn rounds(rounds: usize) -> Budget {
-        Budget { rounds, evaluations: EVAL_BUDGET }
+        Budget { rounds, evaluations: EVAL_BUDGET, hard: 4 * EVAL_BUDGET }
     }
 
     /// [`ROUNDS`] within [`FROM_MINIMUM_BUDGET`]: the polish at the scenario's dt of a point
     /// polished to its minimum at a coarser step.
     pub fn from_minimum() -> Budget {
-        Budget { rounds: ROUNDS, evaluations: FROM_MINIMUM_BUDGET }
+        Budget { rounds: ROUNDS, evaluations: FROM_MINIMUM_BUDGET, hard: 4 * FROM_MINIMUM_BUDGET }
     }
 
-    /// Evaluations after which a polish stops even inside a round: a round on a hitting set
-    /// of many dimensions (eight vehicles: seven) takes thousands of evaluations, a round on
-    /// one of one dimension (two vehicles) well under a hundred where its corrections work.
-    fn hard(&self) -> u64 {
-        4 * self.evaluations
+    /// [`RESCUE_BUDGET`] evaluations, inside a round too: the polish at the scenario's dt from
+    /// a hit walked to a minimum lost there.
+    pub fn rescue() -> Budget {
+        Budget { rounds: ROUNDS, evaluations: RESCUE_BUDGET, hard: RESCUE_BUDGET }
     }
 }
 
@@ -400,7 +411,6 @@ fn newton_step(problem: &OnManifold<'_>, f0: f64, g: &[f64], radius: &mut f64) {
         }
         alpha *= 0.5;
     }
-    // No trial descended: the next round starts below the shortest one tried.
     // No trial descended: the next round starts below the shortest one tried, instead of
     // repeating the same failed trials (over the held-out LTP crossings at dt each is a
     // Gauss–Newton fallback of ~70 evaluations that does not hit).
@@ -443,7 +453,7 @@ pub fn polish(
             continue;
         }
         let Some(chart) = Chart::at(pb, &at.x, active, &mut evals) else { break };
-        let limit = budget.hard().saturating_sub(evals);
+        let limit = budget.hard.saturating_sub(evals);
         let counted = Cell::new(0);
         let best = RefCell::new(None);
         let f0 = selected_cost(&at.outcome, select);

@@ -137,6 +137,23 @@ pub fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &
     (norm(&r) < SHOOT_TOL).then_some(Hit { x, outcome: o })
 }
 
+/// From a hit towards `to` (genes) in `steps` equal steps, each a shot ([`shoot_to`]) from the
+/// last hit moved one step on: a continuation along the hitting manifold towards a point
+/// whose own shot fails (a minimum found at a coarser step, lost at dt). The last hit: `from`
+/// where the first step fails.
+pub fn walk(pb: &Problem, from: Hit, to: &[f64], steps: usize, active: Active, evals: &mut u64) -> Hit {
+    let step: Vec<f64> = to.iter().zip(&from.x).map(|(a, b)| (a - b) / steps.max(1) as f64).collect();
+    let mut at = from;
+    for _ in 0..steps {
+        let x: Vec<f64> = at.x.iter().zip(&step).map(|(a, d)| a + d).collect();
+        match shoot_to(pb, &x, active, 30, evals) {
+            Some(h) => at = h,
+            None => break,
+        }
+    }
+    at
+}
+
 /// A shot of [`shoot_all`] under way.
 struct Shot {
     x: Vec<f64>,
