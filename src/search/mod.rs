@@ -327,7 +327,7 @@ pub fn plan(
 }
 
 /// [`plan`]'s single-shooting search and then the homotopies (the roughness one unless
-/// `roughness_tried`).
+/// `roughness_tried`; over real terrain before the polish where no screened candidate hits).
 fn plan_direct(
     pb: &Problem,
     ev: &mut Evaluator,
@@ -347,10 +347,10 @@ fn plan_direct(
     };
     let mut since = clock.elapsed().as_secs_f64();
     let n = pb.scenario.vehicles.len();
-    // Where no screened candidate hit over real terrain, the polish from the GA's picks ended
-    // infeasible on every scenario and held-out case traced (the alone paths over davos and
-    // its variants, 1.2–3.3 s each), so the roughness homotopy runs first there, and the
-    // polish only where it finds nothing.
+    // Where no screened candidate hit over real terrain, the polish from the GA's picks
+    // ended infeasible in every case traced (8 of 8: the alone paths over davos and its
+    // variants, and one pair; where one hit, the polish was feasible, 82 of 82), so the
+    // roughness homotopy runs first there, and the polish only where it finds nothing.
     let mut smoothing_reached = None;
     let mut roughness_tried = roughness_tried;
     let inner = Options { homotopy: false, ..*opts };
@@ -462,16 +462,16 @@ fn plan_direct(
                 chosen.push((p, o, None));
                 continue;
             }
-            // The scenario's dt lost the point the GA's step converged to (its shot from there
-            // no longer hits). First that flight is cut into nodes and solved at dt by
-            // multiple shooting (`at_dt_by_nodes`: a few Jacobians where it converges).
-            // Failing that, the scout's shot at dt is walked towards the lost point
-            // (`shoot::walk`, WALK_STEPS steps) and polished from there within
-            // `Budget::rescue` (gabon-crossing `--select paper`: c1 257.963159 in 3.3 s, where
-            // the scout polished at dt with the full budget gave 257.963454 in 10 s). Where the
-            // scout misses at dt too, the step is halved down to dt, each time shooting from
-            // the last hit, and that point polished at dt (the held-out three-vehicle gabon
-            // crossing: a 12.9-ft miss Gauss–Newton at dt did not close).
+            // The scenario's dt lost the point the GA's step converged to (its shot from there no
+            // longer hits). First that flight is cut into nodes and solved at dt by multiple
+            // shooting (`at_dt_by_nodes`: a few Jacobians where it converges). Failing that, the
+            // scout's shot at dt is walked towards the lost point (`shoot::walk`, WALK_STEPS steps)
+            // and polished from there within `Budget::rescue` (gabon-crossing `--select paper`: c1
+            // 257.963159 after 576 evaluations at dt, where the scout polished at dt with the full
+            // budget reached 257.963454 after 1675). Where the scout misses at dt too, the step is
+            // halved down to dt, each time shooting from the last hit, and that point polished at
+            // dt (the held-out three-vehicle gabon crossing: a 12.9-ft miss Gauss–Newton at dt did
+            // not close).
             if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].0, opts.select, &mut evaluations) {
                 chosen.push((s.params, s.outcome.clone(), Some(s.nodes())));
                 continue;
