@@ -46,10 +46,10 @@ const EVAL_BUDGET: u64 = 1500;
 /// The evaluations of a polish at the scenario's dt from a minimum found at the GA's step
 /// ([`Budget::from_minimum`], in place of [`EVAL_BUDGET`]): that minimum moves at dt by the
 /// step's RK4 error only. On the paper cases and dted-islands (seed 1, traced) such a polish
-/// took ≤ 240 evaluations. Over the held-out LTP crossings the hitting curve at dt is linear only within
-/// ~1e-5 rad of a point, so every round there is a cascade of corrections that fail (~800
-/// evaluations); cumberland-crossing spent 1754 evaluations to gain 2e-3 of J's 293.79 (6e-6
-/// relative).
+/// took ≤ 240 evaluations. Over the held-out LTP crossings the hitting curve at dt is linear
+/// only within ~1e-5 rad of a point, so every round there is a cascade of corrections that
+/// fail (~800 evaluations); cumberland-crossing spent 1754 evaluations to gain 2e-3 of J's
+/// 293.79 (6e-6 relative).
 const FROM_MINIMUM_BUDGET: u64 = 400;
 
 /// The evaluations of the polish at the scenario's dt that rescues a minimum lost there
