@@ -500,6 +500,34 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
     }
 }
 
+/// The kernel compiled for the target's baseline instructions (`kernel::lanes::Baseline`, what
+/// CPUs other than x86-64 run; the x86-64 dispatch takes AVX2 or AVX-512) integrates as the
+/// dispatched kernel, bit for bit: one of its shapes (f64, two vehicles, the simplified model
+/// over hills: the shape of most of a plan's f64 flights), so its code is built and run here.
+#[test]
+fn the_baseline_instruction_set_integrates_as_the_dispatched_kernel() {
+    use noe::kernel::dynamics::Shape;
+    use noe::kernel::flight::Launch;
+    use noe::kernel::lanes::{integrate_launches, Baseline, Isa};
+    let pb = from_text(&common::hills_with(2), Overrides { model: Some(Model::Simplified), ..Default::default() });
+    let dy = Dynamics::<f64>::of(&pb);
+    assert_eq!(dy.shape(), Shape { n: 2, ltp: false, terrain: true, paper: false });
+    let pop = random_population(&pb.geom, 101, 7);
+    let launches: Vec<Launch<f64>> =
+        pop.iter().map(|p| Launch::Start(initial_state::<f64>(&pb.geom, p, pb.form))).collect();
+    let dispatched = integrate_launches(&dy, &launches, &pb.settings);
+    // SAFETY: the baseline needs no instructions beyond the target's own.
+    let baseline = unsafe { <Baseline as Isa>::run::<f64, 2, false, true, false>(&dy, &launches, &pb.settings) };
+    assert_eq!(baseline.len(), dispatched.len());
+    let mut statuses = std::collections::BTreeSet::new();
+    for (k, (a, b)) in baseline.iter().zip(&dispatched).enumerate() {
+        let same_y = a.y.iter().zip(&b.y).all(|(p, q)| p.to_bits() == q.to_bits());
+        assert!(same_y && a.out.same_bits(&b.out), "candidate {k}: baseline {a:?} vs dispatched {b:?}");
+        statuses.insert(a.out.status.name());
+    }
+    assert!(statuses.len() >= 2, "the sample should mix outcomes: {statuses:?}");
+}
+
 /// Resumed flights (the segments of multiple shooting, `kernel::Launch::Resume`) through the
 /// lane kernel end as the scalar flight resumed from the same state ends them, bit for bit:
 /// state, flying vehicles and outcome, for segments that time out at their node and for last

@@ -52,9 +52,19 @@ fn by_cpu<T: LaneKernel>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        // SAFETY: the baseline needs no features.
-        unsafe { T::by_shape::<Baseline>(dy, flights, set) }
+        on_baseline(dy, flights, set)
     }
+}
+
+/// The kernel's shapes compiled for the target's baseline instructions ([`Baseline`]): what
+/// CPUs other than x86-64 run. Generic, so on x86-64, where nothing calls it, it is
+/// type-checked with the rest but not compiled to machine code
+/// (`tests/physics.rs::the_baseline_instruction_set_integrates_as_the_dispatched_kernel`
+/// runs one of its shapes there).
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn on_baseline<T: LaneKernel>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings) -> Vec<Landed<T>> {
+    // SAFETY: the baseline needs no features.
+    unsafe { T::by_shape::<Baseline>(dy, flights, set) }
 }
 
 /// An instruction set the kernel's shapes are compiled for. Each shape of each set is a
@@ -75,7 +85,8 @@ pub trait Isa {
 pub struct Avx512;
 #[cfg(target_arch = "x86_64")]
 pub struct Avx2;
-#[cfg(not(target_arch = "x86_64"))]
+/// No instructions beyond the target's own (SSE2 on x86-64, NEON on aarch64): defined on every
+/// target, so the x86-64 build checks the code other CPUs run.
 pub struct Baseline;
 
 /// `impl Isa` for an instruction set: its shapes compiled with these target features.
@@ -108,7 +119,6 @@ isa!(Avx512, "avx512f,avx2,avx");
 #[cfg(target_arch = "x86_64")]
 isa!(Avx2, "avx2,avx");
 
-#[cfg(not(target_arch = "x86_64"))]
 impl Isa for Baseline {
     // Each instance (one per shape) is a function of its own already: no features to add.
     #[inline(never)]
