@@ -198,8 +198,13 @@ pub struct EvalArgs {
     /// Scenario TOML file.
     pub scenario: PathBuf,
     /// CSV of candidates with header `s,psi1,psi2`, `lambda_x1,psi1,psi2` (radians) or `psi1`.
-    #[arg(long)]
-    pub params: PathBuf,
+    #[arg(long, required_unless_present = "result", conflicts_with = "result")]
+    pub params: Option<PathBuf>,
+    /// A `noe plan` result.json: its answer flown again over the scenario, through its
+    /// multiple-shooting nodes where it has them (rough ground, where the single shot of its
+    /// parameters does not reproduce it), on the CPU in f64 as the plan reports it.
+    #[arg(long, value_name = "FILE")]
+    pub result: Option<PathBuf>,
     #[command(flatten)]
     pub model: ModelArgs,
     /// Kernel precision. f64 on the GPU needs the adapter's SHADER_F64 (Vulkan, DX12; not GL

@@ -158,10 +158,14 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
     threads(a.threads)?;
     let pb = Problem::load(&a.scenario, overrides(&a.model))?;
     report_h_ref(&pb);
-    let pop = noe::problem::population::read_params_csv(&a.params, &pb.geom)?;
     if let Some(dir) = &a.trace {
         std::fs::create_dir_all(dir).map_err(|err| noe::Error::Write { path: dir.clone(), err })?;
     }
+    if let Some(path) = &a.result {
+        return replay(&pb, path, &a);
+    }
+    let params = a.params.as_ref().expect("clap requires --params without --result");
+    let pop = noe::problem::population::read_params_csv(params, &pb.geom)?;
     let mut ev = Evaluator::open(a.backend, a.precision)?;
     let outs = ev.evaluate(&pb, &pop)?;
     let (backend, adapter, precision) = (ev.backend(), ev.adapter(), ev.precision().name());
@@ -176,6 +180,23 @@ fn eval(a: EvalArgs) -> anyhow::Result<ExitCode> {
             let points = noe::output::paths::trace(&pb, p, a.trace_every);
             report::write_csv(&dir.join(format!("candidate_{k}.csv")), &pb, &points)?;
         }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `noe eval --result`: a plan's answer flown again (through its nodes where it has them).
+fn replay(pb: &Problem, path: &Path, a: &EvalArgs) -> anyhow::Result<ExitCode> {
+    let answer = noe::output::replay::read_result(path, pb)?;
+    let o = answer.fly(pb);
+    let mut line = report::outcome_json(pb, &answer.params, &o, "cpu", "", "f64");
+    line["multiple_shooting_segments"] = json!(answer.nodes.as_ref().map(|nd| nd.times.len() + 1));
+    println!("{line}");
+    if let Some(dir) = &a.trace {
+        let points = match &answer.nodes {
+            Some(nodes) => nodes.trace(pb, &answer.params, a.trace_every),
+            None => noe::output::paths::trace(pb, &answer.params, a.trace_every),
+        };
+        report::write_csv(&dir.join("candidate_0.csv"), pb, &points)?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -176,3 +176,85 @@ fn terrain_info_of_a_scenario_reports_the_grid_it_builds() {
     assert_eq!(v["spacing"], serde_json::json!([100.0, 100.0]));
     assert!(v["frame"].is_null(), "synthetic terrain has no georeference");
 }
+
+/// Runs `noe plan` on `toml` (seed 1, CPU) into `out` and returns its result.json.
+fn plan_into(toml: &str, out: &Path) -> serde_json::Value {
+    let o = noe(&["plan", toml, "--backend", "cpu", "--quiet", "--seed", "1", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&std::fs::read_to_string(out.join("result.json")).unwrap()).unwrap()
+}
+
+/// `noe eval --result` on a result and the scenario; its one JSON line.
+fn replayed(toml: &str, result: &Path, more: &[&str]) -> serde_json::Value {
+    let mut args = vec!["eval", toml, "--result", result.to_str().unwrap()];
+    args.extend(more);
+    let o = noe(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// `noe eval --result` flies a plan's answer again. Over davos' 10 m DEM (one vehicle of
+/// davos.toml) the answer is a multiple-shooting one: through its nodes the replay arrives
+/// with the plan's J, and the single shot of the same parameters (`--params`) does not. J
+/// to 1e-12 relative: the same segments flown by the same code from the same nodes, read back
+/// from JSON (serde_json's parse may be 1 ulp off). A single-shot answer (the paper's case 1)
+/// replays the same way. Bad results are refused, naming the field.
+#[test]
+fn eval_replays_a_plans_answer_through_its_nodes() {
+    let d = tempfile::tempdir().unwrap();
+    let j_of = |v: &serde_json::Value| v["J"].as_f64().unwrap();
+    // The single-shot case.
+    let case1 = scenario("collision-avoidance");
+    let r = plan_into(&case1, &d.path().join("c1"));
+    assert!(r["multiple_shooting"].is_null());
+    let e = replayed(&case1, &d.path().join("c1/result.json"), &[]);
+    assert!((j_of(&e) / j_of(&r) - 1.0).abs() < 1e-12, "{} against {}", e["J"], r["J"]);
+    assert!(e["multiple_shooting_segments"].is_null());
+    let dem = common::root().join("../shared/terrain/geotiff/davosdorf.tif");
+    if !dem.is_file() {
+        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dem.display());
+        eprintln!("skipped the davos part: {} is not here", dem.display());
+        return;
+    }
+    let text = std::fs::read_to_string(common::scenario_path("davos")).unwrap();
+    let one = text[..text.find("[[vehicles]]\nname = \"2\"").unwrap()]
+        .replace("name = \"davos\"", "name = \"davos-one\"")
+        .replace("../shared/terrain/geotiff/davosdorf.tif", dem.to_str().unwrap());
+    let toml = write(d.path(), "davos-one.toml", &one);
+    let out = d.path().join("out");
+    let r = plan_into(&toml, &out);
+    let segments = r["multiple_shooting"]["segments"].as_u64().expect("a multiple-shooting answer");
+    assert!(segments > 1);
+    let result = out.join("result.json");
+    let trace = d.path().join("trace");
+    let e = replayed(&toml, &result, &["--trace", trace.to_str().unwrap()]);
+    assert_eq!(e["multiple_shooting_segments"].as_u64(), Some(segments));
+    assert!((j_of(&e) / j_of(&r) - 1.0).abs() < 1e-12, "{} against {}", e["J"], r["J"]);
+    assert_eq!(e["arrived"][0], true);
+    assert!(e["miss"][0].as_f64().unwrap() < 1e-6, "{}", e["miss"]);
+    // The trace ends on the target.
+    let target = [12000.0, 14000.0];
+    let t = std::fs::read_to_string(trace.join("candidate_0.csv")).unwrap();
+    let last: Vec<f64> = t.lines().last().unwrap().split(',').skip(2).take(2).map(|v| v.parse().unwrap()).collect();
+    assert!(((last[0] - target[0]).powi(2) + (last[1] - target[1]).powi(2)).sqrt() < 1e-3, "{last:?}");
+    // The single shot of the parameters flies elsewhere.
+    let p = &r["params"];
+    let csv = write(d.path(), "p.csv", &format!("psi1\n{:.17e}\n", p["psi"][0].as_f64().unwrap()));
+    let o = noe(&["eval", &toml, "--params", &csv]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let single: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let same = single["miss"][0].as_f64().is_some_and(|m| m < 1.0) && (j_of(&single) / j_of(&r) - 1.0).abs() < 1e-6;
+    assert!(!same, "the single shot reproduces the answer: {single}");
+    // Bad results: another scenario's, a node state cut short, both inputs at once.
+    let o = noe(&["eval", &case1, "--result", result.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("field `scenario`"), "{}", stderr(&o));
+    let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&result).unwrap()).unwrap();
+    doc["multiple_shooting"]["nodes"]["states"][3].as_array_mut().unwrap().pop();
+    let cut = write(d.path(), "cut.json", &doc.to_string());
+    let o = noe(&["eval", &toml, "--result", &cut]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("field `multiple_shooting.nodes`: state 3"), "{}", stderr(&o));
+    let o = noe(&["eval", &toml, "--result", &cut, "--params", &csv]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}

@@ -325,7 +325,7 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
             "segments": nd.times.len() + 1,
             "node_times": &nd.times,
             "nodes": nd,
-            "note": "the answer flies through these nodes; the single shot of params alone does not reproduce it over this terrain",
+            "note": "the answer flies through these nodes; the single shot of params alone does not reproduce it over this terrain (`noe eval SCENARIO --result result.json` flies it through them)",
         })),
         "alone_multiple_shooting": r.alone.iter().map(|(_, a)| a.nodes.as_ref().map(|nd| nd.times.len() + 1)).collect::<Vec<_>>(),
         "seconds": r.seconds,
@@ -360,7 +360,7 @@ pub fn write_plan(set: &OutputSet, r: &PlanReport) -> Result<Written> {
             let nd = result.nodes.as_ref().map_or(0, |nd| nd.times.len() + 1);
             let _ = writeln!(
                 s,
-                "note: solved over the scenario's terrain by multiple shooting ({nd} segments); result.json has the nodes"
+                "note: solved over the scenario's terrain by multiple shooting ({nd} segments); result.json has the nodes (`noe eval --result` flies them)"
             );
         }
         _ => {}

@@ -58,7 +58,7 @@ impl Effort {
 pub const CELLS_PER_SEGMENT: f64 = 16.0;
 
 /// The nodes of a multiple-shooting answer: what the outputs need to fly it again.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Nodes {
     /// Node times t_1 < … < t_{M−1} (multiples of dt).
     pub times: Vec<f64>,
@@ -109,6 +109,19 @@ impl Nodes {
     /// and every arrival) as `output::paths::trace` traces a single shot.
     pub fn trace(&self, pb: &Problem, params: &Params, every: u64) -> Vec<TracePoint> {
         let mut tr = Trace::new(every);
+        self.fly(pb, params, &mut tr);
+        tr.points
+    }
+
+    /// The outcome of the flight of `params` through these nodes over `pb` (`noe eval
+    /// --result`): the plan's answer flown again.
+    pub fn outcome(&self, pb: &Problem, params: &Params) -> Outcome {
+        self.fly(pb, params, &mut ())
+    }
+
+    /// The flight through the nodes, each segment from its node's state (the layout checked
+    /// where the nodes were read: `output::replay`).
+    fn fly<R: Recorder<f64>>(&self, pb: &Problem, params: &Params, rec: &mut R) -> Outcome {
         let sol = Solution {
             params: *params,
             times: self.times.clone(),
@@ -121,8 +134,7 @@ impl Nodes {
         };
         let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false);
         let u = sys.unknowns_of(&sol);
-        sys.chain(&u, &sol.nodes, &mut tr);
-        tr.points
+        sys.chain(&u, &sol.nodes, rec)
     }
 }
 
