@@ -327,7 +327,8 @@ pub fn plan(
 }
 
 /// [`plan`]'s single-shooting search and then the homotopies (the roughness one unless
-/// `roughness_tried`; over real terrain before the polish where no screened candidate hits).
+/// `roughness_tried`; over real terrain before the polish where fewer screened candidates hit
+/// than the polish takes seeds).
 fn plan_direct(
     pb: &Problem,
     ev: &mut Evaluator,
@@ -347,15 +348,22 @@ fn plan_direct(
     };
     let mut since = clock.elapsed().as_secs_f64();
     let n = pb.scenario.vehicles.len();
-    // Where no screened candidate hit over real terrain, the polish from the GA's picks
-    // ended infeasible in every case traced (8 of 8: the alone paths over davos and its
-    // variants, and one pair; where one hit, the polish was feasible, 82 of 82), so the
-    // roughness homotopy runs first there, and the polish only where it finds nothing.
+    // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
+    // two vehicles, fewer seeds are polished (16/n, at least 2).
+    let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
+    // Where fewer screened candidates hit over real terrain than the polish takes seeds, the
+    // hitting set is too sparse for single shooting to sample, and the roughness homotopy
+    // runs first, the polish only where it finds nothing. With none hit, the polish from the
+    // GA's picks ended infeasible in every case traced (8 of 8: the alone paths over davos
+    // and its variants, and one pair); with a few, it ended in a worse optimum than the
+    // homotopy's in every case traced (README, "Value functions": 0.5–4.5 %).
     let mut smoothing_reached = None;
     let mut roughness_tried = roughness_tried;
     let inner = Options { homotopy: false, ..*opts };
-    if opts.homotopy && !roughness_tried && !pb.terrain.is_flat && found.on_manifold.is_empty() && !opts.past_deadline()
-    {
+    // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits
+    // there are the few routes, so only none counts.
+    let sparse = if n == 1 { found.on_manifold.is_empty() } else { found.on_manifold.len() < polish_seeds };
+    if opts.homotopy && !roughness_tried && !pb.terrain.is_flat && sparse && !opts.past_deadline() {
         roughness_tried = true;
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
         evaluations += r.evaluations;
@@ -376,9 +384,6 @@ fn plan_direct(
             });
         }
     }
-    // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
-    // two vehicles, fewer seeds are polished (16/n, at least 2).
-    let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
     let starts = found.starts(polish_seeds);
     // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show
     // its basin; the FINISHED best of them by score go on, up to ROUNDS (for two vehicles
