@@ -192,11 +192,7 @@ fn replay(pb: &Problem, path: &Path, a: &EvalArgs) -> anyhow::Result<ExitCode> {
     line["multiple_shooting_segments"] = json!(answer.nodes.as_ref().map(|nd| nd.times.len() + 1));
     println!("{line}");
     if let Some(dir) = &a.trace {
-        let points = match &answer.nodes {
-            Some(nodes) => nodes.trace(pb, &answer.params, a.trace_every),
-            None => noe::output::paths::trace(pb, &answer.params, a.trace_every),
-        };
-        report::write_csv(&dir.join("candidate_0.csv"), pb, &points)?;
+        report::write_csv(&dir.join("candidate_0.csv"), pb, &answer.trace(pb, a.trace_every))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -29,6 +29,14 @@ impl Answer {
             None => crate::backend::cpu::evaluate_f64(pb, &self.params),
         }
     }
+
+    /// That flight traced (every `every` steps, and every arrival).
+    pub fn trace(&self, pb: &Problem, every: u64) -> Vec<crate::kernel::TracePoint> {
+        match &self.nodes {
+            Some(nodes) => nodes.trace(pb, &self.params, every),
+            None => super::paths::trace(pb, &self.params, every),
+        }
+    }
 }
 
 /// Reads `path` (a `noe plan` result.json) for flying over `pb`: its `params` (`shares`,
