@@ -6,7 +6,9 @@
 //! steps on its charts; every seed a few rounds, the best two to the end). The answer is
 //! chosen among the polished candidates as `--select` says; continuations in the terrain's
 //! roughness (multiple shooting, `multiple`) and in W are the fallback when none is
-//! feasible.
+//! feasible. Over real terrain the roughness one runs before the polish instead where the
+//! screen hits fewer candidates than the polish takes seeds, and before the whole search
+//! where a vehicle's alone route needed it (`plan`).
 
 pub mod alone;
 pub mod budget;
