@@ -118,7 +118,7 @@ pub struct PlanArgs {
     pub model: ModelArgs,
     /// Candidates per generation. Default: sized from the problem, ~1e6 candidate-steps per
     /// generation (×64 on a hardware GPU) over the mean flight's steps at the GA's dt, a power
-    /// of two from 4096 (16384 past two vehicles) to 65536; result.json says which.
+    /// of two from 4096 to 65536; result.json says which.
     #[arg(long, value_parser = clap::value_parser!(u64).range(8..))]
     pub population: Option<u64>,
     /// Generations of the GA (each one batch of --population candidates).

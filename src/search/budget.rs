@@ -14,21 +14,23 @@ use crate::problem::Problem;
 pub const CPU_STEPS: f64 = 1.0e6;
 /// The same on a hardware GPU.
 pub const GPU_STEPS: f64 = 64.0 * CPU_STEPS;
+/// The smallest sized population.
+pub const FLOOR: usize = 4096;
 /// Flights sampled to measure a flight's length.
 pub const SAMPLE: usize = 256;
 
-/// The size: a power of two in [floor, 65536], where the floor is 4096 for one or two
-/// vehicles and 16384 beyond (the hitting set of N vehicles has N − 1 dimensions to search);
-/// also the mean steps per sampled flight.
+/// The size: a power of two in [4096, 65536]; also the mean steps per sampled flight. The
+/// floor is the same for every vehicle count: past two vehicles a floor of 16384 gave the
+/// same answers as 4096 (`coordinated-arrival-three` and the crossings of four and eight,
+/// seeds 1–4), with a GA three to four times as long (README, "N vehicles").
 pub fn population(coarse: &Problem, hardware_gpu: bool) -> (usize, f64) {
     let sample = random_population(&coarse.geom, SAMPLE, 7);
     let flights: Vec<Outcome> = crate::backend::cpu::evaluate::<f32>(coarse, &sample);
     let mean = flights.iter().map(|o| o.steps as f64).sum::<f64>() / SAMPLE as f64;
     let budget = if hardware_gpu { GPU_STEPS } else { CPU_STEPS };
-    let floor = if coarse.scenario.vehicles.len() > 2 { 16384 } else { 4096 };
     let want = (budget / mean.max(1.0)).max(1.0);
     let pow2 = 1usize << (want.log2().floor() as u32).min(16);
-    (pow2.clamp(floor, 65536), mean)
+    (pow2.clamp(FLOOR, 65536), mean)
 }
 
 /// The largest step factor [`coarsening`] allows.
