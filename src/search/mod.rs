@@ -353,18 +353,24 @@ fn plan_direct(
     // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
     // two vehicles, fewer seeds are polished (16/n, at least 2).
     let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
-    // Where fewer screened candidates hit over real terrain than the polish takes seeds, the
-    // hitting set is too sparse for single shooting to sample, and the roughness homotopy
-    // runs first, the polish only where it finds nothing. With none hit, the polish from the
-    // GA's picks ended infeasible in every case traced (8 of 8: the alone paths over davos
-    // and its variants, and one pair); with a few, it ended in a worse optimum than the
-    // homotopy's in every case traced (README, "Value functions": 0.5–4.5 %).
+    // Where fewer screened candidates hit over real terrain than twice the seeds the polish
+    // takes, the hitting set is too sparse for single shooting to sample, and the roughness
+    // homotopy runs first. With none hit, the polish from the GA's picks ended infeasible in
+    // every case traced (8 of 8: the alone paths over davos and its variants, and one pair);
+    // with a few, it ended in a worse optimum than the homotopy's in every case traced
+    // (README, "Value functions": 0.5–4.5 %; with up to twice its seeds, the three-vehicle
+    // N00E011 crossing's cost seed 3 and dem-hills' paper seed 1). Where the homotopy finds a
+    // feasible answer, the hits that cost less there are polished still, and the cheaper
+    // answer taken: a polish descends from its hit, so one of them beats it (a hit above it
+    // may descend below it too, by up to 5 % in the polishes traced, but none of the sparse
+    // screens' did).
     let mut smoothing_reached = None;
     let mut roughness_tried = roughness_tried;
     let inner = Options { homotopy: false, ..*opts };
     // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits
     // there are the few routes, so only none counts.
-    let sparse = if n == 1 { found.on_manifold.is_empty() } else { found.on_manifold.len() < polish_seeds };
+    let sparse = if n == 1 { found.on_manifold.is_empty() } else { found.on_manifold.len() < 2 * polish_seeds };
+    let mut homotopy_answer: Option<roughness::Answer> = None;
     if opts.homotopy && !roughness_tried && !pb.terrain.is_flat && sparse && !opts.past_deadline() {
         roughness_tried = true;
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
@@ -372,18 +378,25 @@ fn plan_direct(
         smoothing_reached = Some(r.reached);
         lap(&mut phases.homotopy, &mut since);
         if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
-            return Ok(Plan {
-                params: a.params,
-                outcome: a.outcome,
-                feasible: true,
-                evaluations,
-                pruned: found.pruned,
-                history: found.history,
-                stopped,
-                smoothing_reached,
-                phases,
-                nodes: a.nodes,
-            });
+            let bar = objective(pb, &a.outcome, opts.select);
+            found.on_manifold.retain(|(c, _)| *c < bar);
+            if found.on_manifold.is_empty() {
+                return Ok(Plan {
+                    params: a.params,
+                    outcome: a.outcome,
+                    feasible: true,
+                    evaluations,
+                    pruned: found.pruned,
+                    history: found.history,
+                    stopped,
+                    smoothing_reached,
+                    phases,
+                    nodes: a.nodes,
+                });
+            }
+            // Only those hits are polished, not the GA's picks that missed.
+            found.picked.clear();
+            homotopy_answer = Some(a);
         }
     }
     let starts = found.starts(polish_seeds);
@@ -516,6 +529,7 @@ fn plan_direct(
         chosen
     };
     drop(done);
+    let chosen = chosen.into_iter().chain(homotopy_answer.map(|a| (a.params, a.outcome, a.nodes)));
     // With the two steps only finished points are answers: they carry the scenario's dt (a
     // scout at the GA's step need not hit at it).
     let mut best: Option<(f64, Polished)> = None;
