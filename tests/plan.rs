@@ -331,3 +331,65 @@ fn the_walk_along_the_hitting_manifold_ends_at_its_target_or_at_its_last_hit() {
     assert!(hits(&end) && in_box(&end.x), "{:?}", end.x);
     assert!(end.x[0] > from.x[0], "the walk did not move: {} from {}", end.x[0], from.x[0]);
 }
+
+#[test]
+fn a_sparse_screen_over_rough_ground_keeps_the_roughness_homotopys_lower_optimum() {
+    // Two crossing routes over the 20-ft hills of `geotiff/dem-hills.tiff`: `--select paper`
+    // seed 1 screens 12 hits, fewer than twice the polish's 8 seeds. The polish of those hits
+    // ended at c1 32.203714 (J 37.2819 on `cost`); the roughness homotopy, run first, finds
+    // c1 32.189148 / J 37.090486, and no hit costs less than that at the screen, so that
+    // answer stands. The plan is deterministic for the seed on the CPU; the bound, 4.2e-6,
+    // covers the reference's rounding (5e-7) and a compiler's last bits, and is 1/3000 of
+    // the gap between the two optima (1.46e-2).
+    let dem = common::root().join("../shared/terrain/geotiff/dem-hills.tiff");
+    if !dem.is_file() {
+        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dem.display());
+        eprintln!("skipped: {} is not here", dem.display());
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let sc = d.path().join("hills.toml");
+    let text = format!(
+        r#"name = "sparse-hills"
+units = "ft"
+model = "simplified"
+[cost]
+K = 0.6
+W = 810000.0
+h_ref = "min"
+h_scale = 1000.0
+[integration]
+dt = 0.02
+t_max = 200
+[requirements]
+min_separation = 30.0
+miss = 1.0
+[terrain]
+kind = "file"
+file = "{}"
+origin = [39.4137, -87.5075]
+margin = 600.0
+[[vehicles]]
+name = "1"
+start = [0.0, 300.0]
+target = [6000.0, 4700.0]
+speed = 120.0
+[[vehicles]]
+name = "2"
+start = [6000.0, 300.0]
+target = [0.0, 4700.0]
+speed = 120.0
+"#,
+        dem.display()
+    );
+    std::fs::write(&sc, text).unwrap();
+    let out = d.path().join("o");
+    let args = [sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"];
+    let o = plan(&[&args[..], &["--select", "paper", "--seed", "1"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = result(&out);
+    let c1 = r["c1"].as_f64().unwrap();
+    assert_eq!(r["feasible"], true, "{r:#}");
+    assert!(r["smoothing_reached"].is_object(), "the homotopy did not run: {:#}", r["smoothing_reached"]);
+    assert!((c1 - 32.189148).abs() < 4.2e-6, "c1 {c1} (the polish of the hits: 32.203714)");
+}
