@@ -151,47 +151,32 @@ pub trait LaneKernel: Real {
     unsafe fn by_shape<I: Isa>(dy: &Dynamics<Self>, flights: &[Launch<Self>], set: &Settings) -> Vec<Landed<Self>>;
 }
 
-impl LaneKernel for f32 {
-    #[inline(never)]
-    fn integrate_lanes(dy: &Dynamics<f32>, flights: &[Launch<f32>], set: &Settings) -> Vec<Landed<f32>> {
-        by_cpu(dy, flights, set)
-    }
+/// `impl LaneKernel` for a float type, its kernel compiled for the vehicle counts listed (each
+/// count a shape per model and terrain); other counts take the run-time-shape kernel.
+macro_rules! lane_kernel {
+    ($t:ty, $($n:literal)+) => {
+        impl LaneKernel for $t {
+            #[inline(never)]
+            fn integrate_lanes(dy: &Dynamics<$t>, flights: &[Launch<$t>], set: &Settings) -> Vec<Landed<$t>> {
+                by_cpu(dy, flights, set)
+            }
 
-    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f32>, flights: &[Launch<f32>], set: &Settings) -> Vec<Landed<f32>> {
-        let s = dy.shape();
-        match s.n {
-            _ if s.paper => by_form::<f32, I>(dy, flights, set),
-            1 => by_model::<f32, 1, I>(dy, flights, set),
-            2 => by_model::<f32, 2, I>(dy, flights, set),
-            3 => by_model::<f32, 3, I>(dy, flights, set),
-            4 => by_model::<f32, 4, I>(dy, flights, set),
-            5 => by_model::<f32, 5, I>(dy, flights, set),
-            6 => by_model::<f32, 6, I>(dy, flights, set),
-            7 => by_model::<f32, 7, I>(dy, flights, set),
-            8 => by_model::<f32, 8, I>(dy, flights, set),
-            _ => run_any(dy, flights, set),
+            unsafe fn by_shape<I: Isa>(dy: &Dynamics<$t>, flights: &[Launch<$t>], set: &Settings) -> Vec<Landed<$t>> {
+                let s = dy.shape();
+                match s.n {
+                    _ if s.paper => by_form::<$t, I>(dy, flights, set),
+                    $($n => by_model::<$t, $n, I>(dy, flights, set),)+
+                    _ => run_any(dy, flights, set),
+                }
+            }
         }
-    }
+    };
 }
 
-impl LaneKernel for f64 {
-    #[inline(never)]
-    fn integrate_lanes(dy: &Dynamics<f64>, flights: &[Launch<f64>], set: &Settings) -> Vec<Landed<f64>> {
-        by_cpu(dy, flights, set)
-    }
-
-    unsafe fn by_shape<I: Isa>(dy: &Dynamics<f64>, flights: &[Launch<f64>], set: &Settings) -> Vec<Landed<f64>> {
-        let s = dy.shape();
-        match s.n {
-            _ if s.paper => by_form::<f64, I>(dy, flights, set),
-            1 => by_model::<f64, 1, I>(dy, flights, set),
-            2 => by_model::<f64, 2, I>(dy, flights, set),
-            3 => by_model::<f64, 3, I>(dy, flights, set),
-            4 => by_model::<f64, 4, I>(dy, flights, set),
-            _ => run_any(dy, flights, set),
-        }
-    }
-}
+// f64 (the screen's and the polish's shots) up to four vehicles; larger f64 counts take the
+// run-time-shape kernel, bit for bit the same, for a smaller build.
+lane_kernel!(f32, 1 2 3 4 5 6 7 8);
+lane_kernel!(f64, 1 2 3 4);
 
 /// The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
 ///
