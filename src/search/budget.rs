@@ -19,10 +19,11 @@ pub const FLOOR: usize = 4096;
 /// Flights sampled to measure a flight's length.
 pub const SAMPLE: usize = 256;
 
-/// The size: a power of two in [4096, 65536]; also the mean steps per sampled flight. The
+/// The size: a power of two in [`FLOOR`, 65536]; also the mean steps per sampled flight. The
 /// floor is the same for every vehicle count: past two vehicles a floor of 16384 gave the
-/// same answers as 4096 (`coordinated-arrival-three` and the crossings of four and eight,
-/// seeds 1–4), with a GA three to four times as long (README, "N vehicles").
+/// same answers as 4096 on `coordinated-arrival-three` and the three-vehicle N00E011
+/// crossing, and no better ones on the crossings of four and eight (seeds 1–4), with a GA
+/// three to four times as long (README, "N vehicles").
 pub fn population(coarse: &Problem, hardware_gpu: bool) -> (usize, f64) {
     let sample = random_population(&coarse.geom, SAMPLE, 7);
     let flights: Vec<Outcome> = crate::backend::cpu::evaluate::<f32>(coarse, &sample);

@@ -6,9 +6,10 @@
 //! steps on its charts; every seed a few rounds, the best two to the end). The answer is
 //! chosen among the polished candidates as `--select` says; continuations in the terrain's
 //! roughness (multiple shooting, `multiple`) and in W are the fallback when none is
-//! feasible. Over real terrain the roughness one runs before the polish instead where the
-//! screen hits fewer candidates than the polish takes seeds, and before the whole search
-//! where a vehicle's alone route needed it (`plan`).
+//! feasible. Over real terrain the roughness one runs before the polish where the screen
+//! hits fewer candidates than twice the seeds the polish takes (the polish then runs only
+//! from hits cheaper than its answer), and before the whole search where a vehicle's alone
+//! route needed it (`plan`).
 
 pub mod alone;
 pub mod budget;
@@ -330,7 +331,7 @@ pub fn plan(
 
 /// [`plan`]'s single-shooting search and then the homotopies (the roughness one unless
 /// `roughness_tried`; over real terrain before the polish where fewer screened candidates hit
-/// than the polish takes seeds).
+/// than twice the seeds the polish takes).
 fn plan_direct(
     pb: &Problem,
     ev: &mut Evaluator,
