@@ -299,7 +299,7 @@ pub fn plan(
     progress: impl FnMut(Progress) + Send,
 ) -> Result<Plan> {
     if !(opts.homotopy && opts.rough_first && !pb.terrain.is_flat) {
-        return plan_direct(pb, ev, opts, seeds, progress, false);
+        return plan_direct(pb, ev, opts, seeds, progress, None);
     }
     let clock = std::time::Instant::now();
     let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts })?;
@@ -319,7 +319,7 @@ pub fn plan(
             nodes: a.nodes,
         });
     }
-    let mut p = plan_direct(pb, ev, opts, seeds, progress, true)?;
+    let mut p = plan_direct(pb, ev, opts, seeds, progress, Some(r.reached))?;
     p.evaluations += r.evaluations;
     p.phases.homotopy += seconds;
     p.stopped.push(format!("{why} and found no feasible answer"));
@@ -330,15 +330,16 @@ pub fn plan(
 }
 
 /// [`plan`]'s single-shooting search and then the homotopies (the roughness one unless
-/// `roughness_tried`; over real terrain before the polish where fewer screened candidates hit
-/// than twice the seeds the polish takes).
+/// `rough_reached` says it ran already, with the finest σ it reached; over real terrain
+/// before the polish where fewer screened candidates hit than twice the seeds the polish
+/// takes).
 fn plan_direct(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
     seeds: &[Vec<f64>],
     mut progress: impl FnMut(Progress) + Send,
-    roughness_tried: bool,
+    rough_reached: Option<Option<f64>>,
 ) -> Result<Plan> {
     let clock = std::time::Instant::now();
     let mut found = basins(pb, ev, opts, seeds, &mut progress)?;
@@ -366,7 +367,7 @@ fn plan_direct(
     // may descend below it too, by up to 5 % in the polishes traced, but none of the sparse
     // screens' did).
     let mut smoothing_reached = None;
-    let mut roughness_tried = roughness_tried;
+    let mut roughness_tried = rough_reached.is_some();
     let inner = Options { homotopy: false, ..*opts };
     // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits
     // there are the few routes, so only none counts.
@@ -556,7 +557,22 @@ fn plan_direct(
             (params, outcome, nodes) = (a.params, a.outcome, a.nodes);
         }
     }
-    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() {
+    // Where the roughness homotopy followed a feasible extremal but stopped short of the
+    // scenario's terrain, the terrain is the obstacle: single shooting does not fly the routes
+    // there, and the W continuation (single shooting over that terrain) finds nothing either
+    // (over davos' crossing routes at 50 ft, with the homotopy capped at 40 steps, it ran
+    // 150 s for nothing). Where even the coarsest σ solved nothing, W may be the obstacle.
+    let short_of = match rough_reached.or(smoothing_reached) {
+        Some(Some(sigma)) if sigma > 0.0 => Some(sigma),
+        _ => None,
+    };
+    if let Some(sigma) = short_of.filter(|_| opts.homotopy && !feasible(pb, &outcome)) {
+        stopped.push(format!(
+            "the W continuation was not run: the roughness homotopy stopped at σ = {sigma:.1} {} of extra smoothing, short of the scenario's terrain, which single shooting does not fly",
+            pb.scenario.units
+        ));
+    }
+    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && short_of.is_none() {
         if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, &inner, seeds)? {
             (params, outcome, nodes) = (p, o, None);
             evaluations += e;

@@ -24,8 +24,10 @@ use crate::error::Result;
 use crate::kernel::Outcome;
 use crate::problem::{value, Params, Problem};
 
-/// Steps of the continuation in σ (each a multiple-shooting solve).
-const MAX_STEPS: usize = 40;
+/// Steps of the continuation in σ (each a multiple-shooting solve, failed ones included).
+/// Where the solves converge only for small steps (σ × 0.75–0.97), the way down takes many:
+/// `davos-crossing-50ft` `paper` seed 2 stopped at an extra σ of 39.6 ft under a cap of 40.
+const MAX_STEPS: usize = 120;
 /// Fresh searches where the followed extremal ends (see `continue_in_roughness`).
 const REPLANS: usize = 3;
 /// Distinct screened candidates of a start solved by multiple shooting (the cheapest answer
