@@ -367,14 +367,12 @@ fn plan_direct(
     // may descend below it too, by up to 5 % in the polishes traced, but none of the sparse
     // screens' did).
     let mut smoothing_reached = None;
-    let mut roughness_tried = rough_reached.is_some();
     let inner = Options { homotopy: false, ..*opts };
     // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits
     // there are the few routes, so only none counts.
     let sparse = if n == 1 { found.on_manifold.is_empty() } else { found.on_manifold.len() < 2 * polish_seeds };
     let mut homotopy_answer: Option<roughness::Answer> = None;
-    if opts.homotopy && !roughness_tried && !pb.terrain.is_flat && sparse && !opts.past_deadline() {
-        roughness_tried = true;
+    if opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat && sparse && !opts.past_deadline() {
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
@@ -549,7 +547,10 @@ fn plan_direct(
     // The homotopies: over real terrain the roughness first (over davos' 10 m DEM the W
     // continuation spent 3 s finding nothing, single shooting being the obstacle there), then
     // W; over flat ground W only.
-    if opts.homotopy && !roughness_tried && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
+    // The roughness homotopy has run where this is `Some` (its finest σ, `None` in it where even
+    // the coarsest solved nothing).
+    let roughness_ran = rough_reached.or(smoothing_reached).is_some();
+    if opts.homotopy && !roughness_ran && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
