@@ -210,12 +210,7 @@ fn eval_replays_a_plans_answer_through_its_nodes() {
     let e = replayed(&case1, &d.path().join("c1/result.json"), &[]);
     assert!((j_of(&e) / j_of(&r) - 1.0).abs() < 1e-12, "{} against {}", e["J"], r["J"]);
     assert!(e["multiple_shooting_segments"].is_null());
-    let dem = common::root().join("../shared/terrain/geotiff/davosdorf.tif");
-    if !dem.is_file() {
-        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dem.display());
-        eprintln!("skipped the davos part: {} is not here", dem.display());
-        return;
-    }
+    let Some(dem) = common::shared_terrain("geotiff/davosdorf.tif", "the davos part") else { return };
     let text = std::fs::read_to_string(common::scenario_path("davos")).unwrap();
     let one = text[..text.find("[[vehicles]]\nname = \"2\"").unwrap()]
         .replace("name = \"davos\"", "name = \"davos-one\"")

@@ -281,19 +281,25 @@ fn a_terrain_larger_than_the_texture_limit_is_refused() {
 
 /// One to eight vehicles over hills (LTP for every count, the simplified model for 1, 2 and
 /// 3, which keeps the test's kernels at eleven: the model is a pipeline constant of one
-/// source, so LTP at 8 runs the eight-vehicle unrolling both models share; lavapipe compiles
-/// an eight-vehicle kernel in ~12 s, a three-vehicle one in ~2 s): the GPU's NV-sized kernel
-/// variant against the CPU kernels at the same bounds as the two-vehicle cases above (the GPU
-/// is compared with CPU f32 where f32 itself reaches the f64 bound, as there). Two tests, so
-/// that the harness compiles the large kernels on two threads.
+/// source, so LTP at 8 runs the eight-vehicle unrolling both models share): the GPU's
+/// NV-sized kernel variant against the CPU kernels at the same bounds as the two-vehicle
+/// cases above (the GPU is compared with CPU f32 where f32 itself reaches the f64 bound, as
+/// there). With a cold shader cache lavapipe's compile time grows faster than the kernel
+/// (2026-12-18, one thread: 1–5 vehicles 43 s in all, 6: 47 s, 7: 66 s, 8: 103 s), so three
+/// tests, which the harness runs on two threads: the eight-vehicle kernel beside the rest.
+#[test]
+fn gpu_matches_cpu_for_eight_vehicles() {
+    gpu_matches_cpu_for_vehicle_counts(8..=8);
+}
+
 #[test]
 fn gpu_matches_cpu_for_one_to_five_vehicles() {
     gpu_matches_cpu_for_vehicle_counts(1..=5);
 }
 
 #[test]
-fn gpu_matches_cpu_for_six_to_eight_vehicles() {
-    gpu_matches_cpu_for_vehicle_counts(6..=8);
+fn gpu_matches_cpu_for_six_and_seven_vehicles() {
+    gpu_matches_cpu_for_vehicle_counts(6..=7);
 }
 
 fn gpu_matches_cpu_for_vehicle_counts(counts: std::ops::RangeInclusive<usize>) {

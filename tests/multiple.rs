@@ -55,12 +55,7 @@ fn on_smooth_ground_multiple_shooting_finds_the_polished_extremal_again() {
 /// Scenario `name`, whose DEM lies in `../shared/terrain/{sub}`; `None` (the test skipped,
 /// saying why) where that folder is missing, a failure under CI.
 fn over_shared_terrain(sub: &str, name: &str) -> Option<noe::problem::Problem> {
-    let dir = common::root().join("../shared/terrain").join(sub);
-    if !dir.is_dir() {
-        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dir.display());
-        eprintln!("skipped: {} is not here", dir.display());
-        return None;
-    }
+    common::shared_terrain(sub, name)?;
     std::env::set_current_dir(common::root()).unwrap();
     Some(noe::problem::Problem::load(&common::scenario_path(name), Default::default()).unwrap())
 }

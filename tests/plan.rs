@@ -341,12 +341,7 @@ fn a_sparse_screen_over_rough_ground_keeps_the_roughness_homotopys_lower_optimum
     // answer stands. The plan is deterministic for the seed on the CPU; the bound, 4.2e-6,
     // covers the reference's rounding (5e-7) and a compiler's last bits, and is 1/3000 of
     // the gap between the two optima (1.46e-2).
-    let dem = common::root().join("../shared/terrain/geotiff/dem-hills.tiff");
-    if !dem.is_file() {
-        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dem.display());
-        eprintln!("skipped: {} is not here", dem.display());
-        return;
-    }
+    let Some(dem) = common::shared_terrain("geotiff/dem-hills.tiff", "the dem-hills plan") else { return };
     let d = tempfile::tempdir().unwrap();
     let sc = d.path().join("hills.toml");
     let text = format!(
@@ -403,10 +398,7 @@ fn the_roughness_homotopy_reaches_the_rough_dem_where_its_steps_settle_small() {
     // infeasible, and the W continuation then ran for nothing. The plan is deterministic for
     // the seed on the CPU; J's bound, 1e-5, covers a compiler's last bits and is 1/3000 of the
     // spread of the other seeds' J (192.143–192.175).
-    let dem = common::root().join("../shared/terrain/geotiff/davosdorf.tif");
-    if !dem.is_file() {
-        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dem.display());
-        eprintln!("skipped: {} is not here", dem.display());
+    if common::shared_terrain("geotiff/davosdorf.tif", "the davos-crossing-50ft plan").is_none() {
         return;
     }
     let d = tempfile::tempdir().unwrap();

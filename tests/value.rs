@@ -218,10 +218,7 @@ fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
     let flat_bases = route_bases(&flat, &f);
     assert!(!flat_bases.is_empty());
     assert_eq!(cloud_seeds(&flat, &flat_bases, &mut ev, Select::Cost).unwrap(), (Vec::new(), 0));
-    let dir = common::root().join("../shared/terrain/srtm");
-    if !dir.is_dir() {
-        assert!(std::env::var("CI").is_err(), "CI: {} is missing", dir.display());
-        eprintln!("skipped the gabon-crossing part: {} is not here", dir.display());
+    if common::shared_terrain("srtm", "the gabon-crossing part").is_none() {
         return;
     }
     std::env::set_current_dir(common::root()).unwrap();

@@ -10,6 +10,18 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// A path under `../shared/terrain/` (a file or a folder), or `None` where it is not here:
+/// under `CI` that is a failure, elsewhere the skip says why (`what`: the part skipped).
+pub fn shared_terrain(rel: &str, what: &str) -> Option<PathBuf> {
+    let p = root().join("../shared/terrain").join(rel);
+    if p.exists() {
+        return Some(p);
+    }
+    assert!(std::env::var("CI").is_err(), "CI: {} is missing", p.display());
+    eprintln!("skipped {what}: {} is not here", p.display());
+    None
+}
+
 pub fn scenario_path(name: &str) -> PathBuf {
     root().join("scenarios").join(format!("{name}.toml"))
 }
