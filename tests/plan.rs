@@ -394,16 +394,16 @@ fn the_roughness_homotopy_reaches_the_rough_dem_where_its_steps_settle_small() {
     // `davos-crossing-50ft` (the rough-DEM case: no single shot flies the routes)
     // with `--select paper` seed 2: the followed extremal ends near an extra σ of 384 ft (a
     // fold), the fresh start at 192 ft is followed down in steps that settle at σ × 0.75–0.97,
-    // and the homotopy needs more than 40 solves to reach the DEM. Capped at 40 it stopped at 39.6 ft,
-    // infeasible, and the W continuation then ran for nothing. The plan is deterministic for
-    // the seed on the CPU; J's bound, 1e-5, covers a compiler's last bits and is 1/3000 of the
-    // spread of the other seeds' J (192.143–192.175).
+    // and the homotopy needs more than 40 solves to reach the DEM. Capped at 40 it stopped at
+    // 39.6 ft, infeasible, and the W continuation then ran for nothing. The plan is
+    // deterministic for the seed on the CPU; J's bound, 1e-5, covers a compiler's last bits and
+    // is 1/3000 of the spread of the other seeds' J (192.143–192.175).
     if common::shared_terrain("geotiff/davosdorf.tif", "the davos-crossing-50ft plan").is_none() {
         return;
     }
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("o");
-    let sc = common::root().join("scenarios/davos-crossing-50ft.toml");
+    let sc = common::scenario_path("davos-crossing-50ft");
     let args = [sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"];
     let o = plan(&[&args[..], &["--select", "paper", "--seed", "2"]].concat());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
