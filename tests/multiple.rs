@@ -158,11 +158,7 @@ fn over_smooth_hills_the_roughness_homotopy_comes_down_to_an_extremal_near_the_s
     let pb = common::from_text(&common::hills_with(2), Default::default());
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
-    let seeds = noe::search::genes::route_seeds_fanned(
-        &pb,
-        &noe::problem::value::fields(&pb),
-        noe::search::genes::Fanning::Combined,
-    );
+    let seeds = noe::search::genes::route_seeds_fanned(&pb, &noe::problem::value::fields(&pb));
     let direct = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();
     assert!(direct.feasible, "{:?}", direct.outcome);
     let r = noe::search::roughness::continue_in_roughness(&pb, &mut ev, &opts).unwrap();

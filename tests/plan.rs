@@ -268,7 +268,7 @@ fn the_gas_step_factor_follows_the_terrain_cell() {
 #[test]
 fn the_lockstep_screen_shoots_as_each_shot_alone() {
     use noe::problem::{population::random_population, value, Overrides};
-    use noe::search::genes::{genes, route_seeds_fanned, Fanning};
+    use noe::search::genes::{genes, route_seeds_fanned};
     use noe::search::shoot::{shoot_all, shoot_to, Active};
     for fine in [
         common::from_text(common::HILLS_LTP, Overrides::default()),
@@ -276,7 +276,7 @@ fn the_lockstep_screen_shoots_as_each_shot_alone() {
     ] {
         // At the GA's step, as the screen shoots.
         let pb = noe::search::at_step_factor(&fine, 8);
-        let mut xs = route_seeds_fanned(&pb, &value::fields(&pb), Fanning::Combined);
+        let mut xs = route_seeds_fanned(&pb, &value::fields(&pb));
         xs.truncate(20);
         xs.extend(random_population(&pb.geom, 12, 3).iter().map(genes));
         let together = shoot_all(&pb, &xs, Active::default(), 20);
@@ -307,7 +307,7 @@ fn the_lockstep_screen_shoots_as_each_shot_alone() {
 #[test]
 fn the_walk_along_the_hitting_manifold_ends_at_its_target_or_at_its_last_hit() {
     use noe::problem::{value, Overrides};
-    use noe::search::genes::{in_box, route_seeds_fanned, Fanning};
+    use noe::search::genes::{in_box, route_seeds_fanned};
     use noe::search::shoot::{residuals, shoot_to, walk, Active, SHOOT_TOL};
     let pb = noe::search::at_step_factor(&common::from_text(common::HILLS_LTP, Overrides::default()), 8);
     let targets = Active::default();
@@ -315,7 +315,7 @@ fn the_walk_along_the_hitting_manifold_ends_at_its_target_or_at_its_last_hit() {
     let hits = |x: &noe::search::shoot::Hit| {
         residuals(&pb, &x.outcome, targets).is_some_and(|r| r.iter().map(|v| v * v).sum::<f64>().sqrt() < SHOOT_TOL)
     };
-    let seeds = route_seeds_fanned(&pb, &value::fields(&pb), Fanning::Combined);
+    let seeds = route_seeds_fanned(&pb, &value::fields(&pb));
     let from = seeds.iter().find_map(|g| shoot_to(&pb, g, targets, 30, &mut evals)).expect("a route seed hits");
     let mut moved = from.x.clone();
     moved[0] += 0.01;

@@ -96,14 +96,14 @@ fn the_seed_heading_points_down_the_gradient() {
 
 /// The alternative-route seeds: over hills, a block per base — the decoupled candidate, then
 /// for each vehicle arriving last its decoupled optimum with the others on their masking-only
-/// (`Early`) or alone headings — each block its base and then every combination of the fan's
-/// heading offsets for two vehicles (one vehicle at a time for four), shares unchanged; the
+/// (`Early`) or alone headings — each block its base and then the fan's heading offsets, one
+/// vehicle at a time (for two vehicles and for four), shares unchanged; the
 /// bases' shares are each vehicle's own density at its start over L0; on flat ground the
 /// bases alone.
 #[test]
 fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
     use noe::problem::value::{decoupled_genes, decoupled_genes_with_last, fields, fields_as, Role};
-    use noe::search::genes::{distance, route_seeds_fanned, Fanning, FAN};
+    use noe::search::genes::{distance, route_seeds_fanned, FAN};
     let turned =
         |a: f64, b: f64| (a - b + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
@@ -129,8 +129,8 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
             let want = (cost.k * fhat[i]).max(1e-2 * (1.0 - cost.k)) / l0;
             assert!((g[i] - want).abs() < 1e-12 * (1.0 + want), "share {i}: {} vs {want}", g[i]);
         }
-        let per_base = if n == 2 { offsets.len() * offsets.len() } else { 1 + FAN.len() * n };
-        let seeds = route_seeds_fanned(&pb, &f, Fanning::Combined);
+        let per_base = 1 + FAN.len() * n;
+        let seeds = route_seeds_fanned(&pb, &f);
         assert_eq!(seeds.len(), per_base * bases.len(), "{n} vehicles");
         for (block, base) in seeds.chunks(per_base).zip(&bases) {
             assert_eq!(&block[0], base);
@@ -138,9 +138,7 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
                 assert_eq!(g[..n - 1], base[..n - 1], "shares unchanged");
                 let moved: Vec<f64> = (0..n).map(|i| turned(g[n - 1 + i], base[n - 1 + i])).collect();
                 assert!(moved.iter().all(|d| offsets.iter().any(|o| (d - o).abs() < 1e-12)), "{moved:?}");
-                if n > 2 {
-                    assert!(moved.iter().filter(|d| d.abs() > 0.0).count() <= 1, "{moved:?}");
-                }
+                assert!(moved.iter().filter(|d| d.abs() > 0.0).count() <= 1, "{moved:?}");
             }
         }
         let distinct: std::collections::BTreeSet<Vec<u64>> =
@@ -150,7 +148,7 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
     // Flat ground: the bases only, the decoupled candidate first.
     let flat = common::load("collision-avoidance", Default::default());
     let f = fields(&flat);
-    let seeds = route_seeds_fanned(&flat, &f, Fanning::Combined);
+    let seeds = route_seeds_fanned(&flat, &f);
     assert_eq!(seeds[0], decoupled_genes(&flat, &f).unwrap());
     assert!(seeds.len() <= 5, "{seeds:?}");
 }
@@ -162,10 +160,7 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
 #[test]
 fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     use noe::backend::{BackendKind, Evaluator, Precision};
-    use noe::search::{
-        genes::{route_seeds_fanned, Fanning},
-        plan, Select,
-    };
+    use noe::search::{genes::route_seeds_fanned, plan, Select};
     // The hills' second route moved west of the first (300 ft apart or more), from the
     // flank of the hills (K f̂ = 0.2 there): no separation constraint binds, so the optimum is
     // the smooth decoupled one.
@@ -176,7 +171,7 @@ fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
     );
     assert_ne!(text, common::HILLS_LTP);
     let pb = common::from_text(&text, Default::default()).with_w(0.0);
-    let seeds = route_seeds_fanned(&pb, &noe::problem::value::fields(&pb), Fanning::Combined);
+    let seeds = route_seeds_fanned(&pb, &noe::problem::value::fields(&pb));
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let opts = common::search_options(1, 2048, 12, Select::Cost, 4, 16, false);
     let r = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();

@@ -9,7 +9,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::genes::{distance, fanned, from_genes, is_share, route_bases, Fanning};
+use super::genes::{distance, fanned, from_genes, is_share, route_bases};
 use super::{objective, Options, Select};
 use crate::backend::Evaluator;
 use crate::error::Result;
@@ -40,7 +40,7 @@ pub fn value_seeds(
     opts: &Options,
 ) -> Result<(Vec<Vec<f64>>, u64)> {
     let bases = route_bases(pb, fields);
-    let mut seeds = fanned(pb, &bases, Fanning::Combined);
+    let mut seeds = fanned(pb, &bases);
     if opts.rough_first {
         return Ok((seeds, 0));
     }

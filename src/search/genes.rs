@@ -68,16 +68,6 @@ pub fn in_box(x: &[f64]) -> bool {
 /// leaves the start (±35° found dted-islands' best route, not mountain-white's).
 pub const FAN: [f64; 6] = [-1.2, -0.8, -0.4, 0.4, 0.8, 1.2];
 
-/// How [`route_seeds_fanned`] turns a base's headings.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Fanning {
-    /// Every combination of the vehicles' offsets for two vehicles, one vehicle at a time
-    /// beyond.
-    Combined,
-    /// One vehicle at a time for any number (1 + 6N per base).
-    OneAtATime,
-}
-
 /// The decoupled bases, distinct: the decoupled candidate of [`decoupled_genes`] (every
 /// vehicle on its alone field) and, for each vehicle j, the decoupled optimum with j arriving
 /// last ([`decoupled_genes_with_last`]: the others on their masking-only fields or on their
@@ -101,44 +91,33 @@ pub fn route_bases(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
     bases
 }
 
-/// The decoupled candidates ([`route_bases`]) and their alternative routes. Each base's
-/// headings are turned by the offsets of [`FAN`] as `fanning` says (combined: 49 per base for two
-/// vehicles), so the GA's first generation and the screen start in the basins of routes
-/// down other valleys too, not only the steepest descent's. On flat ground (T the
-/// distance, one route) only the bases.
-pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField], fanning: Fanning) -> Vec<Vec<f64>> {
-    fanned(pb, &route_bases(pb, fields), fanning)
+/// The decoupled candidates ([`route_bases`]) and their alternative routes: each base's
+/// headings turned by the offsets of [`FAN`], one vehicle at a time (1 + 6N per base), so the
+/// GA's first generation and the screen start in the basins of routes down other valleys
+/// too, not only the steepest descent's. On flat ground (T the distance, one route) only the
+/// bases.
+pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
+    fanned(pb, &route_bases(pb, fields))
 }
 
 /// The bases (`route_bases`) each followed by its alternative routes, as
-/// [`route_seeds_fanned`] lays them out.
-pub fn fanned(pb: &Problem, bases: &[Vec<f64>], fanning: Fanning) -> Vec<Vec<f64>> {
+/// [`route_seeds_fanned`] lays them out. Every combination of two vehicles' offsets (49 per
+/// base) screened 245 seeds where this screens 65; with the roughness homotopy run beside the
+/// search for two vehicles (`plan`) the combinations gave the same answers on the scenarios and
+/// held-out cases traced (README, "Value functions").
+pub fn fanned(pb: &Problem, bases: &[Vec<f64>]) -> Vec<Vec<f64>> {
     if pb.terrain.is_flat {
         return bases.to_vec();
     }
     let n = pb.scenario.vehicles.len();
-    let offsets: Vec<f64> = std::iter::once(0.0).chain(FAN).collect();
     let mut out = Vec::new();
     for base in bases {
         out.push(base.clone());
-        if n == 2 && fanning == Fanning::Combined {
-            for &a in &offsets {
-                for &b in &offsets {
-                    if a != 0.0 || b != 0.0 {
-                        let mut g = base.clone();
-                        g[1] = wrap(g[1] + a);
-                        g[2] = wrap(g[2] + b);
-                        out.push(g);
-                    }
-                }
-            }
-        } else {
-            for i in 0..n {
-                for &a in &FAN {
-                    let mut g = base.clone();
-                    g[n - 1 + i] = wrap(g[n - 1 + i] + a);
-                    out.push(g);
-                }
+        for i in 0..n {
+            for &a in &FAN {
+                let mut g = base.clone();
+                g[n - 1 + i] = wrap(g[n - 1 + i] + a);
+                out.push(g);
             }
         }
     }

@@ -253,7 +253,7 @@ pub fn basins(
     let mut cursor = vec![0usize; ranked.len()];
     // One vehicle: every basin of the scan (up to SCAN_SCREENED; its shots are cheap). Past
     // one, `screen` of the GA's picks beyond the seeds: over terrain the route seeds alone
-    // outnumber the screen (245 for two vehicles, 133 for three): were the seeds counted in
+    // outnumber the screen (65 for two vehicles, 133 for three): were the seeds counted in
     // it, no GA pick would be screened there, the GA's work unused where the seeds miss the
     // best basin (README, "Value functions").
     let want = if n == 1 { SCAN_SCREENED } else { opts.screen.max(opts.polish).max(1) + picked.len() };
@@ -366,20 +366,35 @@ fn plan_direct(
     // answer taken: a polish descends from its hit, so one of them beats it (a hit above it
     // may descend below it too, by up to 5 % in the polishes traced, but none of the sparse
     // screens' did).
+    //
+    // For two vehicles the homotopy runs beside the search whatever the screen hit, its answer
+    // one more candidate: over real tiles single shooting's basins need not include the best
+    // (held-out N00E011 crossing: J 117.580980 on seeds 1–3 without it, 117.079746 with it;
+    // a N44W072 crossing: 302.64–304.23 without, 296.92–299.89 with), and with the route
+    // seeds fanned one vehicle at a time (`genes::fanned`) the plan spends about the
+    // evaluations it spent before (README, "Value functions"). Past two vehicles its solves
+    // cost more (the dted three-vehicle crossing: 19 s, for the same J), so it runs there
+    // where the screen is sparse only.
     let mut smoothing_reached = None;
     let inner = Options { homotopy: false, ..*opts };
     // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits
     // there are the few routes, so only none counts.
     let sparse = if n == 1 { found.on_manifold.is_empty() } else { found.on_manifold.len() < 2 * polish_seeds };
+    let beside = n == 2;
     let mut homotopy_answer: Option<roughness::Answer> = None;
-    if opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat && sparse && !opts.past_deadline() {
+    if opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat && (sparse || beside) && !opts.past_deadline() {
         let r = roughness::continue_in_roughness(pb, ev, &inner)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
         lap(&mut phases.homotopy, &mut since);
         if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
-            let bar = objective(pb, &a.outcome, opts.select);
-            found.on_manifold.retain(|(c, _)| *c < bar);
+            // Beside a screen that hit enough, every hit is polished as without it.
+            if sparse {
+                let bar = objective(pb, &a.outcome, opts.select);
+                found.on_manifold.retain(|(c, _)| *c < bar);
+                // Only those hits are polished, not the GA's picks that missed.
+                found.picked.clear();
+            }
             if found.on_manifold.is_empty() {
                 return Ok(Plan {
                     params: a.params,
@@ -394,8 +409,6 @@ fn plan_direct(
                     nodes: a.nodes,
                 });
             }
-            // Only those hits are polished, not the GA's picks that missed.
-            found.picked.clear();
             homotopy_answer = Some(a);
         }
     }

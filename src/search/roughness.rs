@@ -13,7 +13,7 @@
 
 use std::sync::Arc;
 
-use super::genes::{from_genes, genes, route_seeds_fanned, Fanning};
+use super::genes::{from_genes, genes, route_seeds_fanned};
 use super::multiple::{self, Solution};
 use super::objective::{feasible, selected_cost, Select};
 use super::polish::{polish, Budget, ROUNDS};
@@ -89,10 +89,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     // solution (`None` where none is feasible or no solve converges).
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
-        // One vehicle's heading turned at a time (65 seeds for two vehicles, not 245): the
-        // smoothed terrain has fewer valleys, and davos and its 50-ft and crossing variants
-        // reached the same J with them, their starts' screens 1.5–5 s shorter.
-        let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed), Fanning::OneAtATime);
+        let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
         let found = basins(&smoothed, ev, &small, &seeds, &mut |_| {})?;
         *evaluations += found.evaluations;
         let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);
