@@ -161,7 +161,8 @@ fn over_smooth_hills_the_roughness_homotopy_comes_down_to_an_extremal_near_the_s
     let seeds = noe::search::genes::route_seeds_fanned(&pb, &noe::problem::value::fields(&pb));
     let direct = plan(&pb, &mut ev, &opts, &seeds, |_| {}).unwrap();
     assert!(direct.feasible, "{:?}", direct.outcome);
-    let r = noe::search::roughness::continue_in_roughness(&pb, &mut ev, &opts).unwrap();
+    let r = noe::search::roughness::continue_in_roughness(&pb, &mut ev, &opts, noe::search::roughness::Start::Searched)
+        .unwrap();
     assert_eq!(r.reached, Some(0.0));
     let a = r.answer.expect("an answer over the scenario's terrain");
     let (j_h, j_d) = (a.outcome.c1 + a.outcome.c2, direct.outcome.c1 + direct.outcome.c2);

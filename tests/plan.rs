@@ -336,9 +336,10 @@ fn the_walk_along_the_hitting_manifold_ends_at_its_target_or_at_its_last_hit() {
 fn a_sparse_screen_over_rough_ground_keeps_the_roughness_homotopys_lower_optimum() {
     // Two crossing routes over the 20-ft hills of `geotiff/dem-hills.tiff`: `--select paper`
     // seed 1 screens 12 hits, fewer than twice the polish's 8 seeds. The polish of those hits
-    // ended at c1 32.203714 (J 37.2819 on `cost`); the roughness homotopy, run first, finds
-    // c1 32.189148 / J 37.090486, and no hit costs less than that at the screen, so that
-    // answer stands. The plan is deterministic for the seed on the CPU; the bound, 4.2e-6,
+    // ended at c1 32.203714 (J 37.2819 on `cost`); the roughness homotopy (which for two
+    // vehicles runs whatever the screen hit) finds c1 32.189148 / J 37.090486, and no hit
+    // costs less than that at the screen, so the sparse screen's hits are not polished and
+    // that answer stands. The plan is deterministic for the seed on the CPU; the bound, 4.2e-6,
     // covers the reference's rounding (5e-7) and a compiler's last bits, and is 1/3000 of
     // the gap between the two optima (1.46e-2).
     let Some(dem) = common::shared_terrain("geotiff/dem-hills.tiff", "the dem-hills plan") else { return };
@@ -412,4 +413,28 @@ fn the_roughness_homotopy_reaches_the_rough_dem_where_its_steps_settle_small() {
     assert_eq!(r["smoothing_reached"]["extra_sigma"], 0.0, "{:#}", r["smoothing_reached"]);
     let j = r["J"].as_f64().unwrap();
     assert!((j - 192.174953).abs() < 1e-5, "J {j}");
+}
+
+#[test]
+fn two_vehicles_over_a_real_tile_take_the_roughness_homotopys_optimum_where_it_is_lower() {
+    // `gabon-crossing` `--select cost` seed 1: the screen hits far more often than twice the
+    // polish's seeds, and the polish of its hits ends at J 262.971589 (every seed, before the
+    // homotopy ran beside the search for two vehicles); the homotopy, run beside it, follows
+    // an extremal down from the coarsest terrain to J 256.083362, 2.6 % lower. The plan is
+    // deterministic for the seed on the CPU; the bound, 1e-5, covers a compiler's last bits
+    // and is far below the 6.9 between the two optima.
+    if common::shared_terrain("srtm/N00E010.hgt", "the gabon-crossing plan").is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o");
+    let sc = common::scenario_path("gabon-crossing");
+    let args = [sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"];
+    let o = plan(&[&args[..], &["--select", "cost", "--seed", "1"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = result(&out);
+    assert_eq!(r["feasible"], true, "{r:#}");
+    assert_eq!(r["smoothing_reached"]["extra_sigma"], 0.0, "{:#}", r["smoothing_reached"]);
+    let j = r["J"].as_f64().unwrap();
+    assert!((j - 256.083362).abs() < 1e-5, "J {j} (the polish of the screen's hits: 262.971589)");
 }

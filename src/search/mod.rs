@@ -40,6 +40,10 @@ pub const SCOUT_ROUNDS: usize = 3;
 pub const FINISHED: usize = 2;
 /// Basins of a one-vehicle scan screened.
 pub const SCAN_SCREENED: usize = 32;
+/// How far above the roughness homotopy's answer (relative) a screened hit beside it is still
+/// polished: a polish descends from its hit by up to 5 % in the polishes traced (README,
+/// "Value functions").
+const DESCENT_MARGIN: f64 = 0.05;
 /// Steps of the walk at dt from a scout's hit to its minimum lost there (see `plan`): at 4 the
 /// walk on gabon-crossing `--select paper` stopped at 3/4 of the way, at 8 at 7/8.
 const WALK_STEPS: usize = 8;
@@ -211,6 +215,29 @@ impl Basins {
     }
 }
 
+impl Basins {
+    /// `seeds` screened at `coarse` (a problem at the GA's step) with no GA: the hits ranked
+    /// by `select`'s cost there.
+    pub fn screened(coarse: &Problem, seeds: Vec<Vec<f64>>, select: Select) -> Basins {
+        let mut on_manifold = Vec::new();
+        let mut evaluations = 0;
+        for (r, e) in screen_all(coarse, &seeds, select) {
+            evaluations += e;
+            on_manifold.extend(r);
+        }
+        on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Basins {
+            on_manifold,
+            picked: seeds,
+            evaluations,
+            pruned: 0,
+            history: Vec::new(),
+            stopped: Vec::new(),
+            phases: Phases::default(),
+        }
+    }
+}
+
 /// Runs the GA (its first island started from `seeds`, genes such as
 /// [`crate::problem::value::decoupled_genes`]) and the screen; deterministic for a seed on a
 /// backend.
@@ -302,7 +329,8 @@ pub fn plan(
         return plan_direct(pb, ev, opts, seeds, progress, None);
     }
     let clock = std::time::Instant::now();
-    let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts })?;
+    let r =
+        roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts }, roughness::Start::Searched)?;
     let seconds = clock.elapsed().as_secs_f64();
     let why = "the roughness homotopy ran first: a vehicle's alone route needed it (no single shot flies it over this terrain)";
     if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
@@ -383,18 +411,19 @@ fn plan_direct(
     let beside = n == 2;
     let mut homotopy_answer: Option<roughness::Answer> = None;
     if opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat && (sparse || beside) && !opts.past_deadline() {
-        let r = roughness::continue_in_roughness(pb, ev, &inner)?;
+        let start = if sparse { roughness::Start::Searched } else { roughness::Start::Seeded };
+        let r = roughness::continue_in_roughness(pb, ev, &inner, start)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
         lap(&mut phases.homotopy, &mut since);
         if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
-            // Beside a screen that hit enough, every hit is polished as without it.
-            if sparse {
-                let bar = objective(pb, &a.outcome, opts.select);
-                found.on_manifold.retain(|(c, _)| *c < bar);
-                // Only those hits are polished, not the GA's picks that missed.
-                found.picked.clear();
-            }
+            // Only the hits that may descend below the homotopy's answer are polished (not the
+            // GA's picks that missed): beside a screen that hit enough, those within
+            // DESCENT_MARGIN above it.
+            let margin = if sparse { 0.0 } else { DESCENT_MARGIN };
+            let bar = objective(pb, &a.outcome, opts.select) * (1.0 + margin);
+            found.on_manifold.retain(|(c, _)| *c < bar);
+            found.picked.clear();
             if found.on_manifold.is_empty() {
                 return Ok(Plan {
                     params: a.params,
@@ -564,7 +593,7 @@ fn plan_direct(
     // the coarsest solved nothing).
     let roughness_ran = rough_reached.or(smoothing_reached).is_some();
     if opts.homotopy && !roughness_ran && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
-        let r = roughness::continue_in_roughness(pb, ev, &inner)?;
+        let r = roughness::continue_in_roughness(pb, ev, &inner, roughness::Start::Searched)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
         if let Some(a) = r.answer {

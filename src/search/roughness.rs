@@ -18,7 +18,7 @@ use super::multiple::{self, Solution};
 use super::objective::{feasible, selected_cost, Select};
 use super::polish::{polish, Budget, ROUNDS};
 use super::shoot::{shoot_to, Active};
-use super::{basins, Options};
+use super::{basins, Basins, Options};
 use crate::backend::Evaluator;
 use crate::error::Result;
 use crate::kernel::Outcome;
@@ -64,8 +64,18 @@ pub fn coarsest(pb: &Problem) -> f64 {
     (longest / 20.0).max(4.0 * pb.terrain.dx.max(pb.terrain.dy))
 }
 
+/// How a start over smoothed terrain finds its candidates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// The GA and the screen from the route seeds: where the homotopy is the plan's search.
+    Searched,
+    /// The route seeds screened alone, no GA: beside a single-shooting search that ran its own
+    /// GA (`plan`). The same candidates on every `--seed`, so the same extremal is followed.
+    Seeded,
+}
+
 /// Runs the homotopy from [`coarsest`] down to the scenario's terrain.
-pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -> Result<Smoothed> {
+pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, start: Start) -> Result<Smoothed> {
     let cell = pb.terrain.dx.min(pb.terrain.dy);
     let at = |sigma: f64| -> Result<Problem> {
         if sigma == 0.0 {
@@ -90,7 +100,10 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options) -
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
         let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
-        let found = basins(&smoothed, ev, &small, &seeds, &mut |_| {})?;
+        let found = match start {
+            Start::Searched => basins(&smoothed, ev, &small, &seeds, &mut |_| {})?,
+            Start::Seeded => Basins::screened(&small.at_ga_step(&smoothed), seeds, Select::Cost),
+        };
         *evaluations += found.evaluations;
         let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);
         // The best distinct screened candidates, polished (J along the hitting set) at the
