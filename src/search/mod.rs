@@ -6,10 +6,10 @@
 //! steps on its charts; every seed a few rounds, the best two to the end). The answer is
 //! chosen among the polished candidates as `--select` says; continuations in the terrain's
 //! roughness (multiple shooting, `multiple`) and in W are the fallback when none is
-//! feasible. Over real terrain the roughness one runs before the polish where the screen
-//! hits fewer candidates than twice the seeds the polish takes (the polish then runs only
-//! from hits cheaper than its answer), and before the whole search where a vehicle's alone
-//! route needed it (`plan`).
+//! feasible. Over real terrain the roughness one runs before the polish for two vehicles,
+//! and past two where the screen hits fewer candidates than twice the seeds the polish takes
+//! (the polish then runs only from hits that may descend below its answer), and before the
+//! whole search where a vehicle's alone route needed it (`plan`).
 
 pub mod alone;
 pub mod budget;
@@ -213,9 +213,7 @@ impl Basins {
         }
         starts
     }
-}
 
-impl Basins {
     /// `seeds` screened at `coarse` (a problem at the GA's step) with no GA: the hits ranked
     /// by `select`'s cost there.
     pub fn screened(coarse: &Problem, seeds: Vec<Vec<f64>>, select: Select) -> Basins {
@@ -397,12 +395,11 @@ fn plan_direct(
     //
     // For two vehicles the homotopy runs beside the search whatever the screen hit, its answer
     // one more candidate: over real tiles single shooting's basins need not include the best
-    // (held-out N00E011 crossing: J 117.580980 on seeds 1–3 without it, 117.079746 with it;
-    // a N44W072 crossing: 302.64–304.23 without, 296.92–299.89 with), and with the route
-    // seeds fanned one vehicle at a time (`genes::fanned`) the plan spends about the
-    // evaluations it spent before (README, "Value functions"). Past two vehicles its solves
-    // cost more (the dted three-vehicle crossing: 19 s, for the same J), so it runs there
-    // where the screen is sparse only.
+    // (gabon-crossing and cumberland-crossing: 2.6 % and 16 % lower with it; README, "Value
+    // functions"). Beside a screen that hit enough its start screens the route seeds with no
+    // GA of its own (`roughness::Start::Seeded`), the same on every seed. Past two vehicles
+    // its solves cost more (the dted three-vehicle crossing: 19 s more for the same J), so it
+    // runs there where the screen is sparse only.
     let mut smoothing_reached = None;
     let inner = Options { homotopy: false, ..*opts };
     // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits
