@@ -27,6 +27,20 @@ fn plan_cpu(
     plan(&args)
 }
 
+/// `result.json` of `noe plan` on the project scenario `name` (CPU, quiet, default search)
+/// with `--select select --seed seed`; `None` where its shared terrain file `terrain` is not
+/// here (`common::shared_terrain`).
+fn plan_over_shared_terrain(name: &str, terrain: &str, select: &str, seed: &str) -> Option<serde_json::Value> {
+    common::shared_terrain(terrain, &format!("the {name} plan"))?;
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o");
+    let sc = common::scenario_path(name);
+    let args = [sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"];
+    let o = plan(&[&args[..], &["--select", select, "--seed", seed]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    Some(result(&out))
+}
+
 #[test]
 fn weak_repulsion_case1_is_solved_and_written() {
     let d = tempfile::tempdir().unwrap();
@@ -399,16 +413,9 @@ fn the_roughness_homotopy_reaches_the_rough_dem_where_its_steps_settle_small() {
     // 39.6 ft, infeasible, and the W continuation then ran for nothing. The plan is
     // deterministic for the seed on the CPU; J's bound, 1e-5, covers a compiler's last bits and
     // is 1/3000 of the spread of the other seeds' J (192.143–192.175).
-    if common::shared_terrain("geotiff/davosdorf.tif", "the davos-crossing-50ft plan").is_none() {
+    let Some(r) = plan_over_shared_terrain("davos-crossing-50ft", "geotiff/davosdorf.tif", "paper", "2") else {
         return;
-    }
-    let d = tempfile::tempdir().unwrap();
-    let out = d.path().join("o");
-    let sc = common::scenario_path("davos-crossing-50ft");
-    let args = [sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"];
-    let o = plan(&[&args[..], &["--select", "paper", "--seed", "2"]].concat());
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r = result(&out);
+    };
     assert_eq!(r["feasible"], true, "{r:#}");
     assert_eq!(r["smoothing_reached"]["extra_sigma"], 0.0, "{:#}", r["smoothing_reached"]);
     let j = r["J"].as_f64().unwrap();
@@ -423,16 +430,7 @@ fn two_vehicles_over_a_real_tile_take_the_roughness_homotopys_optimum_where_it_i
     // an extremal down from the coarsest terrain to J 256.083362, 2.6 % lower. The plan is
     // deterministic for the seed on the CPU; the bound, 1e-5, covers a compiler's last bits
     // and is far below the 6.9 between the two optima.
-    if common::shared_terrain("srtm/N00E010.hgt", "the gabon-crossing plan").is_none() {
-        return;
-    }
-    let d = tempfile::tempdir().unwrap();
-    let out = d.path().join("o");
-    let sc = common::scenario_path("gabon-crossing");
-    let args = [sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu", "--quiet"];
-    let o = plan(&[&args[..], &["--select", "cost", "--seed", "1"]].concat());
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r = result(&out);
+    let Some(r) = plan_over_shared_terrain("gabon-crossing", "srtm/N00E010.hgt", "cost", "1") else { return };
     assert_eq!(r["feasible"], true, "{r:#}");
     assert_eq!(r["smoothing_reached"]["extra_sigma"], 0.0, "{:#}", r["smoothing_reached"]);
     let j = r["J"].as_f64().unwrap();

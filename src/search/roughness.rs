@@ -1,9 +1,11 @@
 //! The homotopy in the terrain's roughness (for when the search finds no hitting extremal
-//! over the scenario's terrain). The costate equations integrate the terrain's gradient (LTP:
-//! its Hessian too), so over rough ground single shooting over a long flight is chaotic and
-//! the hitting set is too small to sample. Over the same terrain smoothed at a coarse scale it
-//! is wide: solve there (the GA and screen, seeded by that terrain's value functions and
-//! their alternative routes, the best candidates polished), then halve the smoothing,
+//! over the scenario's terrain or few, and for two vehicles beside it: `search::plan`). The
+//! costate equations integrate the terrain's gradient (LTP: its Hessian too), so over rough
+//! ground single shooting over a long flight is chaotic and the hitting set is too small to
+//! sample. Over the same terrain smoothed at a coarse scale it is wide: solve there (the GA
+//! and screen, seeded by that terrain's value functions and their alternative routes, or
+//! beside the search the screen of those seeds alone, [`Start`]; the best candidates
+//! polished), then halve the smoothing,
 //! solving by multiple shooting (`multiple`) from the previous answer's nodes at every step
 //! (a failed halving is retried midway between the last σ reached and the failed one; where
 //! the extremal followed ends, a fresh search over the terrain of half that σ starts a new
