@@ -349,7 +349,8 @@ fn the_walk_along_the_hitting_manifold_ends_at_its_target_or_at_its_last_hit() {
 #[test]
 fn a_sparse_screen_over_rough_ground_keeps_the_roughness_homotopys_lower_optimum() {
     // Two crossing routes over the 20-ft hills of `geotiff/dem-hills.tiff`: `--select paper`
-    // seed 1 screens 12 hits, fewer than twice the polish's 8 seeds. The polish of those hits
+    // seed 1 screened 12 hits (with the 245 route seeds of before 2026-12-18), fewer than twice
+    // the polish's 8 seeds. The polish of those hits
     // ended at c1 32.203714 (J 37.2819 on `cost`); the roughness homotopy (which for two
     // vehicles runs whatever the screen hit) finds c1 32.189148 / J 37.090486, and no hit
     // costs less than that at the screen, so the sparse screen's hits are not polished and
