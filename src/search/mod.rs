@@ -217,13 +217,7 @@ impl Basins {
     /// `seeds` screened at `coarse` (a problem at the GA's step) with no GA: the hits ranked
     /// by `select`'s cost there.
     pub fn screened(coarse: &Problem, seeds: Vec<Vec<f64>>, select: Select) -> Basins {
-        let mut on_manifold = Vec::new();
-        let mut evaluations = 0;
-        for (r, e) in screen_all(coarse, &seeds, select) {
-            evaluations += e;
-            on_manifold.extend(r);
-        }
-        on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (on_manifold, evaluations) = screen_hits(coarse, &seeds, select);
         Basins {
             on_manifold,
             picked: seeds,
@@ -297,20 +291,29 @@ pub fn basins(
             }
         }
     }
-    let screened: Vec<(Option<(f64, Vec<f64>)>, u64)> = if opts.past_deadline() {
+    let on_manifold = if opts.past_deadline() {
         stopped.push("screen skipped by --time-limit".into());
         Vec::new()
     } else {
-        screen_all(&coarse, &picked, opts.select)
-    };
-    let mut on_manifold: Vec<(f64, Vec<f64>)> = Vec::new();
-    for (r, e) in screened {
+        let (hits, e) = screen_hits(&coarse, &picked, opts.select);
         evaluations += e;
-        on_manifold.extend(r);
-    }
-    on_manifold.sort_by(|a, b| a.0.total_cmp(&b.0));
+        hits
+    };
     lap(&mut phases.screen, &mut since);
     Ok(Basins { on_manifold, picked, evaluations, pruned, history, stopped, phases })
+}
+
+/// `xs` shot onto the hitting manifold at `coarse` (`shoot::screen_all`): the hits by the
+/// selected cost there, cheapest first, and the evaluations spent.
+fn screen_hits(coarse: &Problem, xs: &[Vec<f64>], select: Select) -> (Vec<(f64, Vec<f64>)>, u64) {
+    let mut hits = Vec::new();
+    let mut evaluations = 0;
+    for (r, e) in screen_all(coarse, xs, select) {
+        evaluations += e;
+        hits.extend(r);
+    }
+    hits.sort_by(|a, b| a.0.total_cmp(&b.0));
+    (hits, evaluations)
 }
 
 /// Runs the GA and the screen ([`basins`]) and the polish, then where nothing is feasible
