@@ -330,8 +330,8 @@ pub fn plan(
         return plan_direct(pb, ev, opts, seeds, progress, None);
     }
     let clock = std::time::Instant::now();
-    let r =
-        roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts }, roughness::Start::Searched)?;
+    // No GA of its own: where it finds nothing, the search below runs one.
+    let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts }, roughness::Start::Seeded)?;
     let seconds = clock.elapsed().as_secs_f64();
     let why = "the roughness homotopy ran first: a vehicle's alone route needed it (no single shot flies it over this terrain)";
     if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {

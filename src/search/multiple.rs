@@ -685,43 +685,6 @@ impl Solution {
         })
     }
 
-    /// The same flight over `pb` with every segment cut in two (where it spans an even
-    /// number of steps): the new nodes are the flight from each node, half a segment on.
-    pub fn halved(&self, pb: &Problem) -> Option<Solution> {
-        let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), false);
-        let u = sys.unknowns_of(self);
-        let dt = pb.settings.dt;
-        let (mut times, mut nodes, mut flying) = (Vec::new(), Vec::new(), Vec::new());
-        for s in 0..sys.segments() - 1 {
-            let (t0, active) = sys.begins(s);
-            let t1 = self.times[s];
-            let steps = ((t1 - t0) / dt).round();
-            if steps >= 2.0 && steps % 2.0 == 0.0 {
-                let mid = t0 + 0.5 * steps * dt;
-                let e = run(
-                    &sys.dy,
-                    &pb.settings,
-                    sys.start(&u, s, &self.nodes),
-                    t0,
-                    Some(mid),
-                    active,
-                    fresh(sys.n, &active),
-                    &mut (),
-                );
-                if e.out.status != Status::Timeout {
-                    return None;
-                }
-                times.push(mid);
-                nodes.push(e.y);
-                flying.push(e.active);
-            }
-            times.push(t1);
-            nodes.push(self.nodes[s]);
-            flying.push(self.flying[s]);
-        }
-        Some(Solution { times, nodes, flying, jacobian: None, ..self.clone() })
-    }
-
     /// This layout with the shares held (`free: false`) or solved for with the
     /// transversality rows (`free: true`).
     pub fn with_free_shares(&self, free: bool) -> Solution {

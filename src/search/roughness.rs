@@ -2,20 +2,20 @@
 //! over the scenario's terrain or few, and for two vehicles beside it: `search::plan`). The
 //! costate equations integrate the terrain's gradient (LTP: its Hessian too), so over rough
 //! ground single shooting over a long flight is chaotic and the hitting set is too small to
-//! sample. Over the same terrain smoothed at a coarse scale it is wide: solve there (the GA
-//! and screen, seeded by that terrain's value functions and their alternative routes, or
-//! beside the search the screen of those seeds alone, [`Start`]; the best candidates
-//! polished), then halve the smoothing,
-//! solving by multiple shooting (`multiple`) from the previous answer's nodes at every step
-//! (a failed halving is retried midway between the last σ reached and the failed one; where
-//! the extremal followed ends, a fresh search over the terrain of half that σ starts a new
-//! one), down to the scenario's own terrain. Single
+//! sample. Over the same terrain smoothed at a coarse scale it is wide: solve there (the
+//! screen of that terrain's value-function seeds and their alternative routes, and where the
+//! homotopy is the search of a sparse screen a GA from them first, [`Start`]; the best
+//! candidates polished), then halve the smoothing, solving by multiple shooting (`multiple`)
+//! from the previous answer's nodes at every step (a failed halving is retried midway
+//! between the last σ reached and the failed one; where the extremal followed ends, a fresh
+//! search over the terrain of half that σ starts a new one), down to the scenario's own
+//! terrain. Single
 //! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
 //! halving from there failed at every σ); multiple shooting gets it to the DEM.
 
 use std::sync::Arc;
 
-use super::genes::{from_genes, genes, route_seeds_fanned};
+use super::genes::{distance, from_genes, genes, route_seeds_fanned};
 use super::multiple::{self, Solution};
 use super::objective::{feasible, selected_cost, Select};
 use super::polish::{polish, Budget, ROUNDS};
@@ -35,6 +35,8 @@ const REPLANS: usize = 3;
 /// Distinct screened candidates of a start solved by multiple shooting (the cheapest answer
 /// is followed).
 const STARTS_SOLVED: usize = 2;
+/// Polished starts closer than this in genes (shares and radians) are the same point.
+const SAME_POINT: f64 = 1e-6;
 
 /// An answer over the scenario's terrain.
 pub struct Answer {
@@ -69,10 +71,13 @@ pub fn coarsest(pb: &Problem) -> f64 {
 /// How a start over smoothed terrain finds its candidates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Start {
-    /// The GA and the screen from the route seeds: where the homotopy is the plan's search.
+    /// The GA and the screen from the route seeds: where the homotopy is the search of a
+    /// screen that hit too few, or of a plan where nothing was feasible (`plan`).
     Searched,
     /// The route seeds screened alone, no GA: beside a single-shooting search that ran its own
-    /// GA (`plan`). The same candidates on every `--seed`, so the same extremal is followed.
+    /// GA, or before one that runs where this finds nothing (`plan`). The same candidates on
+    /// every `--seed`, so the same extremal is followed (davos: the same J as with the GA,
+    /// 2 s sooner).
     Seeded,
 }
 
@@ -121,10 +126,18 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 .collect()
         };
         let (mut any_feasible, mut best) = (false, None::<Solution>);
+        // Distinct hits often polish to the same point (cumberland-crossing at σ 1000 ft):
+        // it is solved once.
+        let mut solved_from: Vec<Vec<f64>> = Vec::new();
         for p in polished {
             *evaluations += p.evaluations;
+            let at_genes = genes(&p.params);
+            if solved_from.iter().any(|g| distance(g, &at_genes) < SAME_POINT) {
+                continue;
+            }
+            solved_from.push(at_genes.clone());
             // The solve starts from a hit at the scenario's step.
-            let Some(hit) = shoot_to(&smoothed, &genes(&p.params), Active::default(), 30, evaluations) else {
+            let Some(hit) = shoot_to(&smoothed, &at_genes, Active::default(), 30, evaluations) else {
                 continue;
             };
             if !feasible(&smoothed, &hit.outcome) {
@@ -158,11 +171,12 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // Multiple shooting down in σ, each solve from the last answer's nodes. The step: to
     // q·σ, q = 1/2 at first; a failure retries midway (q → (1 + q)/2) and a success after
     // one undoes one such retry, so the steps settle where the solves converge. Where the
-    // extremal followed ends (a fold: the steps shrink to nothing), the segments are cut in
-    // two once, then the search starts again over the terrain of half (else three quarters
-    // of) that σ, up to REPLANS searches: a route of its own there, followed on down.
+    // extremal followed ends (a fold: the steps shrink to nothing), the search starts again
+    // over the terrain of half (else three quarters of) that σ, up to REPLANS searches: a
+    // route of its own there, followed on down. (Cutting the segments in two before that, as
+    // until 2026-12-18, solved nothing in the cases traced and cost cumberland-crossing 6
+    // failed solves, 1.7 s: README, "Value functions".)
     let mut q = 0.5;
-    let mut halved = false;
     let mut replans = 0;
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
@@ -183,17 +197,9 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 q = (2.0 * q - 1.0).max(0.5);
             }
             None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
-            // Stuck: once, the segments cut in two (their growth square-rooted); then a fresh
-            // start at half the σ reached, or where it solves nothing at three quarters of it
-            // (over the scenario's own terrain the search has failed already).
+            // Stuck: a fresh start at half the σ reached, or where it solves nothing at three
+            // quarters of it (over the scenario's own terrain the search has failed already).
             None => {
-                if !halved {
-                    halved = true;
-                    if let Some(h) = sol.halved(&at(sigma)?) {
-                        (sol, q) = (h, 0.5);
-                        continue;
-                    }
-                }
                 let mut restarted = false;
                 for f in [0.5, 0.75] {
                     let below = next_sigma(f);
@@ -202,7 +208,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                     }
                     replans += 1;
                     if let (_, Some(s)) = start_at(below, &mut evaluations)? {
-                        (sol, sigma, q, halved, restarted) = (s, below, 0.5, false, true);
+                        (sol, sigma, q, restarted) = (s, below, 0.5, true);
                         break;
                     }
                 }
