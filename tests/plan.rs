@@ -409,18 +409,19 @@ speed = 120.0
 fn the_roughness_homotopy_reaches_the_rough_dem_where_its_steps_settle_small() {
     // `davos-crossing-50ft` (the rough-DEM case: no single shot flies the routes)
     // with `--select paper` seed 2: the followed extremal ends near an extra σ of 384 ft (a
-    // fold), the fresh start at 192 ft is followed down in steps that settle at σ × 0.75–0.97,
-    // and the homotopy needs more than 40 solves to reach the DEM. Capped at 40 it stopped at
-    // 39.6 ft, infeasible, and the W continuation then ran for nothing. The plan is
-    // deterministic for the seed on the CPU; J's bound, 1e-5, covers a compiler's last bits and
-    // is 1/3000 of the spread of the other seeds' J (192.143–192.175).
+    // fold: the steps settle at σ × 0.97–0.98 there), and the fresh start at 192 ft is
+    // followed down to the DEM, 32 solves in all. With a GA of its own at each start (before
+    // 2026-12-18) this seed took more than 40; capped at 40 it stopped at 39.6 ft, infeasible.
+    // The starts screen the route seeds alone now, so every seed follows the same extremal:
+    // seeds 1–3 `paper` and 1 `cost` gave J 192.175374 (192.143–192.175 with the GA). J's
+    // bound, 1e-5, covers a compiler's last bits.
     let Some(r) = plan_over_shared_terrain("davos-crossing-50ft", "geotiff/davosdorf.tif", "paper", "2") else {
         return;
     };
     assert_eq!(r["feasible"], true, "{r:#}");
     assert_eq!(r["smoothing_reached"]["extra_sigma"], 0.0, "{:#}", r["smoothing_reached"]);
     let j = r["J"].as_f64().unwrap();
-    assert!((j - 192.174953).abs() < 1e-5, "J {j}");
+    assert!((j - 192.175374).abs() < 1e-5, "J {j}");
 }
 
 #[test]

@@ -399,8 +399,10 @@ fn plan_direct(
     // For two vehicles the homotopy runs beside the search whatever the screen hit, its answer
     // one more candidate: over real tiles single shooting's basins need not include the best
     // (gabon-crossing and cumberland-crossing: 2.6 % and 16 % lower with it; README, "Value
-    // functions"). Beside a screen that hit enough its start screens the route seeds with no
-    // GA of its own (`roughness::Start::Seeded`), the same on every seed. Past two vehicles
+    // functions"). Its start screens the route seeds with no GA of its own
+    // (`roughness::Start::Seeded`), the same on every seed: beside a sparse screen too, where a
+    // GA there left the seeds of the three-vehicle N00E011 crossing 0.05 % apart (seeds 4 and
+    // 7; README, "Value functions"). Past two vehicles
     // its solves cost more (the dted three-vehicle crossing: 19 s more for the same J), so it
     // runs there where the screen is sparse only.
     let mut smoothing_reached = None;
@@ -411,8 +413,7 @@ fn plan_direct(
     let beside = n == 2;
     let mut homotopy_answer: Option<roughness::Answer> = None;
     if opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat && (sparse || beside) && !opts.past_deadline() {
-        let start = if sparse { roughness::Start::Searched } else { roughness::Start::Seeded };
-        let r = roughness::continue_in_roughness(pb, ev, &inner, start)?;
+        let r = roughness::continue_in_roughness(pb, ev, &inner, roughness::Start::Seeded)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
         lap(&mut phases.homotopy, &mut since);
@@ -593,6 +594,7 @@ fn plan_direct(
     // the coarsest solved nothing).
     let roughness_ran = rough_reached.or(smoothing_reached).is_some();
     if opts.homotopy && !roughness_ran && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.terrain.is_flat {
+        // The last resort: a GA of its own over the smoothed terrain too.
         let r = roughness::continue_in_roughness(pb, ev, &inner, roughness::Start::Searched)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
