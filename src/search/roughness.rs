@@ -4,12 +4,11 @@
 //! ground single shooting over a long flight is chaotic and the hitting set is too small to
 //! sample. Over the same terrain smoothed at a coarse scale it is wide: solve there (the
 //! screen of that terrain's value-function seeds and their alternative routes, and where the
-//! homotopy is the search of a sparse screen a GA from them first, [`Start`]; the best
-//! candidates polished), then halve the smoothing, solving by multiple shooting (`multiple`)
-//! from the previous answer's nodes at every step (a failed halving is retried midway
-//! between the last σ reached and the failed one; where the extremal followed ends, a fresh
-//! search over the terrain of half that σ starts a new one), down to the scenario's own
-//! terrain. Single
+//! homotopy is the last resort a GA from them first, [`Start`]; the best candidates
+//! polished), then halve the smoothing, solving by multiple shooting (`multiple`) from the
+//! previous answer's nodes at every step (a failed halving is retried midway between the
+//! last σ reached and the failed one; where the extremal followed ends, a fresh search over
+//! the terrain of half that σ starts a new one), down to the scenario's own terrain. Single
 //! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
 //! halving from there failed at every σ); multiple shooting gets it to the DEM.
 
@@ -71,13 +70,13 @@ pub fn coarsest(pb: &Problem) -> f64 {
 /// How a start over smoothed terrain finds its candidates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Start {
-    /// The GA and the screen from the route seeds: where the homotopy is the search of a
-    /// screen that hit too few, or of a plan where nothing was feasible (`plan`).
+    /// The GA and the screen from the route seeds: where the homotopy is the last resort of a
+    /// plan where nothing was feasible (`plan`).
     Searched,
-    /// The route seeds screened alone, no GA: beside a single-shooting search that ran its own
-    /// GA, or before one that runs where this finds nothing (`plan`). The same candidates on
-    /// every `--seed`, so the same extremal is followed (davos: the same J as with the GA,
-    /// 2 s sooner).
+    /// The route seeds screened alone, no GA: beside or after a single-shooting search that
+    /// ran its own GA, or before one that runs where this finds nothing (`plan`). The same
+    /// candidates on every `--seed`, so the same extremal is followed (davos: the same J as
+    /// with the GA, 2 s sooner).
     Seeded,
 }
 
