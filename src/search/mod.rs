@@ -402,9 +402,9 @@ fn plan_direct(
     // functions"). Its start screens the route seeds with no GA of its own
     // (`roughness::Start::Seeded`), the same on every seed: beside a sparse screen too, where a
     // GA there left the seeds of the three-vehicle N00E011 crossing 0.05 % apart (seeds 4 and
-    // 7; README, "Value functions"). Past two vehicles
-    // its solves cost more (the dted three-vehicle crossing: 19 s more for the same J), so it
-    // runs there where the screen is sparse only.
+    // 7; README, "Value functions"). Past two vehicles its solves cost more (the dted
+    // three-vehicle crossing: 19 s more for the same J), so it runs there where the screen is
+    // sparse only.
     let mut smoothing_reached = None;
     let inner = Options { homotopy: false, ..*opts };
     // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits

@@ -89,20 +89,21 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         }
         Ok(pb.with_terrain(Arc::new(pb.terrain.smoothed(sigma)?)))
     };
-    // Over a smoothed terrain the route seeds start in the basins; a smaller GA finds the
-    // same answer there (davos seeds 1–3: the same J as with population 4096). J's minimum
-    // along the hitting set, whatever `--select`: multiple shooting solves for its
+    // Over a smoothed terrain the route seeds start in the basins; a smaller GA (`Searched`)
+    // finds the same answer there (davos seeds 1–3: the same J as with population 4096). J's
+    // minimum along the hitting set, whatever `--select`: multiple shooting solves for its
     // transversality.
     let small =
         Options { select: Select::Cost, screen: opts.screen.min(16), population: opts.population.min(1024), ..*opts };
     let mut evaluations = 0;
-    // A start over the terrain smoothed by σ: the GA and screen there from the route seeds
-    // (`genes::route_seeds_fanned`: with the decoupled candidate alone, davos at 50 ft found
-    // routes 3–11 % above the best, one per seed), the STARTS_SOLVED best distinct hits
-    // polished at the screen's step, each flight cut into nodes and solved by multiple
-    // shooting over the same terrain, with J's transversality or, where J has no stationary
-    // point near it, with its shares held: whether any hit is feasible, and the cheapest
-    // solution (`None` where none is feasible or no solve converges).
+    // A start over the terrain smoothed by σ: the screen there of the route seeds, after a GA
+    // from them for `Searched` (`genes::route_seeds_fanned`: with the decoupled candidate
+    // alone, davos at 50 ft found routes 3–11 % above the best, one per seed), the
+    // STARTS_SOLVED best distinct hits polished at the screen's step, each flight cut into
+    // nodes and solved by multiple shooting over the same terrain, with J's transversality
+    // or, where J has no stationary point near it, with its shares held: whether any hit is
+    // feasible, and the cheapest solution (`None` where none is feasible or no solve
+    // converges).
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
         let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
