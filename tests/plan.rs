@@ -350,11 +350,10 @@ fn the_walk_along_the_hitting_manifold_ends_at_its_target_or_at_its_last_hit() {
 fn a_sparse_screen_over_rough_ground_keeps_the_roughness_homotopys_lower_optimum() {
     // Two crossing routes over the 20-ft hills of `geotiff/dem-hills.tiff`: `--select paper`
     // seed 1 screened 12 hits (with the 245 route seeds of before 2026-12-18), fewer than twice
-    // the polish's 8 seeds. The polish of those hits
-    // ended at c1 32.203714 (J 37.2819 on `cost`); the roughness homotopy (which for two
-    // vehicles runs whatever the screen hit) finds c1 32.189148 / J 37.090486, and no hit
-    // costs less than that at the screen, so the sparse screen's hits are not polished and
-    // that answer stands. The plan is deterministic for the seed on the CPU; the bound, 4.2e-6,
+    // the polish's 8 seeds. The polish of those hits ended at c1 32.203714 (J 37.2819 on
+    // `cost`); the roughness homotopy (which for two vehicles runs whatever the screen hit)
+    // finds c1 32.189148 / J 37.090486, and no hit costs less than that at the screen, so the
+    // sparse screen's hits are not polished and that answer stands. The plan is deterministic for the seed on the CPU; the bound, 4.2e-6,
     // covers the reference's rounding (5e-7) and a compiler's last bits, and is 1/3000 of
     // the gap between the two optima (1.46e-2).
     let Some(dem) = common::shared_terrain("geotiff/dem-hills.tiff", "the dem-hills plan") else { return };

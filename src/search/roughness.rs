@@ -106,17 +106,18 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // converges).
     let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
         let smoothed = at(sigma)?;
+        // The screen's step, at which the best candidates are polished too.
+        let coarse = small.at_ga_step(&smoothed);
         let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
         let found = match start {
             Start::Searched => basins(&smoothed, ev, &small, &seeds, &mut |_| {})?,
-            Start::Seeded => Basins::screened(&small.at_ga_step(&smoothed), seeds, Select::Cost),
+            Start::Seeded => Basins::screened(&coarse, seeds, Select::Cost),
         };
         *evaluations += found.evaluations;
         let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);
         // The best distinct screened candidates, polished (J along the hitting set) at the
         // screen's step: Newton on the multiple-shooting system finds the stationary point
         // nearest its start, not the minimum the polish descends to.
-        let coarse = small.at_ga_step(&smoothed);
         let polished: Vec<_> = {
             use rayon::prelude::*;
             found
