@@ -97,9 +97,9 @@ fn the_seed_heading_points_down_the_gradient() {
 /// The alternative-route seeds: over hills, a block per base — the decoupled candidate, then
 /// for each vehicle arriving last its decoupled optimum with the others on their masking-only
 /// (`Early`) or alone headings — each block its base and then the fan's heading offsets, one
-/// vehicle at a time (for two vehicles and for four), shares unchanged; the
-/// bases' shares are each vehicle's own density at its start over L0; on flat ground the
-/// bases alone.
+/// vehicle at a time (for two vehicles at every base; for four only at a vehicle's first
+/// base with that heading), shares unchanged; the bases' shares are each vehicle's own
+/// density at its start over L0; on flat ground the bases alone.
 #[test]
 fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
     use noe::problem::value::{decoupled_genes, decoupled_genes_with_last, fields, fields_as, Role};
@@ -129,10 +129,24 @@ fn route_seeds_fan_the_headings_about_the_decoupled_candidates() {
             let want = (cost.k * fhat[i]).max(1e-2 * (1.0 - cost.k)) / l0;
             assert!((g[i] - want).abs() < 1e-12 * (1.0 + want), "share {i}: {} vs {want}", g[i]);
         }
-        let per_base = 1 + FAN.len() * n;
+        // Each base, then the fan of each vehicle, one at a time: for two vehicles at every
+        // base, past two only where the vehicle's heading differs from its heading at every
+        // earlier base.
+        let fans_at = |b: usize| -> usize {
+            (0..n)
+                .filter(|&i| n <= 2 || bases[..b].iter().all(|e| (e[n - 1 + i] - bases[b][n - 1 + i]).abs() >= 1e-9))
+                .count()
+        };
         let seeds = route_seeds_fanned(&pb, &f);
-        assert_eq!(seeds.len(), per_base * bases.len(), "{n} vehicles");
-        for (block, base) in seeds.chunks(per_base).zip(&bases) {
+        let sizes: Vec<usize> = (0..bases.len()).map(|b| 1 + FAN.len() * fans_at(b)).collect();
+        assert_eq!(seeds.len(), sizes.iter().sum::<usize>(), "{n} vehicles");
+        if n > 2 {
+            assert!(seeds.len() < bases.len() * (1 + FAN.len() * n), "{n} vehicles: repeated headings fanned once");
+        }
+        let mut at = 0;
+        for (base, size) in bases.iter().zip(sizes) {
+            let block = &seeds[at..at + size];
+            at += size;
             assert_eq!(&block[0], base);
             for g in block {
                 assert_eq!(g[..n - 1], base[..n - 1], "shares unchanged");

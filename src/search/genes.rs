@@ -96,8 +96,44 @@ pub fn route_bases(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
 /// GA's first generation and the screen start in the basins of routes down other valleys
 /// too, not only the steepest descent's. On flat ground (T the distance, one route) only the
 /// bases.
+///
+/// Past two vehicles each vehicle's fan is laid out once per distinct heading of it (bases
+/// that differ in the other vehicles' headings or the shares only share it): 43 seeds, not
+/// 133, on the held-out three-vehicle N00E011 crossing at K 0.4. There it gave the same or a
+/// lower J, sooner, on the held-out three-vehicle crossings (README, "Value functions"); for
+/// two vehicles the fans of a repeated heading with other shares reach other hits
+/// (`cumberland-crossing`: 16 % worse without them), so the full layout is kept there.
 pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
-    fanned(pb, &route_bases(pb, fields))
+    let bases = route_bases(pb, fields);
+    if pb.scenario.vehicles.len() > 2 {
+        fanned_once_per_heading(pb, &bases)
+    } else {
+        fanned(pb, &bases)
+    }
+}
+
+/// [`fanned`] with each vehicle's fan laid out at the first base with its heading only.
+fn fanned_once_per_heading(pb: &Problem, bases: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    if pb.terrain.is_flat {
+        return bases.to_vec();
+    }
+    let n = pb.scenario.vehicles.len();
+    let mut out = Vec::new();
+    for (b, base) in bases.iter().enumerate() {
+        out.push(base.clone());
+        for i in 0..n {
+            let psi = base[n - 1 + i];
+            if bases[..b].iter().any(|e| (e[n - 1 + i] - psi).abs() < 1e-9) {
+                continue;
+            }
+            for &a in &FAN {
+                let mut g = base.clone();
+                g[n - 1 + i] = wrap(psi + a);
+                out.push(g);
+            }
+        }
+    }
+    out
 }
 
 /// The bases (`route_bases`) each followed by its alternative routes, as

@@ -196,9 +196,26 @@ pub struct Basins {
     pub history: Vec<f64>,
     pub stopped: Vec<String>,
     pub phases: Phases,
+    /// The first this many of `picked` (the seeds) were not screened: the picks hit
+    /// sparsely ([`basins`]' `sparse_skips_seeds`).
+    pub seeds_unscreened: usize,
 }
 
 impl Basins {
+    /// Screens the seeds [`basins`] left unscreened (at `coarse`, the GA's step), their hits
+    /// merged into `on_manifold`, in the order of one screen of all.
+    pub fn screen_seeds(&mut self, coarse: &Problem, select: Select) {
+        if self.seeds_unscreened == 0 {
+            return;
+        }
+        let (mut all, e) = screen_hits(coarse, &self.picked[..self.seeds_unscreened], select);
+        self.evaluations += e;
+        all.append(&mut self.on_manifold);
+        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.on_manifold = all;
+        self.seeds_unscreened = 0;
+    }
+
     /// Up to `k` distinct starts for a polish: the best distinct shot points, then (when
     /// shots failed) the GA's picks.
     pub fn starts(&self, k: usize) -> Vec<Vec<f64>> {
@@ -226,18 +243,22 @@ impl Basins {
             history: Vec::new(),
             stopped: Vec::new(),
             phases: Phases::default(),
+            seeds_unscreened: 0,
         }
     }
 }
 
 /// Runs the GA (its first island started from `seeds`, genes such as
 /// [`crate::problem::value::decoupled_genes`]) and the screen; deterministic for a seed on a
-/// backend.
+/// backend. With `sparse_skips_seeds` (where the roughness homotopy runs on a sparse
+/// screen) the seeds are screened only where the GA's picks hit enough
+/// ([`Basins::seeds_unscreened`] says when not).
 pub fn basins(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
     seeds: &[Vec<f64>],
+    sparse_skips_seeds: bool,
     progress: &mut (impl FnMut(Progress) + Send),
 ) -> Result<Basins> {
     let coarse = opts.at_ga_step(pb);
@@ -254,7 +275,7 @@ pub fn basins(
     let mut since = 0.0;
     let n = pb.scenario.vehicles.len();
     // One vehicle: the scan of its one unknown replaces the GA (`scan`).
-    let ga::Islands { ranked, mut evaluations, history, stopped, pruned, .. } = if n == 1 {
+    let ga::Islands { ranked, evaluations, history, stopped, pruned, .. } = if n == 1 {
         let (basins, evaluations) = scan::basins(&coarse, ev, opts)?;
         let history = basins.first().map(|b| b.0).into_iter().collect();
         ga::Islands { ranked: vec![basins], evaluations, history, stopped: None, steps: 0, pruned: 0 }
@@ -262,12 +283,13 @@ pub fn basins(
         ga::evolve(&coarse, ev, opts, &seeds_in, progress)?
     };
     lap(&mut phases.ga, &mut since);
-    let mut stopped: Vec<String> = stopped.into_iter().collect();
-    // The seeds themselves are screened first, whatever the GA made of them.
-    // Screening: up to `screen` distinct candidates (each island's best, then the next best of
+    let stopped: Vec<String> = stopped.into_iter().collect();
+    // The seeds themselves are screened, whatever the GA made of them (unless the picks hit
+    // sparsely, below). Screening: up to `screen` distinct candidates (each island's best, then the next best of
     // the islands in turn, none within 0.05 of another) are shot onto the hitting manifold at
     // the GA's dt and ranked by the selected cost there, the measure the answer is chosen by;
     // near the hitting set the GA's ranking still mixes misses with cost.
+    let seeds_count = seeds_in.len();
     let mut picked: Vec<Vec<f64>> = seeds_in;
     let mut cursor = vec![0usize; ranked.len()];
     // One vehicle: every basin of the scan (up to SCAN_SCREENED; its shots are cheap). Past
@@ -291,16 +313,53 @@ pub fn basins(
             }
         }
     }
-    let on_manifold = if opts.past_deadline() {
-        stopped.push("screen skipped by --time-limit".into());
-        Vec::new()
-    } else {
-        let (hits, e) = screen_hits(&coarse, &picked, opts.select);
-        evaluations += e;
-        hits
+    // With `sparse_skips_seeds` the GA's picks are screened first, and where they hit too
+    // sparsely (`sparse`) the seeds are left unscreened: the roughness homotopy runs then,
+    // and its start screens the route seeds over the smoothed terrain, where they hit (the
+    // held-out three-vehicle N00E011 crossing at K 0.4: none of its 161 seeds hit over its
+    // terrain, 73 of the 133 route seeds over the coarsest; README, "Value functions"); the
+    // plan screens them after all where the homotopy finds nothing. Each shot is
+    // independent, so where the picks hit enough the hits are those of one screen of all.
+    let mut found = Basins {
+        on_manifold: Vec::new(),
+        picked,
+        evaluations,
+        pruned,
+        history,
+        stopped,
+        phases,
+        seeds_unscreened: seeds_count,
     };
-    lap(&mut phases.screen, &mut since);
-    Ok(Basins { on_manifold, picked, evaluations, pruned, history, stopped, phases })
+    if opts.past_deadline() {
+        found.stopped.push("screen skipped by --time-limit".into());
+    } else {
+        // The picks first where the seeds may be skipped, else all at once.
+        let first = if sparse_skips_seeds && n > 1 { seeds_count } else { 0 };
+        let (hits, e) = screen_hits(&coarse, &found.picked[first..], opts.select);
+        (found.on_manifold, found.evaluations, found.seeds_unscreened) = (hits, found.evaluations + e, first);
+        if !sparse(n, found.on_manifold.len(), polish_seeds(n, opts)) {
+            found.screen_seeds(&coarse, opts.select);
+        }
+    }
+    lap(&mut found.phases.screen, &mut since);
+    Ok(found)
+}
+
+/// Screened candidates polished: past two vehicles fewer (16/n, at least 2), a polish on
+/// the (n − 1)-dimensional hitting set of n vehicles costing more with n.
+fn polish_seeds(n: usize, opts: &Options) -> usize {
+    if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1)
+}
+
+/// Whether `hits` screened candidates of `n` vehicles are too few for single shooting to
+/// sample the hitting set (see [`plan`]): fewer than twice the seeds the polish takes, or
+/// for one vehicle (its heading scan sees every route a single shot flies) none.
+fn sparse(n: usize, hits: usize, polish_seeds: usize) -> bool {
+    if n == 1 {
+        hits == 0
+    } else {
+        hits < 2 * polish_seeds
+    }
 }
 
 /// `xs` shot onto the hitting manifold at `coarse` (`shoot::screen_all`): the hits by the
@@ -371,7 +430,11 @@ fn plan_direct(
     rough_reached: Option<Option<f64>>,
 ) -> Result<Plan> {
     let clock = std::time::Instant::now();
-    let mut found = basins(pb, ev, opts, seeds, &mut progress)?;
+    let n = pb.scenario.vehicles.len();
+    // Where the roughness homotopy runs on a sparse screen (below), that screen skips the
+    // seeds when the GA's picks hit sparsely.
+    let homotopy_may_run = opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat;
+    let mut found = basins(pb, ev, opts, seeds, homotopy_may_run, &mut progress)?;
     let (mut evaluations, mut stopped, mut phases) =
         (found.evaluations, std::mem::take(&mut found.stopped), found.phases);
     let lap = |into: &mut f64, since: &mut f64| {
@@ -380,10 +443,7 @@ fn plan_direct(
         *since = now;
     };
     let mut since = clock.elapsed().as_secs_f64();
-    let n = pb.scenario.vehicles.len();
-    // A polish on the (n − 1)-dimensional hitting set of n vehicles costs more with n: past
-    // two vehicles, fewer seeds are polished (16/n, at least 2).
-    let polish_seeds = if n > 2 { opts.polish.min((16 / n).max(2)) } else { opts.polish }.max(1);
+    let polish_seeds = polish_seeds(n, opts);
     // Where fewer screened candidates hit over real terrain than twice the seeds the polish
     // takes, the hitting set is too sparse for single shooting to sample, and the roughness
     // homotopy runs first. With none hit, the polish from the GA's picks ended infeasible in
@@ -407,12 +467,10 @@ fn plan_direct(
     // sparse only.
     let mut smoothing_reached = None;
     let inner = Options { homotopy: false, ..*opts };
-    // One vehicle's heading scan sees every route a single shot flies (`scan`): a few hits
-    // there are the few routes, so only none counts.
-    let sparse = if n == 1 { found.on_manifold.is_empty() } else { found.on_manifold.len() < 2 * polish_seeds };
+    let sparse = sparse(n, found.on_manifold.len(), polish_seeds);
     let beside = n == 2;
     let mut homotopy_answer: Option<roughness::Answer> = None;
-    if opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat && (sparse || beside) && !opts.past_deadline() {
+    if homotopy_may_run && (sparse || beside) && !opts.past_deadline() {
         let r = roughness::continue_in_roughness(pb, ev, &inner, roughness::Start::Seeded)?;
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
@@ -425,6 +483,7 @@ fn plan_direct(
             let bar = objective(pb, &a.outcome, opts.select) * (1.0 + margin);
             found.on_manifold.retain(|(c, _)| *c < bar);
             found.picked.clear();
+            found.seeds_unscreened = 0;
             if found.on_manifold.is_empty() {
                 return Ok(Plan {
                     params: a.params,
@@ -441,6 +500,14 @@ fn plan_direct(
             }
             homotopy_answer = Some(a);
         }
+    }
+    // Where the homotopy found nothing feasible, the seeds the screen skipped are screened
+    // after all.
+    if found.seeds_unscreened > 0 && !opts.past_deadline() {
+        let before = found.evaluations;
+        found.screen_seeds(&opts.at_ga_step(pb), opts.select);
+        evaluations += found.evaluations - before;
+        lap(&mut phases.screen, &mut since);
     }
     let starts = found.starts(polish_seeds);
     // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show

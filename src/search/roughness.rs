@@ -110,7 +110,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         let coarse = small.at_ga_step(&smoothed);
         let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
         let found = match start {
-            Start::Searched => basins(&smoothed, ev, &small, &seeds, &mut |_| {})?,
+            Start::Searched => basins(&smoothed, ev, &small, &seeds, false, &mut |_| {})?,
             Start::Seeded => Basins::screened(&coarse, seeds, Select::Cost),
         };
         *evaluations += found.evaluations;
