@@ -104,16 +104,23 @@ pub fn route_bases(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
 /// two vehicles the fans of a repeated heading with other shares reach other hits
 /// (`cumberland-crossing`: 16 % worse without them), so the full layout is kept there.
 pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> {
-    let bases = route_bases(pb, fields);
-    if pb.scenario.vehicles.len() > 2 {
-        fanned_once_per_heading(pb, &bases)
-    } else {
-        fanned(pb, &bases)
-    }
+    fan_out(pb, &route_bases(pb, fields), pb.scenario.vehicles.len() <= 2)
 }
 
-/// [`fanned`] with each vehicle's fan laid out at the first base with its heading only.
-fn fanned_once_per_heading(pb: &Problem, bases: &[Vec<f64>]) -> Vec<Vec<f64>> {
+/// The bases (`route_bases`) each followed by its alternative routes, every vehicle's fan at
+/// every base, for any vehicle count (the plan's seeds, `cloud::value_seeds`: with a fan once
+/// per distinct heading there the three-vehicle DTED crossing lost its best route). Every
+/// combination of two vehicles' offsets (49 per base) screened 245 seeds where this screens
+/// 65; with the roughness homotopy run beside the search for two vehicles (`plan`) the
+/// combinations gave the same answers on the scenarios and held-out cases traced (README,
+/// "Value functions").
+pub fn fanned(pb: &Problem, bases: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    fan_out(pb, bases, true)
+}
+
+/// Each base followed by its vehicles' fans, one vehicle at a time: at every base, or
+/// (`at_every_base` false) a vehicle's fan only at the first base with its heading.
+fn fan_out(pb: &Problem, bases: &[Vec<f64>], at_every_base: bool) -> Vec<Vec<f64>> {
     if pb.terrain.is_flat {
         return bases.to_vec();
     }
@@ -123,36 +130,12 @@ fn fanned_once_per_heading(pb: &Problem, bases: &[Vec<f64>]) -> Vec<Vec<f64>> {
         out.push(base.clone());
         for i in 0..n {
             let psi = base[n - 1 + i];
-            if bases[..b].iter().any(|e| (e[n - 1 + i] - psi).abs() < 1e-9) {
+            if !at_every_base && bases[..b].iter().any(|e| (e[n - 1 + i] - psi).abs() < 1e-9) {
                 continue;
             }
             for &a in &FAN {
                 let mut g = base.clone();
                 g[n - 1 + i] = wrap(psi + a);
-                out.push(g);
-            }
-        }
-    }
-    out
-}
-
-/// The bases (`route_bases`) each followed by its alternative routes, as
-/// [`route_seeds_fanned`] lays them out. Every combination of two vehicles' offsets (49 per
-/// base) screened 245 seeds where this screens 65; with the roughness homotopy run beside the
-/// search for two vehicles (`plan`) the combinations gave the same answers on the scenarios and
-/// held-out cases traced (README, "Value functions").
-pub fn fanned(pb: &Problem, bases: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    if pb.terrain.is_flat {
-        return bases.to_vec();
-    }
-    let n = pb.scenario.vehicles.len();
-    let mut out = Vec::new();
-    for base in bases {
-        out.push(base.clone());
-        for i in 0..n {
-            for &a in &FAN {
-                let mut g = base.clone();
-                g[n - 1 + i] = wrap(g[n - 1 + i] + a);
                 out.push(g);
             }
         }

@@ -316,7 +316,7 @@ pub fn basins(
     // With `sparse_skips_seeds` the GA's picks are screened first, and where they hit too
     // sparsely (`sparse`) the seeds are left unscreened: the roughness homotopy runs then,
     // and its start screens the route seeds over the smoothed terrain, where they hit (the
-    // held-out three-vehicle N00E011 crossing at K 0.4: none of its 161 seeds hit over its
+    // held-out three-vehicle N00E011 crossing at K 0.4: 1 of its 161 seeds hit over its
     // terrain, 73 of the 133 route seeds over the coarsest; README, "Value functions"); the
     // plan screens them after all where the homotopy finds nothing. Each shot is
     // independent, so where the picks hit enough the hits are those of one screen of all.
