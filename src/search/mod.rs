@@ -334,11 +334,12 @@ pub fn basins(
     if opts.past_deadline() {
         found.stopped.push("screen skipped by --time-limit".into());
     } else {
-        // The picks first where the seeds may be skipped, else all at once.
-        let first = if sparse_skips_seeds && n > 1 { seeds_count } else { 0 };
-        let (hits, e) = screen_hits(&coarse, &found.picked[first..], opts.select);
-        (found.on_manifold, found.evaluations, found.seeds_unscreened) = (hits, found.evaluations + e, first);
-        if !sparse(n, found.on_manifold.len(), polish_seeds(n, opts)) {
+        // The picks first, then the seeds (merged as one screen of all would rank them)
+        // unless they are skipped.
+        let (hits, e) = screen_hits(&coarse, &found.picked[seeds_count..], opts.select);
+        (found.on_manifold, found.evaluations) = (hits, found.evaluations + e);
+        let skip = sparse_skips_seeds && n > 1 && sparse(n, found.on_manifold.len(), polish_seeds(n, opts));
+        if !skip {
             found.screen_seeds(&coarse, opts.select);
         }
     }
@@ -502,11 +503,12 @@ fn plan_direct(
             homotopy_answer = Some(a);
         }
     }
+    let rough = opts.at_ga_step(pb);
     // Where the homotopy found nothing feasible, the seeds the screen skipped are screened
     // after all.
     if found.seeds_unscreened > 0 && !opts.past_deadline() {
         let before = found.evaluations;
-        found.screen_seeds(&opts.at_ga_step(pb), opts.select);
+        found.screen_seeds(&rough, opts.select);
         evaluations += found.evaluations - before;
         lap(&mut phases.screen, &mut since);
     }
@@ -525,7 +527,6 @@ fn plan_direct(
     // finishes.
     let score_at = |at: &Problem, o: &Outcome| objective(at, o, opts.select) + if feasible(at, o) { 0.0 } else { 1e9 };
     let score = |o: &Outcome| score_at(pb, o);
-    let rough = opts.at_ga_step(pb);
     let two_steps = opts.ga_coarsen > 1;
     // Past two vehicles every seed is polished to the end (the Newton polish on a hitting set
     // of N − 1 dimensions is where those cases find their J; they polish 16/N seeds).
