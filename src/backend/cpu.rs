@@ -13,10 +13,19 @@ use crate::real::Real;
 /// Evaluates a population in precision T.
 pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
     let dy = Dynamics::<T>::of(pb);
+    let threads = rayon::current_num_threads().max(1);
+    // Too few candidates to fill a block of lanes on each thread: each through the scalar
+    // kernel, a task per candidate, so every thread flies (the same bits either way).
+    if pop.len().div_ceil(threads) < LANES_FROM {
+        return pop
+            .par_iter()
+            .map(|p| integrate(&dy, initial_state::<T>(&pb.geom, p, pb.form), &pb.settings, &mut ()))
+            .collect();
+    }
     // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
     // at the end (rayon concatenates per-chunk vectors).
     let mut out = vec![Outcome::new(dy.n); pop.len()];
-    let chunk = chunk_len(pop.len(), rayon::current_num_threads());
+    let chunk = chunk_len(pop.len(), threads);
     out.par_chunks_mut(chunk).zip(pop.par_chunks(chunk)).for_each(|(dst, chunk)| {
         let y0s: Vec<_> = chunk.iter().map(|p| initial_state::<T>(&pb.geom, p, pb.form)).collect();
         dst.copy_from_slice(&lanes::integrate(&dy, &y0s, &pb.settings));
@@ -26,16 +35,24 @@ pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outco
 
 /// Candidates per rayon task. A block of lanes idles at the end of its chunk until the
 /// chunk's longest flight lands, so long chunks keep the lanes full (each lane flies ~chunk/16
-/// candidates in a row); eight tasks per thread keep the threads balanced. The results do not
+/// candidates in a row); eight tasks per thread keep the threads balanced, and a batch too
+/// small for that is split evenly over the threads (a batch of a screen's or a polish's
+/// points, tens of candidates, ran on one thread in one chunk of 64). The results do not
 /// depend on it (every lane gives the scalar kernel's bits).
 fn chunk_len(candidates: usize, threads: usize) -> usize {
     let per_task = candidates / (8 * threads.max(1));
-    per_task.clamp(MIN_CHUNK, MAX_CHUNK).next_multiple_of(lanes::L)
+    let chunk = per_task.clamp(MIN_CHUNK, MAX_CHUNK).next_multiple_of(lanes::L);
+    chunk.min(candidates.div_ceil(threads.max(1)).max(1))
 }
 
 /// Four 16-lane blocks at least; at most 128 candidates per lane.
 const MIN_CHUNK: usize = 64;
 const MAX_CHUNK: usize = 2048;
+/// Candidates per thread from which a batch goes through the lane kernel: a block's step
+/// costs about the same whatever its lanes hold (three LTP vehicles in f64 over the DTED
+/// tile, one thread: 0.58 µs per candidate-step with 16 candidates, 0.97 with 8, 1.7 with 4),
+/// and the scalar kernel's 1.1 µs per candidate-step beats a block holding fewer than 8.
+pub const LANES_FROM: usize = 8;
 
 /// Every candidate through the scalar kernel, in parallel (the reference the lane kernel is
 /// checked against).
@@ -54,8 +71,10 @@ pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
     o
 }
 
-/// Several candidates in f64 through the lane kernel (the polish's finite-difference
-/// points, evaluated together): the same outcomes as [`evaluate_f64`] on each, bit for bit.
+/// Several candidates in f64 through the lane kernel, or a few a thread through the scalar
+/// kernel in parallel ([`LANES_FROM`]): the polish's and the screen's finite-difference and
+/// trial points, evaluated together, with the same outcomes as [`evaluate_f64`] on each, bit
+/// for bit.
 pub fn evaluate_f64_batch(pb: &Problem, ps: &[Params]) -> Vec<Outcome> {
     let out = evaluate::<f64>(pb, ps);
     count_steps(&out);

@@ -133,19 +133,12 @@ impl Chart {
     /// chord steps (the residual times the pseudo-inverse at base) until it hits to
     /// `SHOOT_TOL`, Gauss–Newton (`shoot_to`) from where the chord steps stall; `None` where a
     /// step leaves the box or the shot fails. Each round's evaluations of all points go
-    /// together through the f64 lane kernel (bit for bit the scalar kernel), so a point ends
-    /// where it would alone and `evals` grows by the same sum.
+    /// together through the f64 batch evaluator (bit for bit the scalar kernel), so a point
+    /// ends where it would alone and `evals` grows by the same sum.
     fn hit_many(&self, pb: &Problem, zs: &[Vec<f64>], active: Active, evals: &mut u64) -> Vec<Option<Hit>> {
-        // A block of lanes flying two or three candidates is slower than the scalar kernel
-        // flying them in turn (a one-dimensional gradient's two points: case 1 took 3.4 s
-        // instead of 2.9 s).
-        let batch = |ps: &[Params]| -> Vec<Outcome> {
-            if zs.len() < BATCH_MIN {
-                ps.iter().map(|p| evaluate_f64(pb, p)).collect()
-            } else {
-                evaluate_f64_batch(pb, ps)
-            }
-        };
+        // A few points go through the scalar kernel, each its own task
+        // (`cpu::LANES_FROM`).
+        let batch = |ps: &[Params]| -> Vec<Outcome> { evaluate_f64_batch(pb, ps) };
         let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut xs: Vec<Vec<f64>> = zs
             .iter()
@@ -200,9 +193,6 @@ impl Chart {
             .collect()
     }
 }
-
-/// Fewest points [`Chart::hit_many`] integrates together (fewer go one by one).
-const BATCH_MIN: usize = 4;
 
 /// The selected cost over the coordinates z of a chart of the hitting manifold. Inactive
 /// inequalities a trial point breaks are charged quadratically, so the line search backs off
