@@ -49,9 +49,9 @@ fn chunk_len(candidates: usize, threads: usize) -> usize {
 const MIN_CHUNK: usize = 64;
 const MAX_CHUNK: usize = 2048;
 /// Candidates per thread from which a batch goes through the lane kernel: a block's step
-/// costs about the same whatever its lanes hold (three LTP vehicles in f64 over the DTED
-/// tile, one thread: 0.58 µs per candidate-step with 16 candidates, 0.97 with 8, 1.7 with 4),
-/// and the scalar kernel's 1.1 µs per candidate-step beats a block holding fewer than 8.
+/// costs about the same whatever its lanes hold, so a block holding a few costs more per
+/// candidate-step than the scalar kernel (three LTP vehicles in f64 over the DTED tile, one
+/// thread: a block of 4 1.7 µs, of 8 0.77, of 16 0.4–0.7; the scalar kernel 1.1–1.2).
 pub const LANES_FROM: usize = 8;
 
 /// Every candidate through the scalar kernel, in parallel (the reference the lane kernel is

@@ -47,6 +47,55 @@ pub fn first_fault(a: u32, b: u32) -> u32 {
     }
 }
 
+/// `$body` for each vehicle index `$i` below `$n`. Where `$unrolled` (a block of lanes) it is
+/// written out once per index (up to [`MAX_VEHICLES`]) rather than as a loop: with `$n` a
+/// shape's constant the copies past it fold away, and the lane loop around them is an
+/// innermost loop, which LLVM vectorises. As a loop over three vehicles or more it was not
+/// unrolled (its body too large), so the lane loop was not innermost and ran lane by lane
+/// (three LTP vehicles over the DTED tile, f32: 0.49 µs per candidate-step against two
+/// vehicles' 0.15). One lane (the scalar kernel, whose shape is a run-time value) keeps the
+/// loop: eight guarded copies made it slower. `$body` must not `continue` or `break`: written
+/// out, that would leave the lane loop.
+macro_rules! each_vehicle {
+    ($unrolled:expr, $n:expr, |$i:ident| $body:block) => {{
+        let n: usize = $n;
+        if $unrolled {
+            each_vehicle!(@at n, $i, $body, 0 1 2 3 4 5 6 7);
+        } else {
+            for $i in 0..n $body
+        }
+    }};
+    (@at $n:ident, $i:ident, $body:block, $($k:literal)*) => {
+        $(
+            if $k < $n {
+                let $i: usize = $k;
+                $body
+            }
+        )*
+    };
+}
+
+/// `$body` for each pair `$i < $j` of vehicles below `$n`, written out where `$unrolled` as
+/// [`each_vehicle`] writes its vehicles.
+macro_rules! each_pair {
+    ($unrolled:expr, $n:expr, |$i:ident, $j:ident| $body:block) => {{
+        let n: usize = $n;
+        if $unrolled {
+            each_vehicle!(true, n, |$i| {
+                each_vehicle!(true, n, |$j| {
+                    if $i < $j $body
+                });
+            });
+        } else {
+            for $i in 0..n {
+                for $j in $i + 1..n $body
+            }
+        }
+    }};
+}
+
+const _: () = assert!(MAX_VEHICLES == 8, "each_vehicle writes out eight vehicle indices");
+
 /// The right-hand side at one state (the scalar view), with what traces and outputs need.
 #[derive(Clone, Copy, Debug)]
 pub struct Eval<T> {
@@ -320,7 +369,7 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
         let mut dl = [[zero; 2]; MAX_VEHICLES];
         let mut hd = [[zero; 2]; MAX_VEHICLES];
         let mut flt = NO_FAULT;
-        for i in 0..n {
+        each_vehicle!(L > 1, n, |i| {
             let v = dy.speed[i];
             let (_, _, inside) = grid(i, l);
             // SAFETY: with the terrain sampled, tl[i] was written above for every i < n.
@@ -339,71 +388,69 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
                 d[4 * i][l] = if on { v * c } else { zero };
                 d[4 * i + 1][l] = if on { v * s } else { zero };
                 dl[i] = if on { g0 } else { [zero; 2] };
-                continue;
-            }
-            let (lx, ly) = (y[4 * i + 2][l], y[4 * i + 3][l]);
-            let (e1, e2) = if shape.ltp {
-                let (a1s, r1, r2) = ltp_roots(p, q);
-                ([r1, zero], [-p * q * (r1 * r2), a1s * (r1 * r2)])
             } else {
-                ([one, zero], [zero, one])
-            };
-            // The simplified model's basis is the identity: λ itself, not its products by 1
-            // and 0, which the compiler keeps for IEEE zeros.
-            let (a, b) = if shape.ltp { (lx * e1[0] + ly * e1[1], lx * e2[0] + ly * e2[1]) } else { (lx, ly) };
-            let m2 = a * a + b * b;
-            let singular = if on & (!(m2 > zero) | !m2.is_finite()) { STATUS_SINGULAR } else { NO_FAULT };
-            flt = first_fault(flt, singular);
-            let inv_m = one / m2.sqrt();
-            let (c, s) = (-a * inv_m, -b * inv_m);
-            hd[i] = [c, s];
-            let mut g = g0;
-            if shape.ltp {
-                let (ga, gb) = ltp_basis_gradients(lx, ly, &ts);
-                g = [g[0] - v * (c * ga[0] + s * gb[0]), g[1] - v * (c * ga[1] + s * gb[1])];
+                let (lx, ly) = (y[4 * i + 2][l], y[4 * i + 3][l]);
+                let (e1, e2) = if shape.ltp {
+                    let (a1s, r1, r2) = ltp_roots(p, q);
+                    ([r1, zero], [-p * q * (r1 * r2), a1s * (r1 * r2)])
+                } else {
+                    ([one, zero], [zero, one])
+                };
+                // The simplified model's basis is the identity: λ itself, not its products by 1
+                // and 0, which the compiler keeps for IEEE zeros.
+                let (a, b) = if shape.ltp { (lx * e1[0] + ly * e1[1], lx * e2[0] + ly * e2[1]) } else { (lx, ly) };
+                let m2 = a * a + b * b;
+                let singular = if on & (!(m2 > zero) | !m2.is_finite()) { STATUS_SINGULAR } else { NO_FAULT };
+                flt = first_fault(flt, singular);
+                let inv_m = one / m2.sqrt();
+                let (c, s) = (-a * inv_m, -b * inv_m);
+                hd[i] = [c, s];
+                let mut g = g0;
+                if shape.ltp {
+                    let (ga, gb) = ltp_basis_gradients(lx, ly, &ts);
+                    g = [g[0] - v * (c * ga[0] + s * gb[0]), g[1] - v * (c * ga[1] + s * gb[1])];
+                }
+                let (vx, vy) = if shape.ltp { (c * e1[0] + s * e2[0], c * e1[1] + s * e2[1]) } else { (c, s) };
+                d[4 * i][l] = if on { v * vx } else { zero };
+                d[4 * i + 1][l] = if on { v * vy } else { zero };
+                dl[i] = if on { g } else { [zero; 2] };
             }
-            let (vx, vy) = if shape.ltp { (c * e1[0] + s * e2[0], c * e1[1] + s * e2[1]) } else { (c, s) };
-            d[4 * i][l] = if on { v * vx } else { zero };
-            d[4 * i + 1][l] = if on { v * vy } else { zero };
-            dl[i] = if on { g } else { [zero; 2] };
-        }
+        });
         // Collision terms W/dij and their costate rates 2W (pi − pj)/dij², every pair
         // flying; selects, not branches.
         let mut sum = zero;
-        for i in 0..n {
-            for j in i + 1..n {
-                let off = dy.start_offset[i][j];
-                let on = act[i][l] & act[j][l];
-                let dx = off[0] + (y[4 * i][l] - y[4 * j][l]);
-                let dyy = off[1] + (y[4 * i + 1][l] - y[4 * j + 1][l]);
-                let dd = dx * dx + dyy * dyy;
-                let inv = one / dd;
-                let f = two_w * inv * inv;
-                let (s0, a0, a1, b0, b1) =
-                    (sum + inv, dl[i][0] + f * dx, dl[i][1] + f * dyy, dl[j][0] - f * dx, dl[j][1] - f * dyy);
-                sum = if on { s0 } else { sum };
-                dl[i] = if on { [a0, a1] } else { dl[i] };
-                dl[j] = if on { [b0, b1] } else { dl[j] };
-            }
-        }
+        each_pair!(L > 1, n, |i, j| {
+            let off = dy.start_offset[i][j];
+            let on = act[i][l] & act[j][l];
+            let dx = off[0] + (y[4 * i][l] - y[4 * j][l]);
+            let dyy = off[1] + (y[4 * i + 1][l] - y[4 * j + 1][l]);
+            let dd = dx * dx + dyy * dyy;
+            let inv = one / dd;
+            let f = two_w * inv * inv;
+            let (s0, a0, a1, b0, b1) =
+                (sum + inv, dl[i][0] + f * dx, dl[i][1] + f * dyy, dl[j][0] - f * dx, dl[j][1] - f * dyy);
+            sum = if on { s0 } else { sum };
+            dl[i] = if on { [a0, a1] } else { dl[i] };
+            dl[j] = if on { [b0, b1] } else { dl[j] };
+        });
         let time_and_mask = (one - dy.k) + dy.k * mask;
         let coll = dy.w * sum;
         if shape.paper {
             flt = first_fault(flt, paper_costates(dy, act, y, l, time_and_mask + coll, &hd, &dl, d));
         } else {
-            for i in 0..n {
+            each_vehicle!(L > 1, n, |i| {
                 let on = act[i][l];
                 d[4 * i + 2][l] = if on { dl[i][0] } else { zero };
                 d[4 * i + 3][l] = if on { dl[i][1] } else { zero };
-            }
+            });
         }
         d[C1][l] = time_and_mask;
         d[C2][l] = coll;
         if HEAD {
-            for i in 0..n {
+            each_vehicle!(L > 1, n, |i| {
                 heading[i][0][l] = if act[i][l] { hd[i][0] } else { zero };
                 heading[i][1][l] = if act[i][l] { hd[i][1] } else { zero };
-            }
+            });
         }
         fault[l] = first_fault(fault[l], flt);
     }
