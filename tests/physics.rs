@@ -500,6 +500,44 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
     }
 }
 
+/// The CPU batch evaluator gives the scalar kernel's bits whatever the batch's size: a few
+/// candidates a thread go through the scalar kernel one task each (`cpu::LANES_FROM`), more
+/// through blocks of lanes split evenly over the threads or in chunks; every size from 1 to
+/// 40 crosses those paths on any thread count up to 5. Three LTP vehicles over hills in f64
+/// (the screen's and the polish's shape past two vehicles) and eight in f32 (the GA's largest).
+#[test]
+fn batches_of_every_size_give_the_scalar_kernels_bits() {
+    for (n, f64_too) in [(3, true), (8, false)] {
+        let pb = from_text(&common::hills_with(n), Overrides { model: Some(Model::Ltp), ..Default::default() });
+        let pop = noe::problem::population::random_population(&pb.geom, 40, 5);
+        let b = noe::backend::cpu::evaluate_scalar::<f64>(&pb, &pop);
+        let d = noe::backend::cpu::evaluate_scalar::<f32>(&pb, &pop);
+        for len in 1..=pop.len() {
+            let c = noe::backend::cpu::evaluate::<f32>(&pb, &pop[..len]);
+            assert_eq!(c.len(), len);
+            for k in 0..len {
+                assert!(
+                    c[k].same_bits(&d[k]),
+                    "{n} vehicles, f32, batch of {len}, candidate {k}: {:?} vs {:?}",
+                    c[k],
+                    d[k]
+                );
+            }
+            if f64_too {
+                let a = noe::backend::cpu::evaluate::<f64>(&pb, &pop[..len]);
+                for k in 0..len {
+                    assert!(
+                        a[k].same_bits(&b[k]),
+                        "{n} vehicles, f64, batch of {len}, candidate {k}: {:?} vs {:?}",
+                        a[k],
+                        b[k]
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// The kernel compiled for the target's baseline instructions (`kernel::lanes::Baseline`, what
 /// CPUs other than x86-64 run; the x86-64 dispatch takes AVX2 or AVX-512) integrates as the
 /// dispatched kernel, bit for bit: one of its shapes (f64, two vehicles, the simplified model
