@@ -500,10 +500,10 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
     }
 }
 
-/// The CPU batch evaluator gives the scalar kernel's bits whatever the batch's size: a few
-/// candidates a thread go through the scalar kernel one task each (`cpu::LANES_FROM`), more
-/// through blocks of lanes split evenly over the threads or in chunks; every size from 1 to
-/// 40 crosses those paths on any thread count up to 5. Three LTP vehicles over hills in f64
+/// The CPU batch evaluator gives the scalar kernel's bits whatever the batch's size: fewer
+/// than `cpu::LANES_FROM` candidates go through the scalar kernel one task each, more through
+/// one block of lanes, blocks split over the threads, or chunks; every size from 1 to 40
+/// crosses those paths on one or two threads. Three LTP vehicles over hills in f64
 /// (the screen's and the polish's shape past two vehicles) and eight in f32 (the GA's largest).
 #[test]
 fn batches_of_every_size_give_the_scalar_kernels_bits() {

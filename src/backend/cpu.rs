@@ -14,9 +14,9 @@ use crate::real::Real;
 pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
     let dy = Dynamics::<T>::of(pb);
     let threads = rayon::current_num_threads().max(1);
-    // Too few candidates to fill a block of lanes on each thread: each through the scalar
-    // kernel, a task per candidate, so every thread flies (the same bits either way).
-    if pop.len().div_ceil(threads) < LANES_FROM {
+    // Too few candidates to fill half a block of lanes: each through the scalar kernel, a
+    // task per candidate (the same bits either way).
+    if pop.len() < LANES_FROM {
         return pop
             .par_iter()
             .map(|p| integrate(&dy, initial_state::<T>(&pb.geom, p, pb.form), &pb.settings, &mut ()))
@@ -36,22 +36,23 @@ pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outco
 /// Candidates per rayon task. A block of lanes idles at the end of its chunk until the
 /// chunk's longest flight lands, so long chunks keep the lanes full (each lane flies ~chunk/16
 /// candidates in a row); eight tasks per thread keep the threads balanced, and a batch too
-/// small for that is split evenly over the threads (a batch of a screen's or a polish's
-/// points, tens of candidates, ran on one thread in one chunk of 64). The results do not
+/// small for that is split over the threads in whole blocks (a screen's round of tens of
+/// points ran on one thread in one chunk of 64); a block's step costs about the same however
+/// many of its lanes fly, so a batch of a block or less stays one task. The results do not
 /// depend on it (every lane gives the scalar kernel's bits).
 fn chunk_len(candidates: usize, threads: usize) -> usize {
     let per_task = candidates / (8 * threads.max(1));
     let chunk = per_task.clamp(MIN_CHUNK, MAX_CHUNK).next_multiple_of(lanes::L);
-    chunk.min(candidates.div_ceil(threads.max(1)).max(1))
+    chunk.min(candidates.div_ceil(threads.max(1)).next_multiple_of(lanes::L))
 }
 
 /// Four 16-lane blocks at least; at most 128 candidates per lane.
 const MIN_CHUNK: usize = 64;
 const MAX_CHUNK: usize = 2048;
-/// Candidates per thread from which a batch goes through the lane kernel: a block's step
-/// costs about the same whatever its lanes hold, so a block holding a few costs more per
-/// candidate-step than the scalar kernel (three LTP vehicles in f64 over the DTED tile, one
-/// thread: a block of 4 1.7 µs, of 8 0.77, of 16 0.4–0.7; the scalar kernel 1.1–1.2).
+/// Candidates from which a batch goes through the lane kernel: a block's step costs about
+/// the same whatever its lanes hold, so a block holding a few costs more per candidate-step
+/// than the scalar kernel (three LTP vehicles in f64 over the DTED tile, one thread: a block
+/// of 4 1.7 µs, of 8 0.77, of 16 0.4–0.7; the scalar kernel 1.1–1.2).
 pub const LANES_FROM: usize = 8;
 
 /// Every candidate through the scalar kernel, in parallel (the reference the lane kernel is
@@ -71,8 +72,8 @@ pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
     o
 }
 
-/// Several candidates in f64 through the lane kernel, or a few a thread through the scalar
-/// kernel in parallel ([`LANES_FROM`]): the polish's and the screen's finite-difference and
+/// Several candidates in f64 through the lane kernel, or fewer than [`LANES_FROM`] through
+/// the scalar kernel in parallel: the polish's and the screen's finite-difference and
 /// trial points, evaluated together, with the same outcomes as [`evaluate_f64`] on each, bit
 /// for bit.
 pub fn evaluate_f64_batch(pb: &Problem, ps: &[Params]) -> Vec<Outcome> {
