@@ -50,9 +50,8 @@ fn chunk_len(candidates: usize, threads: usize) -> usize {
 const MIN_CHUNK: usize = 64;
 const MAX_CHUNK: usize = 2048;
 /// Candidates from which a batch goes through the lane kernel: a block's step costs about
-/// the same whatever its lanes hold, so a block holding a few costs more per candidate-step
-/// than the scalar kernel (three LTP vehicles in f64 over the DTED tile, one thread: a block
-/// of 4 1.7 µs, of 8 0.77, of 16 0.4–0.7; the scalar kernel 1.1–1.2).
+/// the same whatever its lanes hold, so a block holding fewer costs more per candidate-step
+/// than the scalar kernel (README, "Value functions", measured on three vehicles in f64).
 pub const LANES_FROM: usize = 8;
 
 /// Every candidate through the scalar kernel, in parallel (the reference the lane kernel is

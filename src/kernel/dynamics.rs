@@ -51,11 +51,11 @@ pub fn first_fault(a: u32, b: u32) -> u32 {
 /// written out once per index (up to [`MAX_VEHICLES`]) rather than as a loop: with `$n` a
 /// shape's constant the copies past it fold away, and the lane loop around them is an
 /// innermost loop, which LLVM vectorises. As a loop over three vehicles or more it was not
-/// unrolled (its body too large), so the lane loop was not innermost and ran lane by lane
-/// (three LTP vehicles over the DTED tile, f32: 0.49 µs per candidate-step against two
-/// vehicles' 0.15). One lane (the scalar kernel, whose shape is a run-time value) keeps the
-/// loop: eight guarded copies made it slower. `$body` must not `continue` or `break`: written
-/// out, that would leave the lane loop.
+/// unrolled (its body too large), so the lane loop was not innermost and ran lane by lane,
+/// at about three times the cost per candidate-step (README, "Value functions"). One lane
+/// (the scalar kernel, whose shape is a run-time value) keeps the loop: eight guarded copies
+/// made it slower. `$body` must not `continue` or `break`: written out, that would leave the
+/// lane loop.
 macro_rules! each_vehicle {
     ($unrolled:expr, $n:expr, |$i:ident| $body:block) => {{
         let n: usize = $n;

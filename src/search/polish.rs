@@ -136,9 +136,6 @@ impl Chart {
     /// together through the f64 batch evaluator (bit for bit the scalar kernel), so a point
     /// ends where it would alone and `evals` grows by the same sum.
     fn hit_many(&self, pb: &Problem, zs: &[Vec<f64>], active: Active, evals: &mut u64) -> Vec<Option<Hit>> {
-        // A few points go through the scalar kernel, each its own task
-        // (`cpu::LANES_FROM`).
-        let batch = |ps: &[Params]| -> Vec<Outcome> { evaluate_f64_batch(pb, ps) };
         let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut xs: Vec<Vec<f64>> = zs
             .iter()
@@ -167,7 +164,7 @@ impl Chart {
             }
             let params: Vec<Params> = flying.iter().map(|&k| from_genes(&xs[k])).collect();
             *evals += params.len() as u64;
-            for (&k, o) in flying.iter().zip(batch(&params)) {
+            for (&k, o) in flying.iter().zip(evaluate_f64_batch(pb, &params)) {
                 let Some(r) = residuals(pb, &o, active) else {
                     fallback[k] = true;
                     continue;
