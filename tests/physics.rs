@@ -507,6 +507,11 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
 /// (the screen's and the polish's shape past two vehicles) and eight in f32 (the GA's largest).
 #[test]
 fn batches_of_every_size_give_the_scalar_kernels_bits() {
+    let same = |what: &str, got: &[noe::kernel::Outcome], want: &[noe::kernel::Outcome]| {
+        for k in 0..got.len() {
+            assert!(got[k].same_bits(&want[k]), "{what}, candidate {k}: {:?} vs {:?}", got[k], want[k]);
+        }
+    };
     for (n, f64_too) in [(3, true), (8, false)] {
         let pb = from_text(&common::hills_with(n), Overrides { model: Some(Model::Ltp), ..Default::default() });
         let pop = noe::problem::population::random_population(&pb.geom, 40, 5);
@@ -515,24 +520,10 @@ fn batches_of_every_size_give_the_scalar_kernels_bits() {
         for len in 1..=pop.len() {
             let c = noe::backend::cpu::evaluate::<f32>(&pb, &pop[..len]);
             assert_eq!(c.len(), len);
-            for k in 0..len {
-                assert!(
-                    c[k].same_bits(&d[k]),
-                    "{n} vehicles, f32, batch of {len}, candidate {k}: {:?} vs {:?}",
-                    c[k],
-                    d[k]
-                );
-            }
+            same(&format!("{n} vehicles, f32, batch of {len}"), &c, &d);
             if f64_too {
                 let a = noe::backend::cpu::evaluate::<f64>(&pb, &pop[..len]);
-                for k in 0..len {
-                    assert!(
-                        a[k].same_bits(&b[k]),
-                        "{n} vehicles, f64, batch of {len}, candidate {k}: {:?} vs {:?}",
-                        a[k],
-                        b[k]
-                    );
-                }
+                same(&format!("{n} vehicles, f64, batch of {len}"), &a, &b);
             }
         }
     }
