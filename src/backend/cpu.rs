@@ -12,16 +12,13 @@ use crate::real::Real;
 
 /// Evaluates a population in precision T.
 pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
-    let dy = Dynamics::<T>::of(pb);
-    let threads = rayon::current_num_threads().max(1);
     // Too few candidates to fill half a block of lanes: each through the scalar kernel, a
     // task per candidate (the same bits either way).
     if pop.len() < LANES_FROM {
-        return pop
-            .par_iter()
-            .map(|p| integrate(&dy, initial_state::<T>(&pb.geom, p, pb.form), &pb.settings, &mut ()))
-            .collect();
+        return scalar_tasks::<T>(pb, pop, 1);
     }
+    let dy = Dynamics::<T>::of(pb);
+    let threads = rayon::current_num_threads().max(1);
     // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
     // at the end (rayon concatenates per-chunk vectors).
     let mut out = vec![Outcome::new(dy.n); pop.len()];
@@ -57,9 +54,14 @@ pub const LANES_FROM: usize = 8;
 /// Every candidate through the scalar kernel, in parallel (the reference the lane kernel is
 /// checked against).
 pub fn evaluate_scalar<T: Real>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
+    scalar_tasks::<T>(pb, pop, 16)
+}
+
+/// Every candidate through the scalar kernel, in parallel tasks of at least `min_len`.
+fn scalar_tasks<T: Real>(pb: &Problem, pop: &[Params], min_len: usize) -> Vec<Outcome> {
     let dy = Dynamics::<T>::of(pb);
     pop.par_iter()
-        .with_min_len(16)
+        .with_min_len(min_len)
         .map(|p| integrate(&dy, initial_state::<T>(&pb.geom, p, pb.form), &pb.settings, &mut ()))
         .collect()
 }
