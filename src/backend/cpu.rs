@@ -18,11 +18,10 @@ pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outco
         return scalar_tasks::<T>(pb, pop, 1);
     }
     let dy = Dynamics::<T>::of(pb);
-    let threads = rayon::current_num_threads().max(1);
     // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
     // at the end (rayon concatenates per-chunk vectors).
     let mut out = vec![Outcome::new(dy.n); pop.len()];
-    let chunk = chunk_len(pop.len(), threads);
+    let chunk = chunk_len(pop.len(), rayon::current_num_threads());
     out.par_chunks_mut(chunk).zip(pop.par_chunks(chunk)).for_each(|(dst, chunk)| {
         let y0s: Vec<_> = chunk.iter().map(|p| initial_state::<T>(&pb.geom, p, pb.form)).collect();
         dst.copy_from_slice(&lanes::integrate(&dy, &y0s, &pb.settings));
