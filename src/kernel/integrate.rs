@@ -18,8 +18,7 @@ use crate::problem::Settings;
 use crate::real::Real;
 
 impl<T: Real> Flight<T> {
-    /// Advances one plain step, or else one event step. Not inlined: the lane kernel calls it
-    /// for events only, and one copy serves every shape it is compiled for.
+    /// Advances one plain step, or else one event step (the scalar kernel's step).
     #[inline(never)]
     pub fn step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
         if self.until.is_some_and(|u| self.ln.since[0] <= u) && !self.hopeless(dy) {
@@ -49,9 +48,11 @@ impl<T: Real> Flight<T> {
             .is_some_and(|b| super::prune::hopeless(b, dy.n, &dy.target, |j| self.ln.y[j][0], |i| self.ln.act[i][0]))
     }
 
-    /// The event step, in stages: the early stop; t_max; the RK4 step (a fault ends the flight, leaving the
-    /// grid located inside the step); the earliest arrival located and refined; the
-    /// separation up to it; then the collision, the arrival or the whole step applied.
+    /// The event step, in stages: the early stop; t_max; the RK4 step (a fault ends the
+    /// flight, leaving the grid located inside the step); the earliest arrival located and
+    /// refined; the separation up to it; then the collision, the arrival or the whole step
+    /// applied. The lane kernel's lanes with an event come here directly; not inlined, so one
+    /// copy serves every shape it is compiled for.
     #[inline(never)]
     pub fn event_step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
         self.merge_separation();
