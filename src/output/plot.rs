@@ -255,11 +255,35 @@ fn system_fonts() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
                 .find(|want| families.contains(want))
                 .or_else(|| families.first().cloned());
             if let Some(name) = pick {
+                in_memory(&mut db, &name);
                 db.set_sans_serif_family(name);
             }
             std::sync::Arc::new(db)
         })
         .clone()
+}
+
+/// The faces of `family` read into memory, in place of their files. A file-backed face is
+/// opened and mapped again for every use: the three PNGs of a two-vehicle plan opened the one
+/// face their text is set in 2609 times. A file that cannot be read keeps its faces as they
+/// were.
+fn in_memory(db: &mut resvg::usvg::fontdb::Database, family: &str) {
+    use resvg::usvg::fontdb::Source;
+    let mut files: Vec<std::path::PathBuf> = Vec::new();
+    for face in db.faces().filter(|f| f.families.iter().any(|(n, _)| n == family)) {
+        if let Source::File(path) = &face.source {
+            if !files.contains(path) {
+                files.push(path.clone());
+            }
+        }
+    }
+    for path in files {
+        let Ok(data) = std::fs::read(&path) else { continue };
+        let ids: Vec<_> =
+            db.faces().filter(|f| matches!(&f.source, Source::File(p) if *p == path)).map(|f| f.id).collect();
+        ids.into_iter().for_each(|id| db.remove_face(id));
+        db.load_font_data(data);
+    }
 }
 
 /// Rasterises the SVG (resvg) to a PNG beside it; text uses the system's fonts.
