@@ -347,9 +347,9 @@ fn run_shape<T: Real>(dy: &Dynamics<T>, flights: &[Launch<T>], set: &Settings, s
             if plain[l] {
                 continue;
             }
+            let Some((index, mut f, own)) = lanes[l].take() else { continue };
             // Not `Flight::step`: its plain step would be this block's step of the lane again
             // (the same bits), found not plain again.
-            let Some((index, mut f, own)) = lanes[l].take() else { continue };
             f.event_step(dy, &own, &mut ());
             if f.done {
                 out[index] = Some(f.landed());

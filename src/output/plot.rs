@@ -265,8 +265,9 @@ fn system_fonts() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
 
 /// The faces of `family` read into memory, in place of their files. A file-backed face is
 /// opened and mapped again for every use: the three PNGs of a two-vehicle plan opened the one
-/// face their text is set in 2609 times. A file that cannot be read keeps its faces as they
-/// were.
+/// face their text is set in 2609 times (fontdb's `make_shared_face_data` maps a file once,
+/// but is unsafe: the file may change under the map). A file that cannot be read keeps its
+/// faces as they were.
 fn in_memory(db: &mut resvg::usvg::fontdb::Database, family: &str) {
     use resvg::usvg::fontdb::Source;
     let mut files: Vec<std::path::PathBuf> = Vec::new();
