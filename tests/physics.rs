@@ -529,6 +529,32 @@ fn batches_of_every_size_give_the_scalar_kernels_bits() {
     }
 }
 
+/// A single f64 flight (`cpu::evaluate_f64`, the polish's evaluation: the scalar kernel's loop
+/// compiled per shape, `kernel::lanes::LaneKernel::integrate_one`) gives the scalar kernel's
+/// bits: one to four vehicles in both models over hills, two on flat ground and in the paper's
+/// 7-ODE form (shapes it is compiled for), and five (a run-time shape).
+#[test]
+fn single_flights_give_the_scalar_kernels_bits() {
+    let mut problems: Vec<(String, Problem)> = Vec::new();
+    for n in 1..=5 {
+        for model in [Model::Simplified, Model::Ltp] {
+            let o = Overrides { model: Some(model), ..Default::default() };
+            problems.push((format!("{n} vehicles over hills, {model:?}"), from_text(&common::hills_with(n), o)));
+        }
+    }
+    problems.push(("collision-avoidance, flat".into(), load("collision-avoidance", Overrides::default())));
+    let paper = Overrides { form: Some(Form::Paper), ..Default::default() };
+    problems.push(("collision-avoidance, the paper form".into(), load("collision-avoidance", paper)));
+    for (what, pb) in &problems {
+        let pop = random_population(&pb.geom, 24, 3);
+        let want = noe::backend::cpu::evaluate_scalar::<f64>(pb, &pop);
+        for (k, p) in pop.iter().enumerate() {
+            let got = noe::backend::cpu::evaluate_f64(pb, p);
+            assert!(got.same_bits(&want[k]), "{what}, candidate {k}: {got:?} vs {:?}", want[k]);
+        }
+    }
+}
+
 /// The kernel compiled for the target's baseline instructions (`kernel::lanes::Baseline`, what
 /// CPUs other than x86-64 run; the x86-64 dispatch takes AVX2 or AVX-512) integrates as the
 /// dispatched kernel, bit for bit: one of its shapes (f64, two vehicles, the simplified model
@@ -540,7 +566,7 @@ fn the_baseline_instruction_set_integrates_as_the_dispatched_kernel() {
     use noe::kernel::lanes::{integrate_launches, Baseline, Isa};
     let pb = from_text(&common::hills_with(2), Overrides { model: Some(Model::Simplified), ..Default::default() });
     let dy = Dynamics::<f64>::of(&pb);
-    assert_eq!(dy.shape(), Shape { n: 2, ltp: false, terrain: true, paper: false });
+    assert_eq!(dy.shape(), Shape { n: 2, ltp: false, terrain: true, paper: false, written_out: false });
     let pop = random_population(&pb.geom, 101, 7);
     let launches: Vec<Launch<f64>> =
         pop.iter().map(|p| Launch::Start(initial_state::<f64>(&pb.geom, p, pb.form))).collect();

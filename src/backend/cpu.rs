@@ -6,16 +6,16 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
-use crate::kernel::{initial_state, integrate, lanes, Dynamics, Landed, Launch, Outcome};
-use crate::problem::{Params, Problem};
+use crate::kernel::{initial_state, integrate, lanes, Dynamics, Landed, Launch, Outcome, State};
+use crate::problem::{Params, Problem, Settings};
 use crate::real::Real;
 
 /// Evaluates a population in precision T.
 pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
-    // Too few candidates to fill half a block of lanes: each through the scalar kernel, a
-    // task per candidate (the same bits either way).
+    // Too few candidates to fill half a block of lanes: each a single flight, a task per
+    // candidate (the same bits either way).
     if pop.len() < LANES_FROM {
-        return scalar_tasks::<T>(pb, pop, 1);
+        return scalar_tasks::<T>(pb, pop, 1, T::integrate_one);
     }
     let dy = Dynamics::<T>::of(pb);
     // Written in place, chunk by chunk: collecting a flat_map would hold every outcome twice
@@ -50,24 +50,32 @@ const MAX_CHUNK: usize = 2048;
 /// than the scalar kernel (README, "Value functions", measured on three vehicles in f64).
 pub const LANES_FROM: usize = 8;
 
-/// Every candidate through the scalar kernel, in parallel (the reference the lane kernel is
-/// checked against).
+/// Every candidate through the scalar kernel, in parallel (the reference the lane kernel and
+/// the single flight's are checked against).
 pub fn evaluate_scalar<T: Real>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
-    scalar_tasks::<T>(pb, pop, 16)
+    scalar_tasks::<T>(pb, pop, 16, |dy, y0, set| integrate(dy, y0, set, &mut ()))
 }
 
-/// Every candidate through the scalar kernel, in parallel tasks of at least `min_len`.
-fn scalar_tasks<T: Real>(pb: &Problem, pop: &[Params], min_len: usize) -> Vec<Outcome> {
+/// Every candidate flown alone by `fly` (the scalar kernel or the single flight's), in
+/// parallel tasks of at least `min_len`.
+fn scalar_tasks<T: Real>(
+    pb: &Problem,
+    pop: &[Params],
+    min_len: usize,
+    fly: impl Fn(&Dynamics<T>, State<T>, &Settings) -> Outcome + Sync,
+) -> Vec<Outcome> {
     let dy = Dynamics::<T>::of(pb);
     pop.par_iter()
         .with_min_len(min_len)
-        .map(|p| integrate(&dy, initial_state::<T>(&pb.geom, p, pb.form), &pb.settings, &mut ()))
+        .map(|p| fly(&dy, initial_state::<T>(&pb.geom, p, pb.form), &pb.settings))
         .collect()
 }
 
-/// One candidate in f64 through the scalar kernel (the polish's evaluation).
+/// One candidate in f64, a single flight (`lanes::LaneKernel::integrate_one`: the scalar
+/// kernel's bits; the polish's evaluation).
 pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
-    let o = integrate(&Dynamics::<f64>::of(pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings, &mut ());
+    use lanes::LaneKernel;
+    let o = f64::integrate_one(&Dynamics::<f64>::of(pb), initial_state::<f64>(&pb.geom, p, pb.form), &pb.settings);
     STEPS.fetch_add(o.steps, Ordering::Relaxed);
     o
 }

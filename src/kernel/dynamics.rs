@@ -53,8 +53,9 @@ pub fn first_fault(a: u32, b: u32) -> u32 {
 /// innermost loop, which LLVM vectorises. As a loop over three vehicles or more it was not
 /// unrolled (its body too large), so the lane loop was not innermost and ran lane by lane,
 /// at about three times the cost per candidate-step (README, "Value functions"). One lane
-/// (the scalar kernel, whose shape is a run-time value) keeps the loop: eight guarded copies
-/// made it slower. `$body` must not `continue` or `break`: written out, that would leave the
+/// writes them out where its shape is a constant too ([`Shape::written_out`]); the scalar
+/// kernel, whose shape is a run-time value, keeps the loop: eight guarded copies made it
+/// slower. `$body` must not `continue` or `break`: written out, that would leave the
 /// lane loop.
 macro_rules! each_vehicle {
     ($unrolled:expr, $n:expr, |$i:ident| $body:block) => {{
@@ -112,8 +113,9 @@ impl<T: Real> Eval<T> {
     }
 }
 
-/// What the kernels branch on: compile-time constants in the lane kernel (each combination
-/// compiled apart, `kernel::lanes`), run-time values in the scalar one.
+/// What the kernels branch on: compile-time constants in the lane kernel and the single
+/// flight's (each combination compiled apart, `kernel::lanes`), run-time values in the scalar
+/// one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shape {
     /// Vehicles.
@@ -124,6 +126,11 @@ pub struct Shape {
     pub terrain: bool,
     /// The paper's 7-ODE form (else the costate form).
     pub paper: bool,
+    /// Whether a single lane's vehicle and pair loops are written out per index
+    /// (`each_vehicle!`), as a block's always are: where the shape is a constant (the copies
+    /// past n fold away), not where it is a run-time value (eight guarded copies ran slower
+    /// than the loops there).
+    pub written_out: bool,
 }
 
 /// Constants of one problem in kernel precision, shared by every candidate.
@@ -205,7 +212,13 @@ impl<'a, T: Real> Dynamics<'a, T> {
 
     /// The shape the scalar kernel runs with.
     pub fn shape(&self) -> Shape {
-        Shape { n: self.n, ltp: self.model == Model::Ltp, terrain: self.needs_slope, paper: self.form == Form::Paper }
+        Shape {
+            n: self.n,
+            ltp: self.model == Model::Ltp,
+            terrain: self.needs_slope,
+            paper: self.form == Form::Paper,
+            written_out: false,
+        }
     }
 
     /// Terrain at vehicle i's relative position; `None` off the grid.
@@ -369,7 +382,7 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
         let mut dl = [[zero; 2]; MAX_VEHICLES];
         let mut hd = [[zero; 2]; MAX_VEHICLES];
         let mut flt = NO_FAULT;
-        each_vehicle!(L > 1, n, |i| {
+        each_vehicle!(L > 1 || shape.written_out, n, |i| {
             let v = dy.speed[i];
             let (_, _, inside) = grid(i, l);
             // SAFETY: with the terrain sampled, tl[i] was written above for every i < n.
@@ -419,7 +432,7 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
         // Collision terms W/dij and their costate rates 2W (pi − pj)/dij², every pair
         // flying; selects, not branches.
         let mut sum = zero;
-        each_pair!(L > 1, n, |i, j| {
+        each_pair!(L > 1 || shape.written_out, n, |i, j| {
             let off = dy.start_offset[i][j];
             let on = act[i][l] & act[j][l];
             let dx = off[0] + (y[4 * i][l] - y[4 * j][l]);
@@ -438,7 +451,7 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
         if shape.paper {
             flt = first_fault(flt, paper_costates(dy, act, y, l, time_and_mask + coll, &hd, &dl, d));
         } else {
-            each_vehicle!(L > 1, n, |i| {
+            each_vehicle!(L > 1 || shape.written_out, n, |i| {
                 let on = act[i][l];
                 d[4 * i + 2][l] = if on { dl[i][0] } else { zero };
                 d[4 * i + 3][l] = if on { dl[i][1] } else { zero };
@@ -447,7 +460,7 @@ pub fn rhs<T: Real, const L: usize, const HEAD: bool>(
         d[C1][l] = time_and_mask;
         d[C2][l] = coll;
         if HEAD {
-            each_vehicle!(L > 1, n, |i| {
+            each_vehicle!(L > 1 || shape.written_out, n, |i| {
                 heading[i][0][l] = if act[i][l] { hd[i][0] } else { zero };
                 heading[i][1][l] = if act[i][l] { hd[i][1] } else { zero };
             });

@@ -4,7 +4,7 @@
 //! shaders/integrate.wgsl (`main`'s plain-step loop, then `event_step`).
 
 use super::apply::{apply_arrival, apply_collision, apply_step};
-use super::dynamics::{Dynamics, Fault};
+use super::dynamics::{Dynamics, Fault, Shape};
 use super::flight::Flight;
 use super::locate::{locate_arrival, locate_exit};
 use super::outcome::{Outcome, Status};
@@ -21,13 +21,25 @@ impl<T: Real> Flight<T> {
     /// Advances one plain step, or else one event step (the scalar kernel's step).
     #[inline(never)]
     pub fn step<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R) {
+        self.step_as(dy, set, rec, dy.shape(), &mut Scratch::new());
+    }
+
+    /// [`Flight::step`] with the shape given (a constant where the caller is compiled per
+    /// shape, `kernel::lanes`) and the plain step's scratch space the caller's.
+    #[inline(always)]
+    pub fn step_as<R: Recorder<T>>(
+        &mut self,
+        dy: &Dynamics<T>,
+        set: &Settings,
+        rec: &mut R,
+        shape: Shape,
+        s: &mut Scratch<T, 1>,
+    ) {
         if self.until.is_some_and(|u| self.ln.since[0] <= u) && !self.hopeless(dy) {
-            let shape = dy.shape();
-            let mut s = Scratch::<T, 1>::new();
             let mut plain = [true];
-            step(dy, shape, set, &self.ln, &mut s, &mut plain);
+            step(dy, shape, set, &self.ln, s, &mut plain);
             if plain[0] {
-                accept(dy, shape, set, &mut self.ln, &s);
+                accept(dy, shape, set, &mut self.ln, s);
                 if R::ACTIVE {
                     let (y, active) = (self.y(), self.active());
                     if let Ok(e) = dy.eval(&y, &active) {
@@ -98,9 +110,23 @@ impl<T: Real> Flight<T> {
 
 /// Integrates one candidate from its initial state (the scalar kernel).
 pub fn integrate<T: Real, R: Recorder<T>>(dy: &Dynamics<T>, y0: State<T>, set: &Settings, rec: &mut R) -> Outcome {
+    integrate_as(dy, y0, set, rec, dy.shape())
+}
+
+/// [`integrate`] with the shape given: a constant in the single flight's kernel compiled per
+/// shape (`kernel::lanes::LaneKernel::integrate_one`), the same steps.
+#[inline(always)]
+pub fn integrate_as<T: Real, R: Recorder<T>>(
+    dy: &Dynamics<T>,
+    y0: State<T>,
+    set: &Settings,
+    rec: &mut R,
+    shape: Shape,
+) -> Outcome {
     let mut f = Flight::start(dy, set, y0, rec);
+    let mut s = Scratch::new();
     while !f.done {
-        f.step(dy, set, rec);
+        f.step_as(dy, set, rec, shape, &mut s);
     }
     f.out
 }

@@ -11,6 +11,7 @@
 
 use super::dynamics::{Dynamics, Shape};
 use super::flight::{Flight, Landed, Launch};
+use super::integrate::integrate_as;
 use super::outcome::Outcome;
 use super::state::{State, NS};
 use super::step::{accept, step, Lanes, Scratch};
@@ -144,6 +145,10 @@ impl Isa for Baseline {
 /// crates; two test crates each spent ~160 s compiling their own copy).
 pub trait LaneKernel: Real {
     fn integrate_lanes(dy: &Dynamics<Self>, flights: &[Launch<Self>], set: &Settings) -> Vec<Landed<Self>>;
+    /// One flight from its start through the scalar kernel's loop compiled for its shape
+    /// ([`one`]; the scalar kernel's outcome bit for bit): the polish's and the shots' single
+    /// evaluations, and batches too small for a block of lanes (`backend::cpu`).
+    fn integrate_one(dy: &Dynamics<Self>, y0: State<Self>, set: &Settings) -> Outcome;
     /// The compiled shape for this flight's.
     ///
     /// # Safety
@@ -152,13 +157,32 @@ pub trait LaneKernel: Real {
 }
 
 /// `impl LaneKernel` for a float type, its kernel compiled for the vehicle counts listed (each
-/// count a shape per model and terrain); other counts take the run-time-shape kernel.
+/// count a shape per model and terrain), its single flight for the second list; other counts
+/// take the run-time-shape kernels.
 macro_rules! lane_kernel {
-    ($t:ty, $($n:literal)+) => {
+    ($t:ty, [$($n:literal)+], [$($one:literal)*]) => {
         impl LaneKernel for $t {
             #[inline(never)]
             fn integrate_lanes(dy: &Dynamics<$t>, flights: &[Launch<$t>], set: &Settings) -> Vec<Landed<$t>> {
                 by_cpu(dy, flights, set)
+            }
+
+            #[inline(never)]
+            fn integrate_one(dy: &Dynamics<$t>, y0: State<$t>, set: &Settings) -> Outcome {
+                let s = dy.shape();
+                match s.n {
+                    _ if s.paper => match s.terrain {
+                        false => one::<$t, 2, false, false, true>(dy, y0, set),
+                        true => one::<$t, 2, false, true, true>(dy, y0, set),
+                    },
+                    $($one => match (s.ltp, s.terrain) {
+                        (false, false) => one::<$t, $one, false, false, false>(dy, y0, set),
+                        (false, true) => one::<$t, $one, false, true, false>(dy, y0, set),
+                        (true, false) => one::<$t, $one, true, false, false>(dy, y0, set),
+                        (true, true) => one::<$t, $one, true, true, false>(dy, y0, set),
+                    },)*
+                    _ => integrate_as(dy, y0, set, &mut (), s),
+                }
             }
 
             unsafe fn by_shape<I: Isa>(dy: &Dynamics<$t>, flights: &[Launch<$t>], set: &Settings) -> Vec<Landed<$t>> {
@@ -174,9 +198,25 @@ macro_rules! lane_kernel {
 }
 
 // f64 (the screen's and the polish's shots) up to four vehicles; larger f64 counts take the
-// run-time-shape kernel, bit for bit the same, for a smaller build.
-lane_kernel!(f32, 1 2 3 4 5 6 7 8);
-lane_kernel!(f64, 1 2 3 4);
+// run-time-shape kernel, bit for bit the same, for a smaller build. Single flights are f64's
+// (the polish's trial points, one at a time): f32 flies them through the scalar kernel.
+lane_kernel!(f32, [1 2 3 4 5 6 7 8], []);
+lane_kernel!(f64, [1 2 3 4], [1 2 3 4]);
+
+/// A single flight compiled for one shape: the scalar kernel's loop ([`integrate_as`]) with the
+/// shape a constant, so its vehicle and pair loops are written out ([`Shape::written_out`])
+/// and the branches on the shape vanish. Compiled for the target's baseline instructions (no
+/// vector instructions to gain in one lane).
+#[inline(never)]
+fn one<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
+    dy: &Dynamics<T>,
+    y0: State<T>,
+    set: &Settings,
+) -> Outcome {
+    let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER, written_out: true };
+    debug_assert_eq!(Shape { written_out: false, ..shape }, dy.shape());
+    integrate_as(dy, y0, set, &mut (), shape)
+}
 
 /// The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
 ///
@@ -216,8 +256,8 @@ fn run<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPE
     flights: &[Launch<T>],
     set: &Settings,
 ) -> Vec<Landed<T>> {
-    let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER };
-    debug_assert_eq!(shape, dy.shape());
+    let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER, written_out: true };
+    debug_assert_eq!(Shape { written_out: false, ..shape }, dy.shape());
     run_shape(dy, flights, set, shape)
 }
 
