@@ -52,6 +52,16 @@ impl<T: Real> Flight<T> {
         self.event_step(dy, set, rec);
     }
 
+    /// Steps the flight until it ends ([`Flight::step_as`], one scratch space for all its
+    /// steps): from its start ([`integrate_as`]) or resumed at a node (`search::multiple`).
+    #[inline(always)]
+    pub fn fly_to_end<R: Recorder<T>>(&mut self, dy: &Dynamics<T>, set: &Settings, rec: &mut R, shape: Shape) {
+        let mut s = Scratch::new();
+        while !self.done {
+            self.step_as(dy, set, rec, shape, &mut s);
+        }
+    }
+
     /// Whether the flight is hopeless under the batch's early stop (`kernel::prune`).
     #[inline(always)]
     pub fn hopeless(&self, dy: &Dynamics<T>) -> bool {
@@ -124,9 +134,6 @@ pub fn integrate_as<T: Real, R: Recorder<T>>(
     shape: Shape,
 ) -> Outcome {
     let mut f = Flight::start(dy, set, y0, rec);
-    let mut s = Scratch::new();
-    while !f.done {
-        f.step_as(dy, set, rec, shape, &mut s);
-    }
+    f.fly_to_end(dy, set, rec, shape);
     f.out
 }

@@ -161,9 +161,7 @@ fn run<R: Recorder<f64>>(
     let s = Settings { t_max: t1.unwrap_or(set.t_max), ..*set };
     let mut f = Flight::resume(dy, &s, y, t0, active, out);
     let steps0 = f.ln.steps[0];
-    while !f.done {
-        f.step(dy, &s, rec);
-    }
+    f.fly_to_end(dy, &s, rec, dy.shape());
     candidate_steps_add(f.out.steps - steps0);
     f.landed()
 }
