@@ -4,7 +4,8 @@
 //! its nodes. Started on a value function's descent path (`search::descent`) it is the
 //! straight extremal over flat ground and follows a valley single shooting cannot. A point
 //! polished at the GA's step is found at dt by nodes where single shooting loses it, and by
-//! the polish's small budget at dt where it does not.
+//! the polish's small budget at dt where it does not. From an extremal with its share held
+//! off the minimum, the share descent (`search::shares`) comes down to it.
 
 mod common;
 
@@ -166,16 +167,18 @@ fn over_smooth_hills_the_roughness_homotopy_comes_down_to_an_extremal_near_the_s
     assert_eq!(r.reached, Some(0.0));
     let a = r.answer.expect("an answer over the scenario's terrain");
     let (j_h, j_d) = (a.outcome.c1 + a.outcome.c2, direct.outcome.c1 + direct.outcome.c2);
-    // The search's optimum here sits on the kink of max tᵢ (both arrive at 24.3766 s), which
-    // the multiple-shooting system (transversality after the first arrival) has no equation
-    // for: the homotopy ends with the shares held, arrivals 23.93 / 24.72 s, J 0.18 % above
-    // (31.4746 against 31.4168). The bound is what this fallback promises: within 0.5 %.
+    // Here the homotopy's extremal ends over the scenario's terrain with the shares held (J
+    // 31.4746, arrivals near the kink of max tᵢ, which the multiple-shooting system has no
+    // equation for), and the share descent (`search::shares`) takes it to 31.4203, arrivals
+    // 24.40 / 24.36 s; the search without the homotopy (these options) ends in another basin,
+    // J 43.9118 (`noe plan` on this scenario: 31.4168). Measured 2026-12-23; the bound is what this fallback promises: no worse
+    // than the search's answer by more than 0.5 %.
     assert!(j_h <= j_d * 1.005, "homotopy J {j_h} against the search's {j_d}");
     for i in 0..2 {
         assert!(a.outcome.arrived[i] && a.outcome.miss[i] < 1e-6, "vehicle {i}: {:?}", a.outcome);
     }
-    // No H check: at the kink transversality does not hold (the search's H after the first
-    // arrival is 0.058).
+    // No H check: near the kink transversality does not hold (H after the first arrival
+    // 0.081 at the answer).
 }
 
 #[test]
@@ -222,4 +225,44 @@ fn the_small_budget_at_dt_from_a_minimum_at_the_gas_step_reaches_the_full_polish
     assert!(noe::search::feasible(&pb, &small.outcome), "{:?}", small.outcome);
     assert!((j(&small) / j(&full) - 1.0).abs() < 1e-9, "J small budget {} full {}", j(&small), j(&full));
     assert!(small.evaluations <= full.evaluations, "{} > {}", small.evaluations, full.evaluations);
+}
+
+#[test]
+fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
+    // Two vehicles over Gaussian hills: the search's minimum of J along the hitting curve,
+    // then a hitting extremal of the same layout with the share held 0.05 away from it (J 3 %
+    // higher), descended by held solves (`search::shares`) until a step finds J rising, and
+    // finished by the transversality Newton.
+    let pb = common::from_text(&common::hills_with(2), Default::default());
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
+    let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
+    assert!(r.feasible, "{:?}", r.outcome);
+    let j_min = r.outcome.c1 + r.outcome.c2;
+    let mut evals = 0;
+    // Walked there in steps of 0.01, on whichever side the held solves converge.
+    let at_min = Solution::along(&pb, &r.params, CELLS_PER_SEGMENT).expect("a layout").with_free_shares(false);
+    let walk = |d: f64, evals: &mut u64| {
+        let mut s = at_min.clone();
+        for _ in 0..5 {
+            s.params.shares[0] += d;
+            s = s.solve(&pb, evals)?;
+        }
+        Some(s)
+    };
+    let off = walk(0.01, &mut evals).or_else(|| walk(-0.01, &mut evals)).expect("held solves 0.05 away");
+    let j_off = off.outcome.c1 + off.outcome.c2;
+    assert!(j_off > j_min * (1.0 + 1e-3), "J {j_off} held 0.05 away, {j_min} at the minimum");
+    let down = noe::search::shares::descend(&pb, &off, &mut evals);
+    let j = down.outcome.c1 + down.outcome.c2;
+    // The Newton finish solves the transversality row (H after the first arrival = 0 to the
+    // residual's 1e-9), the search's minimum: J flat there to second order, so the polish's
+    // stopping slope (1e-5 J per rad) leaves the two within 1e-9 of J.
+    assert!(down.free_shares, "the transversality Newton finished the descent");
+    assert!((j / j_min - 1.0).abs() < 1e-9, "descended J {j}, the search's {j_min} (from {j_off})");
+    assert!(down.outcome.h_after_first_arrival.abs() < 1e-9, "H {}", down.outcome.h_after_first_arrival);
+    assert!(noe::search::feasible(&pb, &down.outcome), "{:?}", down.outcome);
+    for i in 0..2 {
+        assert!(down.outcome.miss[i] < 1e-6, "vehicle {i}: miss {}", down.outcome.miss[i]);
+    }
 }

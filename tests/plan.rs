@@ -378,10 +378,12 @@ fn a_sparse_screen_over_rough_ground_keeps_the_roughness_homotopys_lower_optimum
     // seed 1 screened 12 hits (with the 245 route seeds of before 2026-12-18), fewer than twice
     // the polish's 8 seeds. The polish of those hits ended at c1 32.203714 (J 37.2819 on
     // `cost`); the roughness homotopy (which for two vehicles runs whatever the screen hit)
-    // finds c1 32.189148 / J 37.090486, and no hit costs less than that at the screen, so the
-    // sparse screen's hits are not polished and that answer stands. The plan is deterministic for the seed on the CPU; the bound, 4.2e-6,
-    // covers the reference's rounding (5e-7) and a compiler's last bits, and is 1/3000 of
-    // the gap between the two optima (1.46e-2).
+    // finds c1 32.189148 / J 37.090486 with its shares held, which the share descent
+    // (`search::shares`, since 2026-12-23) takes to c1 32.172770; no hit costs less than that
+    // at the screen, so the sparse screen's hits are not polished and that answer stands. The
+    // plan is deterministic for the seed on the CPU; the bound, 4.2e-6, covers the
+    // reference's rounding (5e-7) and a compiler's last bits, and is 1/7000 of the gap
+    // between the two optima (3.09e-2).
     let Some(dem) = common::shared_terrain("geotiff/dem-hills.tiff", "the dem-hills plan") else { return };
     let d = tempfile::tempdir().unwrap();
     let sc = d.path().join("hills.toml");
@@ -427,7 +429,7 @@ speed = 120.0
     let c1 = r["c1"].as_f64().unwrap();
     assert_eq!(r["feasible"], true, "{r:#}");
     assert!(r["smoothing_reached"].is_object(), "the homotopy did not run: {:#}", r["smoothing_reached"]);
-    assert!((c1 - 32.189148).abs() < 4.2e-6, "c1 {c1} (the polish of the hits: 32.203714)");
+    assert!((c1 - 32.172770).abs() < 4.2e-6, "c1 {c1} (the polish of the hits: 32.203714)");
 }
 
 #[test]
@@ -454,12 +456,13 @@ fn two_vehicles_over_a_real_tile_take_the_roughness_homotopys_optimum_where_it_i
     // `gabon-crossing` `--select cost` seed 1: the screen hits far more often than twice the
     // polish's seeds, and the polish of its hits ends at J 262.971589 (every seed, before the
     // homotopy ran beside the search for two vehicles); the homotopy, run beside it, follows
-    // an extremal down from the coarsest terrain to J 256.083362, 2.6 % lower. The plan is
-    // deterministic for the seed on the CPU; the bound, 1e-5, covers a compiler's last bits
-    // and is far below the 6.9 between the two optima.
+    // an extremal down from the coarsest terrain to J 256.083362, 2.6 % lower, with its shares
+    // held, and the share descent (`search::shares`, since 2026-12-23) takes it to 256.077866.
+    // The plan is deterministic for the seed on the CPU; the bound, 1e-5, covers a compiler's
+    // last bits and is far below the 6.9 between the two optima.
     let Some(r) = plan_over_shared_terrain("gabon-crossing", "srtm/N00E010.hgt", "cost", "1") else { return };
     assert_eq!(r["feasible"], true, "{r:#}");
     assert_eq!(r["smoothing_reached"]["extra_sigma"], 0.0, "{:#}", r["smoothing_reached"]);
     let j = r["J"].as_f64().unwrap();
-    assert!((j - 256.083362).abs() < 1e-5, "J {j} (the polish of the screen's hits: 262.971589)");
+    assert!((j - 256.077866).abs() < 1e-5, "J {j} (the polish of the screen's hits: 262.971589)");
 }

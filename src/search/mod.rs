@@ -23,6 +23,7 @@ pub mod objective;
 pub mod polish;
 pub mod roughness;
 pub mod scan;
+pub mod shares;
 pub mod shoot;
 
 use crate::backend::Evaluator;

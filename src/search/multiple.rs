@@ -52,6 +52,10 @@ impl Effort {
     /// From a guess with no nearer problem to retry from (`search::descent`): damped steps
     /// that gain slowly at first are given time to reach Newton's basin.
     pub const FROM_GUESS: Effort = Effort { jacobians: 24, window: 5, gain: 0.9 };
+    /// A step of J's descent along the hitting set (`search::shares`): a nearby point of a
+    /// curve that may fold there; a solve that needs more than a few Jacobians is a step too
+    /// far, which the descent halves.
+    pub const STEP: Effort = Effort { jacobians: 3, window: 1, gain: 0.1 };
 }
 /// Grid cells of flight per segment: over davos' 10 m grid the pair's continuation got to
 /// the DEM itself with 16, not with 32.

@@ -8,7 +8,8 @@
 //! polished), then halve the smoothing, solving by multiple shooting (`multiple`) from the
 //! previous answer's nodes at every step (a failed halving is retried midway between the
 //! last σ reached and the failed one; where the extremal followed ends, a fresh search over
-//! the terrain of half that σ starts a new one), down to the scenario's own terrain. Single
+//! the terrain of half that σ starts a new one), down to the scenario's own terrain, where an
+//! answer whose shares stayed held descends J along the hitting set (`shares`). Single
 //! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
 //! halving from there failed at every σ); multiple shooting gets it to the DEM.
 
@@ -18,6 +19,7 @@ use super::genes::{distance, from_genes, genes, route_seeds_fanned};
 use super::multiple::{self, Solution};
 use super::objective::{feasible, selected_cost, Select};
 use super::polish::{polish, Budget, ROUNDS};
+use super::shares;
 use super::shoot::{shoot_to, Active};
 use super::{basins, Basins, Options};
 use crate::backend::Evaluator;
@@ -221,6 +223,11 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     }
     if sigma > 0.0 {
         return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
+    }
+    // Shares still held over the scenario's terrain: J had no stationary point near the
+    // extremal followed, and descends along the hitting set from it (`shares`).
+    if !sol.free_shares {
+        sol = shares::descend(pb, &sol, &mut evaluations);
     }
     // Where the parameters' single shot flies the same extremal (smooth enough ground), the
     // answer needs no nodes.
