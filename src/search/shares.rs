@@ -14,6 +14,7 @@
 //! it by a held solve; where a step finds J rising again (a minimum bracketed), the
 //! transversality Newton finishes from the lowest point.
 
+use super::genes::{genes, in_box};
 use super::multiple::{Effort, Solution};
 use super::objective::{feasible, selected_cost, Select};
 use crate::kernel::State;
@@ -60,9 +61,7 @@ fn predicted(from: &Solution, moves: &[(&Tangent, f64)], shift: &[f64]) -> Solut
 /// A held solve from `start`: its J and the solution; `None` off the open simplex, where the
 /// solve fails or where the solution is infeasible.
 fn held(pb: &Problem, start: Solution, evals: &mut u64) -> Option<(f64, Solution)> {
-    let n = pb.scenario.vehicles.len();
-    let shares = &start.params.shares[..n - 1];
-    if shares.iter().any(|&s| !(s > 0.0)) || shares.iter().sum::<f64>() >= 1.0 {
+    if !in_box(&genes(&start.params)) {
         return None;
     }
     let solved = start.solve_with(pb, evals, Effort::STEP)?;
