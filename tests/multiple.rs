@@ -253,7 +253,7 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
     let off = walk(0.01, &mut evals).or_else(|| walk(-0.01, &mut evals)).expect("held solves 0.05 away");
     let j_off = off.outcome.c1 + off.outcome.c2;
     assert!(j_off > j_min * (1.0 + 1e-3), "J {j_off} held 0.05 away, {j_min} at the minimum");
-    let down = noe::search::shares::descend(&pb, &off, &mut evals);
+    let down = noe::search::shares::descend(&pb, &off, None, &mut evals);
     let j = down.outcome.c1 + down.outcome.c2;
     // The Newton finish solves the transversality row (H after the first arrival = 0 to the
     // residual's 1e-9), the search's minimum: J flat there to second order, so the polish's

@@ -227,7 +227,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // Shares still held over the scenario's terrain: J had no stationary point near the
     // extremal followed, and descends along the hitting set from it (`shares`).
     if !sol.free_shares {
-        sol = shares::descend(pb, &sol, &mut evaluations);
+        sol = shares::descend(pb, &sol, opts.deadline, &mut evaluations);
     }
     // Where the parameters' single shot flies the same extremal (smooth enough ground), the
     // answer needs no nodes.

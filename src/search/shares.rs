@@ -14,6 +14,8 @@
 //! it by a held solve; where a step finds J rising again (a minimum bracketed), the
 //! transversality Newton finishes from the lowest point.
 
+use std::time::Instant;
+
 use super::genes::{genes, in_box};
 use super::multiple::{Effort, Solution};
 use super::objective::{feasible, selected_cost, Select};
@@ -104,8 +106,10 @@ fn gradient(
 
 /// J descended along the hitting set from `sol` (feasible, shares held or free) over `pb`:
 /// the lowest feasible solution reached, with free shares where the transversality Newton
-/// converges from it; `sol` itself where nothing is lower.
-pub fn descend(pb: &Problem, sol: &Solution, evals: &mut u64) -> Solution {
+/// converges from it; `sol` itself where nothing is lower. Past `deadline` (`--time-limit`)
+/// it takes no further solve and answers with the lowest point so far.
+pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &mut u64) -> Solution {
+    let past = || deadline.is_some_and(|d| Instant::now() >= d);
     let n = pb.scenario.vehicles.len();
     if n < 2 || !feasible(pb, &sol.outcome) {
         return sol.clone();
@@ -118,7 +122,7 @@ pub fn descend(pb: &Problem, sol: &Solution, evals: &mut u64) -> Solution {
     let mut solves = 0;
     // Whether a step solved but found J no lower: a minimum lies between.
     let mut bracketed = false;
-    'descent: while solves + n - 1 < MAX_SOLVES {
+    'descent: while solves + n - 1 < MAX_SOLVES && !past() {
         let Some((g, tangents)) = gradient(pb, &at, j, &mut solves, evals) else { break };
         let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
         if !(norm > 0.0) {
@@ -127,7 +131,7 @@ pub fn descend(pb: &Problem, sol: &Solution, evals: &mut u64) -> Solution {
         // A step along −g from the point reached, predicted along the tangents: taken where
         // J falls by a tenth of what the slope predicts (the next step then twice as long,
         // from a fresh gradient), else halved.
-        while solves < MAX_SOLVES && step >= SMALLEST_STEP {
+        while solves < MAX_SOLVES && step >= SMALLEST_STEP && !past() {
             let shift: Vec<f64> = g.iter().map(|d| -step * d / norm).collect();
             let moves: Vec<(&Tangent, f64)> = tangents.iter().zip(&shift).map(|(t, &d)| (t, d)).collect();
             solves += 1;
@@ -145,7 +149,7 @@ pub fn descend(pb: &Problem, sol: &Solution, evals: &mut u64) -> Solution {
         break;
     }
     // The transversality Newton from the lowest point, where J rose again beyond it.
-    let free = bracketed
+    let free = (bracketed && !past())
         .then(|| at.with_free_shares(true).solve_with(pb, evals, Effort::FROM_GUESS))
         .flatten()
         .filter(|f| feasible(pb, &f.outcome) && selected_cost(&f.outcome, Select::Cost) <= j);
