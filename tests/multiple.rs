@@ -18,16 +18,23 @@ use noe::search::{
     Select,
 };
 
-#[test]
-fn on_smooth_ground_multiple_shooting_finds_the_polished_extremal_again() {
-    // Two vehicles over Gaussian hills (LTP, K = 0.5): the polished J minimum along the
-    // hitting curve, then multiple shooting from its own flight with the share free and
-    // H after the first arrival = 0 as the extra equation.
+/// Two vehicles over Gaussian hills (`common::hills_with(2)`, LTP) and the search's answer
+/// there (seed 1, population 1024, 20 generations, `cost`, no homotopy), feasible.
+fn searched_hills() -> (noe::problem::Problem, noe::search::Plan) {
     let pb = common::from_text(&common::hills_with(2), Default::default());
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
     let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
     assert!(r.feasible, "{:?}", r.outcome);
+    (pb, r)
+}
+
+#[test]
+fn on_smooth_ground_multiple_shooting_finds_the_polished_extremal_again() {
+    // Two vehicles over Gaussian hills (LTP, K = 0.5): the polished J minimum along the
+    // hitting curve, then multiple shooting from its own flight with the share free and
+    // H after the first arrival = 0 as the extra equation.
+    let (pb, r) = searched_hills();
     let polished = polish(&pb, &r.params, Select::Cost, Budget::rounds(40), None);
     let single = evaluate_f64(&pb, &polished.params);
     let start = Solution::along(&pb, &polished.params, CELLS_PER_SEGMENT).expect("a layout");
@@ -233,11 +240,7 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
     // then a hitting extremal of the same layout with the share held 0.05 away from it (J 3 %
     // higher), descended by held solves (`search::shares`) until a step finds J rising, and
     // finished by the transversality Newton.
-    let pb = common::from_text(&common::hills_with(2), Default::default());
-    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
-    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
-    let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
-    assert!(r.feasible, "{:?}", r.outcome);
+    let (pb, r) = searched_hills();
     let j_min = r.outcome.c1 + r.outcome.c2;
     let mut evals = 0;
     // Walked there in steps of 0.01, on whichever side the held solves converge.

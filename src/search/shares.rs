@@ -40,14 +40,14 @@ struct Tangent {
     nodes: Vec<State<f64>>,
 }
 
-/// `from` with its first shares moved by `shift`, its headings and nodes by `moves` (each a
-/// tangent and how far along it): the start of a held solve.
-fn predicted(from: &Solution, moves: &[(&Tangent, f64)], shift: &[f64]) -> Solution {
+/// `from` with its first shares moved by `shift` and its headings and nodes along the
+/// tangent of each share as far (none given: held where they are): the start of a held solve.
+fn predicted(from: &Solution, tangents: &[Tangent], shift: &[f64]) -> Solution {
     let mut s = from.clone();
     for (k, &d) in shift.iter().enumerate() {
         s.params.shares[k] += d;
     }
-    for (t, d) in moves {
+    for (t, d) in tangents.iter().zip(shift) {
         for (p, dp) in s.params.psi.iter_mut().zip(&t.psi) {
             *p += d * dp;
         }
@@ -120,7 +120,7 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
     let mut j = j0;
     let mut step = FIRST_STEP;
     let mut solves = 0;
-    // Whether a step solved but found J no lower: a minimum lies between.
+    // Whether a step solved but J fell by less than its slope's tenth: a minimum lies near.
     let mut bracketed = false;
     'descent: while solves + n - 1 < MAX_SOLVES && !past() {
         let Some((g, tangents)) = gradient(pb, &at, j, &mut solves, evals) else { break };
@@ -133,9 +133,8 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
         // from a fresh gradient), else halved.
         while solves < MAX_SOLVES && step >= SMALLEST_STEP && !past() {
             let shift: Vec<f64> = g.iter().map(|d| -step * d / norm).collect();
-            let moves: Vec<(&Tangent, f64)> = tangents.iter().zip(&shift).map(|(t, &d)| (t, d)).collect();
             solves += 1;
-            match held(pb, predicted(&at, &moves, &shift), evals) {
+            match held(pb, predicted(&at, &tangents, &shift), evals) {
                 Some((c, next)) if j - c > 0.1 * step * norm => {
                     (at, j) = (next, c);
                     step = (2.0 * step).min(LARGEST_STEP);
