@@ -99,10 +99,12 @@ pub fn integrate_launches_f64(
     flights: &[Launch<f64>],
     set: &crate::problem::Settings,
 ) -> Vec<Landed<f64>> {
-    // Segments are short (tens to hundreds of steps): a block of lanes per task at least.
-    let chunk = (flights.len() / (4 * rayon::current_num_threads().max(1))).max(lanes::L);
+    // A block of lanes per task. A solve's segments span equal times (its Jacobian's launches,
+    // column by column, a segment each), so a block flies them in one wave; a longer task
+    // ends in a second wave of a few lanes, at a whole block's cost per step (tasks of a
+    // quarter of a thread's share, 21 of a Jacobian's 174 launches, ran waves of 16 and 5).
     let out: Vec<Landed<f64>> =
-        flights.par_chunks(chunk).flat_map_iter(|c| lanes::integrate_launches(dy, c, set)).collect();
+        flights.par_chunks(lanes::L).flat_map_iter(|c| lanes::integrate_launches(dy, c, set)).collect();
     STEPS.fetch_add(out.iter().map(|l| l.out.steps).sum(), Ordering::Relaxed);
     out
 }
