@@ -39,6 +39,21 @@ const STARTS_SOLVED: usize = 2;
 /// Polished starts closer than this in genes (shares and radians) are the same point.
 const SAME_POINT: f64 = 1e-6;
 
+/// The largest Hamiltonian after an arrival (J's slope in that arrival's time; the cost
+/// density is 1 − K + K f̂ ≥ 1 − K) at which a held solution's shares are freed again. Of the
+/// 53 re-freeing solves traced over 14 real-terrain plans, the one that converged started
+/// at 0.0047 (davos at 50 ft); the 52 that failed from 0.056 or more (0.3–1.9 s a plan)
+/// found no stationary point there: two arrivals meet at J's minimum, or the curve folds.
+/// Held shares descend J at the end (`shares`).
+const FREE_AGAIN_BELOW: f64 = 0.02;
+
+/// Whether a held solution's Hamiltonians after the arrivals but the last (the
+/// transversality rows of its shares) are all below [`FREE_AGAIN_BELOW`].
+fn near_stationary(held: &Solution) -> bool {
+    let n = held.params.n;
+    held.outcome.h_after[..n - 1].iter().all(|h| h.abs() < FREE_AGAIN_BELOW)
+}
+
 /// An answer over the scenario's terrain.
 pub struct Answer {
     pub params: Params,
@@ -189,12 +204,15 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         let there = at(target)?;
         match sol.solve(&there, &mut evaluations) {
             Some(next) => {
-                // Shares held where J had no stationary point near: freed again where one is
-                // (davos at 50 ft: J 192.184 held to σ = 0, 192.175 freed). One vehicle's
-                // layouts are never held (above).
+                // Shares held where J had no stationary point near: freed again where one may
+                // be, the Hamiltonians after the arrivals small (davos at 50 ft: J 192.184
+                // held to σ = 0, 192.175 freed). One vehicle's layouts are never held (above).
                 let next = match next.free_shares {
                     true => next,
-                    false => next.with_free_shares(true).solve(&there, &mut evaluations).unwrap_or(next),
+                    false if near_stationary(&next) => {
+                        next.with_free_shares(true).solve(&there, &mut evaluations).unwrap_or(next)
+                    }
+                    false => next,
                 };
                 (sol, sigma) = (next, target);
                 q = (2.0 * q - 1.0).max(0.5);
