@@ -5,7 +5,9 @@
 //! straight extremal over flat ground and follows a valley single shooting cannot. A point
 //! polished at the GA's step is found at dt by nodes where single shooting loses it, and by
 //! the polish's small budget at dt where it does not. From an extremal with its share held
-//! off the minimum, the share descent (`search::shares`) comes down to it.
+//! off the minimum, the share descent (`search::shares`) comes down to it; with the
+//! arrivals made equal instead of the transversality row, the solve finds the point of the
+//! hitting curve where they meet.
 
 mod common;
 
@@ -267,5 +269,44 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
     assert!(noe::search::feasible(&pb, &down.outcome), "{:?}", down.outcome);
     for i in 0..2 {
         assert!(down.outcome.miss[i] < 1e-6, "vehicle {i}: miss {}", down.outcome.miss[i]);
+    }
+}
+
+#[test]
+fn arriving_together_solves_the_hitting_extremal_whose_arrivals_meet() {
+    // The paper's case 1 (two vehicles crossing over flat ground): from the search's J
+    // minimum along the hitting curve (arrivals 20.9 and 27.0 s, both in the last segment),
+    // the same layout solved with the share free and the difference of the arrival times in
+    // place of the transversality row (`arriving_together`: where J's minimum is where two
+    // arrivals meet, J has a kink there and the transversality row no solution near).
+    let pb = common::load("collision-avoidance", Default::default());
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
+    let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
+    assert!(r.feasible, "{:?}", r.outcome);
+    let a = &r.outcome.arrival;
+    assert!((a[0] - a[1]).abs() > 1.0, "arrivals {:?}", &a[..2]);
+    let j_min = r.outcome.c1 + r.outcome.c2;
+    let cut = Solution::along(&pb, &r.params, CELLS_PER_SEGMENT).expect("a layout");
+    let mut evals = 0;
+    let met = cut
+        .arriving_together([0, 1])
+        .solve_with(&pb, &mut evals, noe::search::multiple::Effort::FROM_GUESS)
+        .expect("the arrivals meet on the hitting curve");
+    let o = &met.outcome;
+    // The row is solved to the residual's 1e-9 ft: the arrivals agree to 1e-9 ft at 80-90
+    // ft/s.
+    assert!((o.arrival[0] - o.arrival[1]).abs() < 1e-10, "arrivals {:?}", &o.arrival[..2]);
+    for i in 0..2 {
+        assert!(o.miss[i] < 1e-6, "vehicle {i}: miss {}", o.miss[i]);
+    }
+    // A point of the same hitting curve, seconds of arrival from its minimum: J above it.
+    let j = o.c1 + o.c2;
+    assert!(j > j_min * (1.0 + 1e-6), "J {j} where the arrivals meet, {j_min} at the curve's minimum");
+    assert!(met.free_shares && met.together == Some([0, 1]));
+    // Over flat ground the chain of segments is the single shot of its parameters.
+    let again = evaluate_f64(&pb, &met.params);
+    for i in 0..2 {
+        assert!((again.arrival[i] - o.arrival[i]).abs() < 1e-6, "{again:?}\n{o:?}");
     }
 }

@@ -457,12 +457,14 @@ fn two_vehicles_over_a_real_tile_take_the_roughness_homotopys_optimum_where_it_i
     // polish's seeds, and the polish of its hits ends at J 262.971589 (every seed, before the
     // homotopy ran beside the search for two vehicles); the homotopy, run beside it, follows
     // an extremal down from the coarsest terrain to J 256.083362, 2.6 % lower, with its shares
-    // held, and the share descent (`search::shares`, since 2026-12-23) takes it to 256.077866.
-    // The plan is deterministic for the seed on the CPU; the bound, 1e-5, covers a compiler's
-    // last bits and is far below the 6.9 between the two optima.
+    // held, and the share descent (`search::shares`, since 2026-12-23) takes it to 256.077866,
+    // where the arrivals are 2 ms apart; solved with them arriving together (since
+    // 2026-12-24) it ends at 256.077761. The plan is deterministic for the seed on the CPU;
+    // the bound, 1e-5, covers a compiler's last bits and is far below the 6.9 between the two
+    // optima.
     let Some(r) = plan_over_shared_terrain("gabon-crossing", "srtm/N00E010.hgt", "cost", "1") else { return };
     assert_eq!(r["feasible"], true, "{r:#}");
     assert_eq!(r["smoothing_reached"]["extra_sigma"], 0.0, "{:#}", r["smoothing_reached"]);
     let j = r["J"].as_f64().unwrap();
-    assert!((j - 256.077866).abs() < 1e-5, "J {j} (the polish of the screen's hits: 262.971589)");
+    assert!((j - 256.077761).abs() < 1e-5, "J {j} (the polish of the screen's hits: 262.971589)");
 }

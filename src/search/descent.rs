@@ -167,6 +167,7 @@ pub fn along_descent(
         residual: f64::NAN,
         jacobian: None,
         free_shares: n > 1,
+        together: None,
     })
 }
 

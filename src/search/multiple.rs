@@ -94,6 +94,10 @@ pub struct Solution {
     /// Whether the shares are solved for (with the transversality rows) or held (where J
     /// has no stationary point along the hitting set near the start).
     pub free_shares: bool,
+    /// With free shares: two vehicles that arrive together, the difference of their arrival
+    /// times the row in place of the transversality row of the first of them to arrive
+    /// ([`Solution::arriving_together`]).
+    pub together: Option<[usize; 2]>,
 }
 
 impl Solution {
@@ -135,8 +139,9 @@ impl Nodes {
             residual: f64::NAN,
             jacobian: None,
             free_shares: false,
+            together: None,
         };
-        let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false);
+        let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false, None);
         let u = sys.unknowns_of(&sol);
         sys.chain(&u, &sol.nodes, rec)
     }
@@ -191,6 +196,8 @@ struct System<'a> {
     n: usize,
     /// Whether the shares are unknowns (with the transversality rows) or fixed.
     free_shares: bool,
+    /// The pair whose arrival-time difference replaces a transversality row (`Solution`).
+    together: Option<[usize; 2]>,
     times: Vec<f64>,
     flying: Vec<[bool; MAX_VEHICLES]>,
     /// Per node: its unknown slots and where they start in the unknown vector.
@@ -218,6 +225,7 @@ impl<'a> System<'a> {
         times: Vec<f64>,
         flying: Vec<[bool; MAX_VEHICLES]>,
         free_shares: bool,
+        together: Option<[usize; 2]>,
     ) -> Self {
         let n = pb.scenario.vehicles.len();
         let slots: Vec<Vec<usize>> = flying.iter().map(|f| slots_of(f, n)).collect();
@@ -239,6 +247,7 @@ impl<'a> System<'a> {
             pb,
             n,
             free_shares,
+            together: together.filter(|_| free_shares),
             times,
             flying,
             slots,
@@ -366,15 +375,45 @@ impl<'a> System<'a> {
         }
         if self.free_shares {
             let (a, b) = self.arrivals_in(s);
+            let together = match self.together {
+                Some(pair) => self.together_row(s, end, pair)?,
+                None => None,
+            };
             for k in a..b {
-                let h = o.h_after[k];
-                if !h.is_finite() {
-                    return None;
+                match together {
+                    Some((at, row)) if at == k => r.push(row),
+                    _ => {
+                        let h = o.h_after[k];
+                        if !h.is_finite() {
+                            return None;
+                        }
+                        r.push(h * self.seg_len());
+                    }
                 }
-                r.push(h * self.seg_len());
             }
         }
         Some(r)
+    }
+
+    /// The arrival-time row of `pair` in segment s: `Some(None)` where neither vehicle arrives
+    /// in it, `Some(Some((k, row)))` where both do (k: the number of arrivals before the
+    /// first of them, whose transversality row it replaces; the row: the difference in
+    /// length units, at the later one's speed), `None` where only one does (the row would
+    /// depend on two segments, which the Jacobian's columns do not see).
+    fn together_row(&self, s: usize, end: &End, [p, q]: [usize; 2]) -> Option<Option<(usize, f64)>> {
+        let before = self.begins(s).1;
+        let arrives = |i: usize| before[i] && !end.active[i];
+        match (arrives(p), arrives(q)) {
+            (false, false) => return Some(None),
+            (true, true) => {}
+            _ => return None,
+        }
+        let o = &end.out;
+        let first = o.arrival[p].min(o.arrival[q]);
+        let earlier = (0..self.n).filter(|&i| !before[i] || (arrives(i) && o.arrival[i] < first)).count();
+        let speed = self.pb.scenario.vehicles[p].speed.max(self.pb.scenario.vehicles[q].speed);
+        let row = (o.arrival[p] - o.arrival[q]) * speed;
+        row.is_finite().then_some(Some((earlier, row)))
     }
 
     /// Row offsets: segment s's rows start at row_at[s].
@@ -567,6 +606,7 @@ impl Solution {
             residual: f64::NAN,
             jacobian: None,
             free_shares: true,
+            together: None,
         })
     }
 
@@ -581,7 +621,8 @@ impl Solution {
     /// [`Solution::solve`] with the given effort.
     pub fn solve_with(&self, pb: &Problem, evals: &mut u64, effort: Effort) -> Option<Solution> {
         let n = pb.scenario.vehicles.len();
-        let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), n > 1 && self.free_shares);
+        let free = n > 1 && self.free_shares;
+        let sys = System::new(pb, &self.params, self.times.clone(), self.flying.clone(), free, self.together);
         let base = &self.nodes;
         let mut u = sys.unknowns_of(self);
         let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -684,13 +725,25 @@ impl Solution {
             residual,
             jacobian: held.map(|(j, _)| std::sync::Arc::new(j)),
             free_shares: self.free_shares,
+            together: sys.together,
         })
     }
 
     /// This layout with the shares held (`free: false`) or solved for with the
     /// transversality rows (`free: true`).
     pub fn with_free_shares(&self, free: bool) -> Solution {
-        Solution { free_shares: free, jacobian: None, ..self.clone() }
+        Solution { free_shares: free, together: None, jacobian: None, ..self.clone() }
+    }
+
+    /// This layout with the shares solved for and vehicles `pair` arriving together: the
+    /// difference of their arrival times in place of the transversality row of the first of
+    /// them to arrive. Where J's minimum along the hitting set is where two arrivals meet,
+    /// J has a kink there and no stationary point: the transversality rows have no solution
+    /// near, this system does. Where the pair arrives last that point is J's stationary
+    /// point along the set where they meet (the other arrivals' rows are kept); the pair
+    /// must arrive in one segment (else a solve fails at once).
+    pub fn arriving_together(&self, pair: [usize; 2]) -> Solution {
+        Solution { free_shares: true, together: Some(pair), jacobian: None, ..self.clone() }
     }
 
     /// The single shot of this solution's parameters over `pb` (whether the nodes are

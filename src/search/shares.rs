@@ -152,9 +152,29 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
         .then(|| at.with_free_shares(true).solve_with(pb, evals, Effort::FROM_GUESS))
         .flatten()
         .filter(|f| feasible(pb, &f.outcome) && selected_cost(&f.outcome, Select::Cost) <= j);
-    match free {
+    // Else the two arrivals nearest in time made one (J's minimum where two arrivals meet is
+    // a kink, no stationary point), where that solves lower.
+    let lowest = free.or_else(|| {
+        (!past())
+            .then(|| meeting(pb, &at, evals))
+            .flatten()
+            .filter(|m| feasible(pb, &m.outcome) && selected_cost(&m.outcome, Select::Cost) < j)
+    });
+    match lowest {
         Some(f) => f,
         None if j < j0 => at,
         None => sol.clone(),
     }
+}
+
+/// `at` solved with the two vehicles whose arrivals are nearest in time arriving together
+/// (`Solution::arriving_together`); `None` where that does not converge.
+fn meeting(pb: &Problem, at: &Solution, evals: &mut u64) -> Option<Solution> {
+    let n = pb.scenario.vehicles.len();
+    let arrival = &at.outcome.arrival;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| arrival[a].total_cmp(&arrival[b]));
+    let pair =
+        order.windows(2).min_by(|a, b| (arrival[a[1]] - arrival[a[0]]).total_cmp(&(arrival[b[1]] - arrival[b[0]])))?;
+    at.arriving_together([pair[0], pair[1]]).solve_with(pb, evals, Effort::FROM_GUESS)
 }
