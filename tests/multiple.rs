@@ -177,11 +177,12 @@ fn over_smooth_hills_the_roughness_homotopy_comes_down_to_an_extremal_near_the_s
     let a = r.answer.expect("an answer over the scenario's terrain");
     let (j_h, j_d) = (a.outcome.c1 + a.outcome.c2, direct.outcome.c1 + direct.outcome.c2);
     // Here the homotopy's extremal ends over the scenario's terrain with the shares held (J
-    // 31.4746, arrivals near the kink of max tᵢ, which the multiple-shooting system has no
-    // equation for), and the share descent (`search::shares`) takes it to 31.4203, arrivals
-    // 24.40 / 24.36 s; the search without the homotopy (these options) ends in another basin,
-    // J 43.9118 (`noe plan` on this scenario: 31.4168). Measured 2026-12-23; the bound is what this fallback promises: no worse
-    // than the search's answer by more than 0.5 %.
+    // 31.4746, arrivals near the kink of max tᵢ), the share descent (`search::shares`) takes
+    // it to 31.4203 (arrivals 24.40 / 24.36 s), and the solve with the arrivals meeting to
+    // 31.416838 (both 24.376579 s); the search without the homotopy (these options) ends in
+    // another basin, J 43.9118 (`noe plan` on this scenario: 31.4168). Measured 2026-12-24;
+    // the bound is what this fallback promises: no worse than the search's answer by more
+    // than 0.5 %.
     assert!(j_h <= j_d * 1.005, "homotopy J {j_h} against the search's {j_d}");
     for i in 0..2 {
         assert!(a.outcome.arrived[i] && a.outcome.miss[i] < 1e-6, "vehicle {i}: {:?}", a.outcome);
