@@ -8,10 +8,11 @@
 //! node), each vehicle's signed miss at its arrival and, with the shares as unknowns too,
 //! the transversality of each free arrival time but the last (the Hamiltonian of the
 //! vehicles still flying is zero after it: `Outcome::h_after`, the conditions the polish's
-//! minimum of J along the hitting set meets). That system is square, and Newton on it
-//! converges from the trajectory of a nearby problem (the same scenario over smoothed
-//! terrain, `search::roughness`, followed down in σ). The CPU only, in f64: a solve is a
-//! few hundred short segments, not a population, so the GPU kernels have no part in it.
+//! minimum of J along the hitting set meets; where J's minimum is where two arrivals meet,
+//! their difference in place of one: `Solution::arriving_together`). That system is square,
+//! and Newton on it converges from the trajectory of a nearby problem (the same scenario over
+//! smoothed terrain, `search::roughness`, followed down in σ). The CPU only, in f64: a solve
+//! is a few hundred short segments, not a population, so the GPU kernels have no part in it.
 //!
 //! The answer is the nodes with the parameters: over rough ground the single shot of the
 //! parameters alone does not reproduce the flight (on davos, misses of 87 and 3110 ft from
@@ -398,7 +399,7 @@ impl<'a> System<'a> {
     /// The arrival-time row of `pair` in segment s: `Some(None)` where neither vehicle arrives
     /// in it, `Some(Some((k, row)))` where both do (k: the number of arrivals before the
     /// first of them, whose transversality row it replaces; the row: the difference in
-    /// length units, at the later one's speed), `None` where only one does (the row would
+    /// length units, at the faster one's speed), `None` where only one does (the row would
     /// depend on two segments, which the Jacobian's columns do not see).
     fn together_row(&self, s: usize, end: &End, [p, q]: [usize; 2]) -> Option<Option<(usize, f64)>> {
         let before = self.begins(s).1;
