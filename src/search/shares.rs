@@ -62,6 +62,11 @@ fn predicted(from: &Solution, tangents: &[Tangent], shift: &[f64]) -> Solution {
     s
 }
 
+/// A solution's J (whatever `--select`: the homotopy follows J's minimum).
+fn cost(s: &Solution) -> f64 {
+    selected_cost(&s.outcome, Select::Cost)
+}
+
 /// A held solve from `start`: its J and the solution; `None` off the open simplex, where the
 /// solve fails or where the solution is infeasible.
 fn held(pb: &Problem, start: Solution, evals: &mut u64) -> Option<(f64, Solution)> {
@@ -69,7 +74,7 @@ fn held(pb: &Problem, start: Solution, evals: &mut u64) -> Option<(f64, Solution
         return None;
     }
     let solved = start.solve_with(pb, evals, Effort::STEP)?;
-    feasible(pb, &solved.outcome).then(|| (selected_cost(&solved.outcome, Select::Cost), solved))
+    feasible(pb, &solved.outcome).then(|| (cost(&solved), solved))
 }
 
 /// J's one-sided finite-difference gradient in the first n − 1 shares at `at` (J there `j`)
@@ -108,7 +113,8 @@ fn gradient(
 
 /// J descended along the hitting set from `sol` (feasible, shares held or free) over `pb`:
 /// the lowest feasible solution reached, with free shares where the transversality Newton
-/// converges from it; `sol` itself where nothing is lower. Past `deadline` (`--time-limit`)
+/// converges from it, else with the two arrivals nearest in time meeting where that solves
+/// lower ([`meeting`]); `sol` itself where nothing is lower. Past `deadline` (`--time-limit`)
 /// it takes no further solve and answers with the lowest point so far.
 pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &mut u64) -> Solution {
     let past = || deadline.is_some_and(|d| Instant::now() >= d);
@@ -116,7 +122,7 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
     if n < 2 || !feasible(pb, &sol.outcome) {
         return sol.clone();
     }
-    let j0 = selected_cost(&sol.outcome, Select::Cost);
+    let j0 = cost(sol);
     // A held solution keeps its Jacobian for the chord steps of the first solve.
     let mut at = if sol.free_shares { sol.with_free_shares(false) } else { sol.clone() };
     let mut j = j0;
@@ -153,14 +159,11 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
     let free = (bracketed && !past())
         .then(|| at.with_free_shares(true).solve_with(pb, evals, Effort::FROM_GUESS))
         .flatten()
-        .filter(|f| feasible(pb, &f.outcome) && selected_cost(&f.outcome, Select::Cost) <= j);
+        .filter(|f| feasible(pb, &f.outcome) && cost(f) <= j);
     // Else the two arrivals nearest in time made one (J's minimum where two arrivals meet is
     // a kink, no stationary point), where that solves lower.
     let lowest = free.or_else(|| {
-        (!past())
-            .then(|| meeting(pb, &at, evals))
-            .flatten()
-            .filter(|m| feasible(pb, &m.outcome) && selected_cost(&m.outcome, Select::Cost) < j)
+        (!past()).then(|| meeting(pb, &at, evals)).flatten().filter(|m| feasible(pb, &m.outcome) && cost(m) < j)
     });
     match lowest {
         Some(f) => f,
