@@ -40,12 +40,13 @@ fn terrain_relief(pb: &Problem, [x0, x1, y0, y1]: [f64; 4], w: usize, h: usize) 
     super::render::relief(&field, w, h)
 }
 
-/// A PNG embedded in the SVG at [x, y, width, height].
+/// A PNG embedded in the SVG at [x, y, width, height], drawn pixel for pixel: its size is the
+/// box's to within a pixel, so a smoothing filter would only cost time.
 fn embed_png(s: &mut String, png: &[u8], [x, y, w, h]: [f64; 4]) {
     use base64::Engine as _;
     let _ = writeln!(
         s,
-        r#"<image x="{x}" y="{y}" width="{w:.1}" height="{h:.1}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
+        r#"<image x="{x}" y="{y}" width="{w:.1}" height="{h:.1}" preserveAspectRatio="none" image-rendering="optimizeSpeed" href="data:image/png;base64,{}"/>"#,
         base64::engine::general_purpose::STANDARD.encode(png)
     );
 }
@@ -347,7 +348,9 @@ pub fn write_value_plot(
         field.t.iter().copied().filter(|v| v.is_finite()).fold(1.0, f64::max)
     };
     let ci = super::render::nice(top / 15.0);
+    use rayon::prelude::*;
     let tv: Vec<f64> = (0..rw * rh)
+        .into_par_iter()
         .map(|k| {
             let (i, j) = (k % rw, k / rw);
             let y = y0 + (i as f64 + 0.5) / rw as f64 * (y1 - y0);
@@ -356,21 +359,21 @@ pub fn write_value_plot(
         })
         .collect();
     let band = |v: f64| if v.is_finite() { (v / ci).floor() as i64 } else { i64::MAX };
-    for j in 0..rh {
+    relief.rgba.par_chunks_mut(4 * rw).enumerate().for_each(|(j, row)| {
         for i in 0..rw {
             let k = j * rw + i;
             let u = (tv[k] / top).clamp(0.0, 1.0);
             let tint = [255.0 - 200.0 * u, 250.0 - 160.0 * u, 200.0 + 30.0 * u];
             let edge =
                 (i + 1 < rw && band(tv[k]) != band(tv[k + 1])) || (j + 1 < rh && band(tv[k]) != band(tv[k + rw]));
-            let px = &mut relief.rgba[4 * k..4 * k + 3];
+            let px = &mut row[4 * i..4 * i + 3];
             for c in 0..3 {
                 let base = px[c] as f64;
                 let mixed = 0.45 * base + 0.55 * tint[c] * (base / 255.0 * 0.6 + 0.4);
                 px[c] = if edge { (mixed * 0.35) as u8 } else { mixed.clamp(0.0, 255.0) as u8 };
             }
         }
-    }
+    });
     let mut s = String::new();
     let _ = writeln!(
         s,

@@ -23,7 +23,7 @@ pub struct Field<'a> {
     /// Metres per map unit along X and along Y (for the hillshade and the aspect ratio).
     pub metres: (f64, f64),
     /// Height in metres at (X, Y), `None` off the data.
-    pub height: &'a dyn Fn(f64, f64) -> Option<f64>,
+    pub height: &'a (dyn Fn(f64, f64) -> Option<f64> + Sync),
     /// Whether heights at or below 0 are the sea (real DEMs store it as 0), drawn as water.
     pub sea: bool,
 }
@@ -104,7 +104,11 @@ pub fn relief(field: &Field, w: usize, h: usize) -> Result<Relief> {
     let to_map = |i: usize, j: usize| {
         (w0 + (i as f64 + 0.5) / w as f64 * (e0 - w0), n0 - (j as f64 + 0.5) / h as f64 * (n0 - s0))
     };
+    use rayon::prelude::*;
+    // Rows in parallel: a plan renders its plot and each vehicle's map side by side, and
+    // the rows balance those uneven jobs over the threads.
     let heights: Vec<Option<f64>> = (0..w * h)
+        .into_par_iter()
         .map(|k| {
             let (x, y) = to_map(k % w, k / w);
             (field.height)(x, y)
@@ -118,7 +122,7 @@ pub fn relief(field: &Field, w: usize, h: usize) -> Result<Relief> {
     let (px_x, px_y) = (span_x / w as f64, span_y / h as f64);
     let at = |i: usize, j: usize| heights[j.min(h - 1) * w + i.min(w - 1)];
     let mut data = vec![0u8; 4 * w * h];
-    for j in 0..h {
+    data.par_chunks_mut(4 * w).enumerate().for_each(|(j, row)| {
         for i in 0..w {
             let k = j * w + i;
             let rgb = match heights[k] {
@@ -129,11 +133,13 @@ pub fn relief(field: &Field, w: usize, h: usize) -> Result<Relief> {
                     let get = |a: usize, b: usize| at(a, b).unwrap_or(z);
                     let dzdx = (get(i + 1, j) - get(i.saturating_sub(1), j)) / (2.0 * px_x);
                     let dzdy = (get(i, j + 1) - get(i, j.saturating_sub(1))) / (2.0 * px_y);
+                    // cos z cos s + sin z sin s cos(az - aspect) with tan s = |grad|, aspect =
+                    // atan2(dzdy, -dzdx), written without the angles.
                     let (az_math, zenith) = (135f64.to_radians(), 45f64.to_radians());
-                    let slope = dzdx.hypot(dzdy).atan();
-                    let aspect = dzdy.atan2(-dzdx);
-                    let shade = (zenith.cos() * slope.cos() + zenith.sin() * slope.sin() * (az_math - aspect).cos())
-                        .clamp(0.0, 1.0);
+                    let towards_light = -dzdx * az_math.cos() + dzdy * az_math.sin();
+                    let shade = ((zenith.cos() + zenith.sin() * towards_light)
+                        / (1.0 + dzdx * dzdx + dzdy * dzdy).sqrt())
+                    .clamp(0.0, 1.0);
                     // Hypsometric tint: green lowlands, tan, brown, pale summits.
                     let t = if hi > lo { (z - lo) / (hi - lo) } else { 0.5 };
                     let stops = [
@@ -173,9 +179,9 @@ pub fn relief(field: &Field, w: usize, h: usize) -> Result<Relief> {
                     rgb
                 }
             };
-            data[4 * k..4 * k + 4].copy_from_slice(&[rgb[0] as u8, rgb[1] as u8, rgb[2] as u8, 255]);
+            row[4 * i..4 * i + 4].copy_from_slice(&[rgb[0] as u8, rgb[1] as u8, rgb[2] as u8, 255]);
         }
-    }
+    });
     Ok(Relief { width: w, height: h, rgba: data, contour_interval_m: ci, min_m: lo, max_m: hi })
 }
 

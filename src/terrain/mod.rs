@@ -274,7 +274,8 @@ impl Terrain {
 
     /// Height at a local point, `None` off the grid.
     pub fn height(&self, x: f64, y: f64) -> Option<f64> {
-        self.sample(x, y).map(|s| s.h)
+        let (u, v) = self.grid_coords(x, y);
+        self.sample_grid::<f64, false>(u, v).map(|s| s.h)
     }
 
     /// Smallest and largest sample.
