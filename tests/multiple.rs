@@ -311,3 +311,48 @@ fn arriving_together_solves_the_hitting_extremal_whose_arrivals_meet() {
         assert!((again.arrival[i] - o.arrival[i]).abs() < 1e-6, "{again:?}\n{o:?}");
     }
 }
+
+#[test]
+fn a_gap_row_holds_the_arrival_gap_with_the_shares_held_elsewhere() {
+    // The paper's case 1 (flat ground) solved without a gap (arrivals ~6 s apart), then its
+    // layout solved over the same scenario with `arrival_gap = 5 s`, from a solution whose
+    // share is held: the gap takes the share's freedom (`System::gaps`), so the solve moves
+    // the share and meets the gap instead of failing. For two vehicles the misses and the gap
+    // are three equations in (s, ψ1, ψ2): single shooting onto them (`shoot_to`, the gap
+    // among its residuals) from the same parameters lands on the same point.
+    use noe::search::genes::{from_genes, genes};
+    use noe::search::shoot::{shoot_to, Active};
+    let free = common::load("collision-avoidance", Default::default());
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
+    let r = plan(&free, &mut ev, &opts, &[], |_| {}).unwrap();
+    assert!(r.feasible, "{:?}", r.outcome);
+    let before = r.outcome.arrival[1] - r.outcome.arrival[0];
+    assert!((before - 5.0).abs() > 0.5, "arrivals {:?}", &r.outcome.arrival[..2]);
+    let mut pb = free.clone();
+    pb.scenario.requirements.gaps = vec![noe::scenario::Gap { first: 0, then: 1, seconds: 5.0 }];
+    let cut = Solution::along(&pb, &r.params, CELLS_PER_SEGMENT).expect("a layout");
+    let mut evals = 0;
+    let solved = cut
+        .with_free_shares(false)
+        .solve_with(&pb, &mut evals, noe::search::multiple::Effort::FROM_GUESS)
+        .expect("the gap's row solves with the share held");
+    let o = &solved.outcome;
+    // Solved to the residual's 1e-9 ft at 90 ft/s: the gap to 1e-10 s.
+    let gap = o.arrival[1] - o.arrival[0];
+    assert!((gap - 5.0).abs() < 1e-10, "gap {gap} s (before {before} s)");
+    for i in 0..2 {
+        assert!(o.miss[i] < 1e-6, "vehicle {i}: miss {}", o.miss[i]);
+    }
+    assert!(noe::search::feasible(&pb, o), "{o:?}");
+    assert!((solved.params.shares[0] - r.params.shares[0]).abs() > 1e-4, "the share moved");
+    let mut shot_evals = 0;
+    let hit = shoot_to(&pb, &genes(&r.params), Active::default(), 30, &mut shot_evals).expect("a single shot hits");
+    let shot = from_genes(&hit.x);
+    // Both solve the same equations to ~1e-9 ft; over ~20 s flights that is ~1e-9 in the
+    // parameters, so 1e-7 leaves room for the two Newton paths' ends.
+    assert!((shot.shares[0] - solved.params.shares[0]).abs() < 1e-7, "{shot:?}\n{:?}", solved.params);
+    for i in 0..2 {
+        assert!((shot.psi[i] - solved.params.psi[i]).abs() < 1e-7, "{shot:?}\n{:?}", solved.params);
+    }
+}

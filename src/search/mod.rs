@@ -682,15 +682,8 @@ fn plan_direct(
         _ => None,
     };
     if let Some(sigma) = short_of.filter(|_| opts.homotopy && !feasible(pb, &outcome)) {
-        // The homotopy's steps in σ are multiple-shooting solves, which have no rows for the
-        // arrival gaps: from the coarsest σ, where single shooting met a gap, no step holds it.
-        let gaps = if pb.scenario.requirements.gaps.is_empty() {
-            ""
-        } else {
-            "; its steps (multiple shooting) do not hold requirements.arrival_gap(s), a limit of this version: a gap over such terrain is met only where single shooting flies the routes"
-        };
         stopped.push(format!(
-            "the W continuation was not run: the roughness homotopy stopped at σ = {sigma:.1} {} of extra smoothing, short of the scenario's terrain, which single shooting does not fly{gaps}",
+            "the W continuation was not run: the roughness homotopy stopped at σ = {sigma:.1} {} of extra smoothing, short of the scenario's terrain, which single shooting does not fly",
             pb.scenario.units
         ));
     }

@@ -9,7 +9,9 @@
 //! the transversality of each free arrival time but the last (the Hamiltonian of the
 //! vehicles still flying is zero after it: `Outcome::h_after`, the conditions the polish's
 //! minimum of J along the hitting set meets; where J's minimum is where two arrivals meet,
-//! their difference in place of one: `Solution::arriving_together`). That system is square,
+//! their difference in place of one: `Solution::arriving_together`), and each of the
+//! scenario's arrival gaps, in place of the row of its pair's earlier vehicle (the gaps take
+//! the shares' freedom, so with gaps the shares are unknowns). That system is square,
 //! and Newton on it converges from the trajectory of a nearby problem (the same scenario over
 //! smoothed terrain, `search::roughness`, followed down in σ). The CPU only, in f64: a solve
 //! is a few hundred short segments, not a population, so the GPU kernels have no part in it.
@@ -199,6 +201,10 @@ struct System<'a> {
     free_shares: bool,
     /// The pair whose arrival-time difference replaces a transversality row (`Solution`).
     together: Option<[usize; 2]>,
+    /// The scenario's arrival gaps (`requirements.arrival_gap(s)`): each a row of its own
+    /// after the segments' rows, in place of the transversality row of its pair's earlier
+    /// vehicle; they make the shares unknowns whatever the solution holds.
+    gaps: Vec<crate::scenario::Gap>,
     times: Vec<f64>,
     flying: Vec<[bool; MAX_VEHICLES]>,
     /// Per node: its unknown slots and where they start in the unknown vector.
@@ -229,6 +235,9 @@ impl<'a> System<'a> {
         together: Option<[usize; 2]>,
     ) -> Self {
         let n = pb.scenario.vehicles.len();
+        let gaps = if n > 1 { pb.scenario.requirements.gaps.clone() } else { Vec::new() };
+        // A gap takes a share's freedom: held shares would leave it unmet.
+        let free_shares = free_shares || !gaps.is_empty();
         let slots: Vec<Vec<usize>> = flying.iter().map(|f| slots_of(f, n)).collect();
         let mut offset = Vec::with_capacity(slots.len());
         let mut at = n + if free_shares { n - 1 } else { 0 };
@@ -248,7 +257,8 @@ impl<'a> System<'a> {
             pb,
             n,
             free_shares,
-            together: together.filter(|_| free_shares),
+            together: together.filter(|_| free_shares && gaps.is_empty()),
+            gaps,
             times,
             flying,
             slots,
@@ -380,7 +390,13 @@ impl<'a> System<'a> {
                 Some(pair) => self.together_row(s, end, pair)?,
                 None => None,
             };
+            // The segment's arrivals in time order: the k-th row is the (k − a)-th's.
+            let mut arriving: Vec<usize> = (0..self.n).filter(|&i| before[i] && !end.active[i]).collect();
+            arriving.sort_by(|&p, &q| o.arrival[p].total_cmp(&o.arrival[q]));
             for k in a..b {
+                if arriving.get(k - a).is_some_and(|&i| self.gives_way(i)) {
+                    continue;
+                }
                 match together {
                     Some((at, row)) if at == k => r.push(row),
                     _ => {
@@ -431,7 +447,10 @@ impl<'a> System<'a> {
             at += (0..self.n).filter(|&i| before[i] && !after[i]).count();
             if self.free_shares {
                 let (a, b) = self.arrivals_in(s);
-                at += b - a;
+                // Less the rows that give way to gaps (the layout assumes none of those
+                // vehicles arrives last; where one does, the rows differ and the solve fails).
+                let giving = (0..self.n).filter(|&i| before[i] && !after[i] && self.gives_way(i)).count();
+                at += (b - a).saturating_sub(giving);
             }
         }
         v.push(at);
@@ -445,8 +464,8 @@ impl<'a> System<'a> {
             return None;
         }
         let launches: Vec<Launch<f64>> = (0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))).collect();
-        let parts: Vec<Option<Vec<f64>>> =
-            self.fly(&launches).iter().enumerate().map(|(s, end)| self.rows(s, end)).collect();
+        let ends = self.fly(&launches);
+        let parts: Vec<Option<Vec<f64>>> = ends.iter().enumerate().map(|(s, end)| self.rows(s, end)).collect();
         let mut r = Vec::new();
         for (s, p) in parts.into_iter().enumerate() {
             let mut p = p?;
@@ -457,7 +476,44 @@ impl<'a> System<'a> {
             }
             r.extend(p);
         }
+        if !self.gaps.is_empty() {
+            r.extend(self.gap_rows(&self.arrivals(&ends, None))?);
+        }
         Some(r)
+    }
+
+    /// Each vehicle's arrival time, from the end of the segment it arrives in: `ends`, one per
+    /// segment, or where `one` is `Some((s, end))`, segment s's from `end` instead.
+    fn arrivals(&self, ends: &[End], one: Option<(usize, &End)>) -> [f64; MAX_VEHICLES] {
+        let mut t = [f64::NAN; MAX_VEHICLES];
+        for (s, end) in ends.iter().enumerate() {
+            let end = match one {
+                Some((k, e)) if k == s => e,
+                _ => end,
+            };
+            let before = self.begins(s).1;
+            for i in 0..self.n {
+                if before[i] && !end.active[i] {
+                    t[i] = end.out.arrival[i];
+                }
+            }
+        }
+        t
+    }
+
+    /// The gap rows: each gap's error, in length units at the later vehicle's speed (as
+    /// `shoot::residuals`); `None` where a vehicle of one did not arrive.
+    fn gap_rows(&self, arrival: &[f64; MAX_VEHICLES]) -> Option<Vec<f64>> {
+        let speed = |i: usize| self.pb.scenario.vehicles[i].speed;
+        let r: Vec<f64> =
+            self.gaps.iter().map(|g| (arrival[g.then] - arrival[g.first] - g.seconds) * speed(g.then)).collect();
+        r.iter().all(|v| v.is_finite()).then_some(r)
+    }
+
+    /// Whether vehicle i's transversality row gives way to a gap's (the earlier vehicle of
+    /// its pair).
+    fn gives_way(&self, i: usize) -> bool {
+        self.gaps.iter().any(|g| i == if g.seconds >= 0.0 { g.first } else { g.then })
     }
 
     /// The Jacobian: a column per unknown, by central differences on the one segment it
@@ -466,7 +522,8 @@ impl<'a> System<'a> {
     /// their scale.
     fn jacobian(&self, u: &[f64], base: &[State<f64>], rows: usize) -> Option<DMatrix<f64>> {
         let layout = self.row_layout();
-        if layout[self.segments()] != rows {
+        let gap_row0 = layout[self.segments()];
+        if gap_row0 + self.gaps.len() != rows {
             return None;
         }
         let first_node = self.offset.first().copied().unwrap_or(self.unknowns);
@@ -491,6 +548,27 @@ impl<'a> System<'a> {
             }
         }
         let ends = self.fly(&launches);
+        // The gaps' rows span segments: each column's change in them is its own segment's
+        // arrivals against every other segment's at u.
+        let at_u_ends: Vec<End> = if self.gaps.is_empty() {
+            Vec::new()
+        } else {
+            let from_u: Vec<Launch<f64>> =
+                (0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))).collect();
+            self.fly(&from_u)
+        };
+        let gaps_at_u = if self.gaps.is_empty() { None } else { self.gap_rows(&self.arrivals(&at_u_ends, None)) };
+        // Where one side's arrival crossed a node (no arrival in the segment), one-sided.
+        let gap_col = |c: usize, s: usize, h: f64| -> Option<Vec<f64>> {
+            let side = |e: &End| self.gap_rows(&self.arrivals(&at_u_ends, Some((s, e))));
+            let (ga, gb, width) = match (side(&ends[2 * c]), side(&ends[2 * c + 1])) {
+                (Some(a), Some(b)) => (a, b, 2.0 * h),
+                (Some(a), None) => (a, gaps_at_u.clone()?, h),
+                (None, Some(b)) => (gaps_at_u.clone()?, b, h),
+                (None, None) => return None,
+            };
+            Some(ga.iter().zip(&gb).map(|(p, q)| (p - q) / width).collect())
+        };
         let sides: Vec<(Option<Vec<f64>>, Option<Vec<f64>>)> = steps
             .par_iter()
             .enumerate()
@@ -525,6 +603,11 @@ impl<'a> System<'a> {
             let (s, v) = col?;
             for (k, x) in v.into_iter().enumerate() {
                 jac[(layout[s] + k, c)] = x;
+            }
+            if !self.gaps.is_empty() {
+                for (k, x) in gap_col(c, s, steps[c].1)?.into_iter().enumerate() {
+                    jac[(gap_row0 + k, c)] = x;
+                }
             }
         }
         for (k, slots) in self.slots.iter().enumerate() {
