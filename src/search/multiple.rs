@@ -753,7 +753,8 @@ impl Solution {
             }
             at_jacobian.push(norm(&r));
             jacobians += 1;
-            *evals += 2 * sys.unknowns as u64 / segs.max(1) + 1;
+            // Whole flights a Jacobian costs (with gaps, one more pass at the point).
+            *evals += 2 * sys.unknowns as u64 / segs.max(1) + 1 + u64::from(!sys.gaps.is_empty());
             let jac = sys.jacobian(&u, base, r.len())?;
             let rhs = DVector::from_vec(r.iter().map(|v| -v).collect());
             let lu = jac.clone().lu();
@@ -814,7 +815,8 @@ impl Solution {
     }
 
     /// This layout with the shares held (`free: false`) or solved for with the
-    /// transversality rows (`free: true`).
+    /// transversality rows (`free: true`). Where the scenario has arrival gaps the shares
+    /// are solved for either way (each gap's row takes one's freedom).
     pub fn with_free_shares(&self, free: bool) -> Solution {
         Solution { free_shares: free, together: None, jacobian: None, ..self.clone() }
     }
