@@ -273,6 +273,17 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
     }
 }
 
+/// The paper's case 1 (two vehicles crossing over flat ground) and the search's answer there
+/// (seed 1, population 1024, 20 generations, `cost`, no homotopy), feasible.
+fn searched_case1() -> (noe::problem::Problem, noe::search::Plan) {
+    let pb = common::load("collision-avoidance", Default::default());
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
+    let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
+    assert!(r.feasible, "{:?}", r.outcome);
+    (pb, r)
+}
+
 #[test]
 fn arriving_together_solves_the_hitting_extremal_whose_arrivals_meet() {
     // The paper's case 1 (two vehicles crossing over flat ground): from the search's J
@@ -280,11 +291,7 @@ fn arriving_together_solves_the_hitting_extremal_whose_arrivals_meet() {
     // the same layout solved with the share free and the difference of the arrival times in
     // place of the transversality row (`arriving_together`: where J's minimum is where two
     // arrivals meet, J has a kink there and the transversality row no solution near).
-    let pb = common::load("collision-avoidance", Default::default());
-    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
-    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
-    let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
-    assert!(r.feasible, "{:?}", r.outcome);
+    let (pb, r) = searched_case1();
     let a = &r.outcome.arrival;
     assert!((a[0] - a[1]).abs() > 1.0, "arrivals {:?}", &a[..2]);
     let j_min = r.outcome.c1 + r.outcome.c2;
@@ -322,11 +329,7 @@ fn a_gap_row_holds_the_arrival_gap_with_the_shares_held_elsewhere() {
     // among its residuals) from the same parameters lands on the same point.
     use noe::search::genes::{from_genes, genes};
     use noe::search::shoot::{shoot_to, Active};
-    let free = common::load("collision-avoidance", Default::default());
-    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
-    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
-    let r = plan(&free, &mut ev, &opts, &[], |_| {}).unwrap();
-    assert!(r.feasible, "{:?}", r.outcome);
+    let (free, r) = searched_case1();
     let before = r.outcome.arrival[1] - r.outcome.arrival[0];
     assert!((before - 5.0).abs() > 0.5, "arrivals {:?}", &r.outcome.arrival[..2]);
     let mut pb = free.clone();

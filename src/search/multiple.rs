@@ -390,9 +390,12 @@ impl<'a> System<'a> {
                 Some(pair) => self.together_row(s, end, pair)?,
                 None => None,
             };
-            // The segment's arrivals in time order: the k-th row is the (k − a)-th's.
-            let mut arriving: Vec<usize> = (0..self.n).filter(|&i| before[i] && !end.active[i]).collect();
-            arriving.sort_by(|&p, &q| o.arrival[p].total_cmp(&o.arrival[q]));
+            // With gaps, the segment's arrivals in time order: the k-th row is the (k − a)-th's.
+            let mut arriving: Vec<usize> = Vec::new();
+            if !self.gaps.is_empty() {
+                arriving.extend((0..self.n).filter(|&i| before[i] && !end.active[i]));
+                arriving.sort_by(|&p, &q| o.arrival[p].total_cmp(&o.arrival[q]));
+            }
             for k in a..b {
                 if arriving.get(k - a).is_some_and(|&i| self.gives_way(i)) {
                     continue;
