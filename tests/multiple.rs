@@ -23,7 +23,12 @@ use noe::search::{
 /// Two vehicles over Gaussian hills (`common::hills_with(2)`, LTP) and the search's answer
 /// there (seed 1, population 1024, 20 generations, `cost`, no homotopy), feasible.
 fn searched_hills() -> (noe::problem::Problem, noe::search::Plan) {
-    let pb = common::from_text(&common::hills_with(2), Default::default());
+    searched(common::from_text(&common::hills_with(2), Default::default()))
+}
+
+/// The search's answer over `pb` (seed 1, population 1024, 20 generations, `cost`, no
+/// homotopy), feasible.
+fn searched(pb: noe::problem::Problem) -> (noe::problem::Problem, noe::search::Plan) {
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
     let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
@@ -276,12 +281,7 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
 /// The paper's case 1 (two vehicles crossing over flat ground) and the search's answer there
 /// (seed 1, population 1024, 20 generations, `cost`, no homotopy), feasible.
 fn searched_case1() -> (noe::problem::Problem, noe::search::Plan) {
-    let pb = common::load("collision-avoidance", Default::default());
-    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
-    let opts = common::search_options(1, 1024, 20, Select::Cost, 4, 16, false);
-    let r = plan(&pb, &mut ev, &opts, &[], |_| {}).unwrap();
-    assert!(r.feasible, "{:?}", r.outcome);
-    (pb, r)
+    searched(common::load("collision-avoidance", Default::default()))
 }
 
 #[test]
