@@ -119,7 +119,9 @@ fn gradient(
 pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &mut u64) -> Solution {
     let past = || deadline.is_some_and(|d| Instant::now() >= d);
     let n = pb.scenario.vehicles.len();
-    if n < 2 || !feasible(pb, &sol.outcome) {
+    // With arrival gaps every solve takes the shares as unknowns (`multiple`: each gap's row
+    // takes one's freedom), so there are no held shares to descend in, nor a pair to meet.
+    if n < 2 || !feasible(pb, &sol.outcome) || !pb.scenario.requirements.gaps.is_empty() {
         return sol.clone();
     }
     let j0 = cost(sol);
