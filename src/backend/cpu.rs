@@ -31,18 +31,20 @@ pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outco
 
 /// Candidates per rayon task. A block of lanes idles at the end of its chunk until the
 /// chunk's longest flight lands, so long chunks keep the lanes full (each lane flies ~chunk/16
-/// candidates in a row); eight tasks per thread keep the threads balanced, and a batch too
-/// small for that is split over the threads in whole blocks (a screen's round of tens of
-/// points ran on one thread in one chunk of 64); a block's step costs about the same however
-/// many of its lanes fly, so a batch of a block or less stays one task. The results do not
-/// depend on it (every lane gives the scalar kernel's bits).
+/// candidates in a row); eight tasks per thread keep the threads balanced. A batch too small
+/// for that many chunks of [`MIN_CHUNK`] is cut into fewer, a multiple of the threads, of
+/// whole blocks as equal as can be: in chunks of `MIN_CHUNK` a screen's round of 192 trial
+/// points ran as three tasks, eight blocks on one thread and four on the other. A batch of a
+/// block or less stays one task (a block's step costs about the same however many of its
+/// lanes fly). The results do not depend on it (every lane gives the scalar kernel's bits).
 fn chunk_len(candidates: usize, threads: usize) -> usize {
-    let per_task = candidates / (8 * threads.max(1));
-    let chunk = per_task.clamp(MIN_CHUNK, MAX_CHUNK).next_multiple_of(lanes::L);
-    chunk.min(candidates.div_ceil(threads.max(1)).next_multiple_of(lanes::L))
+    let threads = threads.max(1);
+    let tasks = (candidates / MIN_CHUNK).clamp(threads, 8 * threads).next_multiple_of(threads);
+    (candidates.div_ceil(lanes::L).div_ceil(tasks) * lanes::L).min(MAX_CHUNK)
 }
 
-/// Four 16-lane blocks at least; at most 128 candidates per lane.
+/// A chunk's length where the batch fills eight tasks a thread: four 16-lane blocks at least
+/// (smaller batches are cut into fewer tasks, above); at most 128 candidates per lane.
 const MIN_CHUNK: usize = 64;
 const MAX_CHUNK: usize = 2048;
 /// Candidates from which a batch goes through the lane kernel: a block's step costs about

@@ -114,20 +114,28 @@ pub fn shoot_to(pb: &Problem, x0: &[f64], active: Active, iters: usize, evals: &
             break;
         }
         let jac = jacobian(pb, &x, active, evals)?;
-        let (m, nx) = (r.len(), x.len());
+        let m = r.len();
         let dx = gauss_newton_step(&jac, &r)?;
-        let mut step = 1.0;
         let mut improved = false;
-        for _ in 0..12 {
-            let cand: Vec<f64> = (0..nx).map(|k| x[k] + step * dx[k]).collect();
-            if let Some((rc, oc)) = eval(&cand, evals) {
-                if norm(&rc) < norm(&r) {
-                    (x, r, o) = (cand, rc, oc);
-                    improved = true;
-                    break;
-                }
+        for group in TRIAL_GROUPS {
+            // The group's steps inside the box, flown together; the longest that lowers the
+            // residual is taken, as trying them one by one would.
+            let trials: Vec<Vec<f64>> = group.map(|k| trial_step(&x, &dx, k)).filter(|c| in_box(c)).collect();
+            if trials.is_empty() {
+                continue;
             }
-            step *= 0.5;
+            let params: Vec<Params> = trials.iter().map(|c| from_genes(c)).collect();
+            let flown = trials.into_iter().zip(evaluate_f64_batch(pb, &params)).enumerate();
+            let better = flown
+                .filter_map(|(j, (c, o))| residuals(pb, &o, active).map(|rc| (j, c, rc, o)))
+                .find(|(_, _, rc, _)| norm(rc) < norm(&r));
+            // The trials the one-by-one search flies (see TRIAL_GROUPS).
+            *evals += better.as_ref().map_or(params.len(), |b| b.0 + 1) as u64;
+            if let Some((_, c, rc, oc)) = better {
+                (x, r, o) = (c, rc, oc);
+                improved = true;
+                break;
+            }
         }
         debug_assert_eq!(r.len(), m);
         if !improved {
@@ -152,6 +160,23 @@ pub fn walk(pb: &Problem, from: Hit, to: &[f64], steps: usize, active: Active, e
         }
     }
     at
+}
+
+/// The line search's trial steps, 2^-h of the Gauss–Newton step for h < 12 (halvings), in
+/// groups flown together: the longest step of a group that lowers the residual is taken, as
+/// trying the steps one by one would take it, so the hits are those of the one-by-one search.
+/// So are the evaluations counted (the polish's budgets count them): the shorter steps of a
+/// group flown beside the one taken count only as candidate-steps.
+/// Over rough ground most trials fail (the three-vehicle N00E011 crossing's screen: of 1335
+/// line searches, 1103 went past the full step and 132 through all twelve), and one by one
+/// each halving is a wave of a few flights through mostly empty lane blocks; in groups there
+/// are four waves at most, a few more flights each (README, "The screen's line search").
+const TRIAL_GROUPS: [std::ops::Range<i32>; 4] = [0..1, 1..4, 4..8, 8..12];
+
+/// The trial point x + 2^-h·dx (the halvings of [`TRIAL_GROUPS`]; a power of two, exact).
+fn trial_step(x: &[f64], dx: &DVector<f64>, h: i32) -> Vec<f64> {
+    let step = 0.5f64.powi(h);
+    x.iter().zip(dx.iter()).map(|(a, d)| a + step * d).collect()
 }
 
 /// A shot of [`shoot_all`] under way.
@@ -232,15 +257,13 @@ pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -
                 s.ended = Some(false);
             }
         }
-        // The line searches, a round per halving of the step.
-        let mut step = 1.0;
-        for _ in 0..12 {
+        // The line searches, a round per group of trial steps.
+        for group in TRIAL_GROUPS {
             let (mut who, mut trial) = (Vec::new(), Vec::new());
             for &k in &jac_of {
                 let s = shots[k].as_ref().expect("a shot going");
                 if let Some(dx) = s.dx.as_ref().filter(|_| s.ended.is_none()) {
-                    let cand: Vec<f64> = (0..s.x.len()).map(|d| s.x[d] + step * dx[d]).collect();
-                    if in_box(&cand) {
+                    for cand in group.clone().map(|h| trial_step(&s.x, dx, h)).filter(|c| in_box(c)) {
                         who.push(k);
                         trial.push(cand);
                     }
@@ -249,6 +272,10 @@ pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -
             let outs = fly(&trial);
             for ((k, cand), oc) in who.into_iter().zip(trial).zip(outs) {
                 let s = shots[k].as_mut().expect("a shot going");
+                // A longer step of the group lowered the residual already.
+                if s.dx.is_none() {
+                    continue;
+                }
                 s.evals += 1;
                 if let Some(rc) = residuals(pb, &oc, active) {
                     if norm(&rc) < norm(&s.r) {
@@ -256,7 +283,6 @@ pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -
                     }
                 }
             }
-            step *= 0.5;
         }
         // A line search that found no better point ends its shot (a miss).
         for &k in &jac_of {
