@@ -194,11 +194,12 @@ struct Shot {
 }
 
 /// [`shoot_to`] from many starts in lockstep: each iteration's Jacobian points of every shot
-/// still going, then each round of their line searches (one trial step each), are one batch
-/// through the f64 lane kernel, in parallel and in full blocks (one shot's six points fill
-/// a third of a block). Each shot takes exactly the steps [`shoot_to`] takes alone, with the
-/// same arithmetic in the same order and outcomes the scalar kernel's bit for bit, so the
-/// hits and the evaluation counts are the same; with its evaluations, per start.
+/// still going, then each round of their line searches (a group of [`TRIAL_GROUPS`]), are
+/// one batch through the f64 lane kernel, in parallel and in full blocks (one shot's six
+/// points fill a third of a block). Each shot takes exactly the steps [`shoot_to`] takes
+/// alone, with the same arithmetic in the same order and outcomes the scalar kernel's bit
+/// for bit, so the hits and the evaluation counts are the same; with its evaluations, per
+/// start.
 pub fn shoot_all(pb: &Problem, x0s: &[Vec<f64>], active: Active, iters: usize) -> Vec<(Option<Hit>, u64)> {
     let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
     // Flies points (genes) together: their outcomes in order.
