@@ -143,35 +143,51 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 .map(|g| polish(&coarse, &from_genes(g), Select::Cost, Budget::rounds(ROUNDS), small.deadline))
                 .collect()
         };
-        let (mut any_feasible, mut best) = (false, None::<Solution>);
         // Distinct hits often polish to the same point (cumberland-crossing at σ 1000 ft):
         // it is solved once.
         let mut solved_from: Vec<Vec<f64>> = Vec::new();
-        for p in polished {
+        for p in &polished {
             *evaluations += p.evaluations;
             let at_genes = genes(&p.params);
-            if solved_from.iter().any(|g| distance(g, &at_genes) < SAME_POINT) {
-                continue;
+            if solved_from.iter().all(|g| distance(g, &at_genes) >= SAME_POINT) {
+                solved_from.push(at_genes);
             }
-            solved_from.push(at_genes.clone());
-            // The solve starts from a hit at the scenario's step.
-            let Some(hit) = shoot_to(&smoothed, &at_genes, Active::default(), 30, evaluations) else {
-                continue;
-            };
-            if !feasible(&smoothed, &hit.outcome) {
-                continue;
-            }
-            any_feasible = true;
-            let Some(cut) = Solution::along(&smoothed, &from_genes(&hit.x), multiple::CELLS_PER_SEGMENT) else {
-                continue;
-            };
-            // One vehicle has no shares: its held system is the same one again.
-            let solved = cut.solve(&smoothed, evaluations).or_else(|| {
-                (smoothed.scenario.vehicles.len() > 1)
-                    .then(|| cut.with_free_shares(false).solve(&smoothed, evaluations))
-                    .flatten()
-            });
-            if let Some(s) = solved.filter(|s| feasible(&smoothed, &s.outcome)) {
+        }
+        // Each point shot and solved on its own thread: a solve's chord steps are one block
+        // of lanes each, so one solve alone leaves the other threads idle.
+        let solved: Vec<(bool, Option<Solution>, u64)> = {
+            use rayon::prelude::*;
+            solved_from
+                .par_iter()
+                .map(|at_genes| {
+                    let mut evals = 0;
+                    // The solve starts from a hit at the scenario's step.
+                    let Some(hit) = shoot_to(&smoothed, at_genes, Active::default(), 30, &mut evals) else {
+                        return (false, None, evals);
+                    };
+                    if !feasible(&smoothed, &hit.outcome) {
+                        return (false, None, evals);
+                    }
+                    let Some(cut) = Solution::along(&smoothed, &from_genes(&hit.x), multiple::CELLS_PER_SEGMENT) else {
+                        return (true, None, evals);
+                    };
+                    // One vehicle has no shares: its held system is the same one again.
+                    let solved = cut.solve(&smoothed, &mut evals).or_else(|| {
+                        (smoothed.scenario.vehicles.len() > 1)
+                            .then(|| cut.with_free_shares(false).solve(&smoothed, &mut evals))
+                            .flatten()
+                    });
+                    (true, solved.filter(|s| feasible(&smoothed, &s.outcome)), evals)
+                })
+                .collect()
+        };
+        let (mut any_feasible, mut best) = (false, None::<Solution>);
+        // In the order polished, so the cheaper of equal answers is the same on any thread
+        // count.
+        for (hit_feasible, s, evals) in solved {
+            *evaluations += evals;
+            any_feasible |= hit_feasible;
+            if let Some(s) = s {
                 if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
                     best = Some(s);
                 }
