@@ -500,9 +500,10 @@ fn lane_kernel_matches_the_scalar_kernel_bit_for_bit() {
     }
 }
 
-/// The CPU batch evaluator gives the scalar kernel's bits whatever the batch's size: fewer
-/// than `cpu::LANES_FROM` candidates go through the scalar kernel one task each, more through
-/// one block of lanes, blocks split over the threads, or chunks; every size from 1 to 40
+/// The CPU batch evaluator gives the scalar kernel's bits whatever the batch's size: too few
+/// for a block of lanes to end sooner (`cpu::through_lanes`: on two threads up to 15) go
+/// through the scalar kernel one task each, more through one block of lanes, blocks split
+/// over the threads, or chunks; every size from 1 to 40
 /// crosses those paths on one or two threads. Three LTP vehicles over hills in f64
 /// (the screen's and the polish's shape past two vehicles) and eight in f32 (the GA's largest).
 #[test]
@@ -584,7 +585,9 @@ fn the_baseline_instruction_set_integrates_as_the_dispatched_kernel() {
 }
 
 /// Resumed flights (the segments of multiple shooting, `kernel::Launch::Resume`) through the
-/// lane kernel end as the scalar flight resumed from the same state ends them, bit for bit:
+/// lane kernel, and one by one through the single flight compiled per shape
+/// (`LaneKernel::fly_one`), end as the scalar flight resumed from the same state ends them,
+/// bit for bit:
 /// state, flying vehicles and outcome, for segments that time out at their node and for last
 /// segments flown to the end (arrivals, misses, separations), in f64 over hills in both
 /// models and for one to four vehicles (the compiled f64 shapes) and six (the run-time shape).
@@ -631,11 +634,14 @@ fn lane_kernel_resumes_segments_as_the_scalar_flight() {
                 f.step(&dy, &own, &mut ());
             }
             let want = f.landed();
-            let same_y = want.y.iter().zip(&got.y).all(|(a, b)| a.to_bits() == b.to_bits());
-            assert!(
-                same_y && want.active == got.active && want.out.same_bits(&got.out),
-                "segment {k}: scalar {want:?} vs lanes {got:?}"
-            );
+            let same = |got: &noe::kernel::Landed<f64>| {
+                let same_y = want.y.iter().zip(&got.y).all(|(a, b)| a.to_bits() == b.to_bits());
+                same_y && want.active == got.active && want.out.same_bits(&got.out)
+            };
+            assert!(same(got), "segment {k}: scalar {want:?} vs lanes {got:?}");
+            // The single flight compiled per shape (small batches of segments, `backend::cpu`).
+            let one = <f64 as noe::kernel::lanes::LaneKernel>::fly_one(&dy, l, &pb.settings);
+            assert!(same(&one), "segment {k}: scalar {want:?} vs single flight {one:?}");
             statuses.insert(got.out.status.name());
         }
         assert!(statuses.len() >= 2, "the segments should mix timeouts and ends: {statuses:?}");

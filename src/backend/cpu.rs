@@ -12,9 +12,9 @@ use crate::real::Real;
 
 /// Evaluates a population in precision T.
 pub fn evaluate<T: lanes::LaneKernel>(pb: &Problem, pop: &[Params]) -> Vec<Outcome> {
-    // Too few candidates to fill half a block of lanes: each a single flight, a task per
-    // candidate (the same bits either way).
-    if pop.len() < LANES_FROM {
+    // Too few candidates for a block of lanes to beat single flights (the same bits either
+    // way).
+    if !through_lanes(pop.len()) {
         return scalar_tasks::<T>(pb, pop, 1, T::integrate_one);
     }
     let dy = Dynamics::<T>::of(pb);
@@ -47,10 +47,23 @@ fn chunk_len(candidates: usize, threads: usize) -> usize {
 /// (smaller batches are cut into fewer tasks, above); at most 128 candidates per lane.
 const MIN_CHUNK: usize = 64;
 const MAX_CHUNK: usize = 2048;
-/// Candidates from which a batch goes through the lane kernel: a block's step costs about
-/// the same whatever its lanes hold, so a block holding fewer costs more per candidate-step
-/// than the scalar kernel (README, "Value functions", measured on three vehicles in f64).
+/// Candidates from which a batch goes through the lane kernel on one thread: a block's step
+/// costs about the same whatever its lanes hold, about as much as this many single flights'
+/// steps, so a block holding fewer costs more per candidate-step than the scalar kernel
+/// (README, "Value functions", measured on three vehicles in f64).
 pub const LANES_FROM: usize = 8;
+
+/// Whether a batch of `n` flights goes through the lane kernel rather than as single flights,
+/// whichever ends first on the threads free for it. Called from inside the thread pool (a
+/// polish beside others, a solve beside another), the other threads have work of their own
+/// and the batch has its one thread: [`LANES_FROM`]. Called from outside, the other threads
+/// idle until it ends, so its blocks of lanes, about `LANES_FROM` single flights each, are
+/// set against its single flights spread over all of them (two threads: single flights up
+/// to 15; a multiple-shooting residual's 8–9 segments had run as one block on one thread).
+fn through_lanes(n: usize) -> bool {
+    let free = if rayon::current_thread_index().is_some() { 1 } else { rayon::current_num_threads().max(1) };
+    n > 0 && n.div_ceil(lanes::L).div_ceil(free) * LANES_FROM <= n.div_ceil(free)
+}
 
 /// Every candidate through the scalar kernel, in parallel (the reference the lane kernel and
 /// the single flight's are checked against).
@@ -82,8 +95,8 @@ pub fn evaluate_f64(pb: &Problem, p: &Params) -> Outcome {
     o
 }
 
-/// Several candidates in f64 through the lane kernel, or fewer than [`LANES_FROM`] through
-/// the scalar kernel in parallel: the polish's and the screen's finite-difference and
+/// Several candidates in f64 through the lane kernel, or too few for it ([`through_lanes`])
+/// through the scalar kernel in parallel: the polish's and the screen's finite-difference and
 /// trial points, evaluated together, with the same outcomes as [`evaluate_f64`] on each, bit
 /// for bit.
 pub fn evaluate_f64_batch(pb: &Problem, ps: &[Params]) -> Vec<Outcome> {
@@ -93,7 +106,8 @@ pub fn evaluate_f64_batch(pb: &Problem, ps: &[Params]) -> Vec<Outcome> {
 }
 
 /// Flights from their start or resumed (the segments of multiple shooting) in f64 through
-/// the lane kernel, in parallel: where each ended, as the scalar kernel's `Flight` would
+/// the lane kernel, or too few for it ([`through_lanes`]) as single flights, in parallel:
+/// where each ended, as the scalar kernel's `Flight` would
 /// end it, bit for bit. Their steps count as candidate-steps (resumed outcomes start their
 /// count at 0).
 pub fn integrate_launches_f64(
@@ -105,8 +119,12 @@ pub fn integrate_launches_f64(
     // column by column, a segment each), so a block flies them in one wave; a longer task
     // ends in a second wave of a few lanes, at a whole block's cost per step (tasks of a
     // quarter of a thread's share, 21 of a Jacobian's 174 launches, ran waves of 16 and 5).
-    let out: Vec<Landed<f64>> =
-        flights.par_chunks(lanes::L).flat_map_iter(|c| lanes::integrate_launches(dy, c, set)).collect();
+    use lanes::LaneKernel;
+    let out: Vec<Landed<f64>> = if through_lanes(flights.len()) {
+        flights.par_chunks(lanes::L).flat_map_iter(|c| lanes::integrate_launches(dy, c, set)).collect()
+    } else {
+        flights.par_iter().map(|f| f64::fly_one(dy, f, set)).collect()
+    };
     STEPS.fetch_add(out.iter().map(|l| l.out.steps).sum(), Ordering::Relaxed);
     out
 }

@@ -11,7 +11,6 @@
 
 use super::dynamics::{Dynamics, Shape};
 use super::flight::{Flight, Landed, Launch};
-use super::integrate::integrate_as;
 use super::outcome::Outcome;
 use super::state::{State, NS};
 use super::step::{accept, step, Lanes, Scratch};
@@ -148,7 +147,13 @@ pub trait LaneKernel: Real {
     /// One flight from its start through the scalar kernel's loop compiled for its shape
     /// ([`one`]; the scalar kernel's outcome bit for bit): the polish's and the shots' single
     /// evaluations, and batches too small for a block of lanes (`backend::cpu`).
-    fn integrate_one(dy: &Dynamics<Self>, y0: State<Self>, set: &Settings) -> Outcome;
+    fn integrate_one(dy: &Dynamics<Self>, y0: State<Self>, set: &Settings) -> Outcome {
+        Self::fly_one(dy, &Launch::Start(y0), set).out
+    }
+    /// One flight from its start or resumed (a segment of multiple shooting), through the
+    /// scalar kernel's loop compiled for its shape as [`LaneKernel::integrate_one`]: where it
+    /// ended, as the lane kernel's `integrate_launches` would end it, bit for bit.
+    fn fly_one(dy: &Dynamics<Self>, flight: &Launch<Self>, set: &Settings) -> Landed<Self>;
     /// The compiled shape for this flight's.
     ///
     /// # Safety
@@ -168,20 +173,20 @@ macro_rules! lane_kernel {
             }
 
             #[inline(never)]
-            fn integrate_one(dy: &Dynamics<$t>, y0: State<$t>, set: &Settings) -> Outcome {
+            fn fly_one(dy: &Dynamics<$t>, flight: &Launch<$t>, set: &Settings) -> Landed<$t> {
                 let s = dy.shape();
                 match s.n {
                     _ if s.paper => match s.terrain {
-                        false => one::<$t, 2, false, false, true>(dy, y0, set),
-                        true => one::<$t, 2, false, true, true>(dy, y0, set),
+                        false => one::<$t, 2, false, false, true>(dy, flight, set),
+                        true => one::<$t, 2, false, true, true>(dy, flight, set),
                     },
                     $($one => match (s.ltp, s.terrain) {
-                        (false, false) => one::<$t, $one, false, false, false>(dy, y0, set),
-                        (false, true) => one::<$t, $one, false, true, false>(dy, y0, set),
-                        (true, false) => one::<$t, $one, true, false, false>(dy, y0, set),
-                        (true, true) => one::<$t, $one, true, true, false>(dy, y0, set),
+                        (false, false) => one::<$t, $one, false, false, false>(dy, flight, set),
+                        (false, true) => one::<$t, $one, false, true, false>(dy, flight, set),
+                        (true, false) => one::<$t, $one, true, false, false>(dy, flight, set),
+                        (true, true) => one::<$t, $one, true, true, false>(dy, flight, set),
                     },)*
-                    _ => integrate_as(dy, y0, set, &mut (), s),
+                    _ => fly_as(dy, flight, set, s),
                 }
             }
 
@@ -203,19 +208,28 @@ macro_rules! lane_kernel {
 lane_kernel!(f32, [1 2 3 4 5 6 7 8], []);
 lane_kernel!(f64, [1 2 3 4], [1 2 3 4]);
 
-/// A single flight compiled for one shape: the scalar kernel's loop ([`integrate_as`]) with the
+/// A single flight compiled for one shape: the scalar kernel's loop ([`super::integrate::integrate_as`]) with the
 /// shape a constant, so its vehicle and pair loops are written out ([`Shape::written_out`])
 /// and the branches on the shape vanish. Compiled for the target's baseline instructions (no
 /// vector instructions to gain in one lane).
 #[inline(never)]
 fn one<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
     dy: &Dynamics<T>,
-    y0: State<T>,
+    flight: &Launch<T>,
     set: &Settings,
-) -> Outcome {
+) -> Landed<T> {
     let shape = Shape { n: N, ltp: LTP, terrain: TERRAIN, paper: PAPER, written_out: true };
     debug_assert_eq!(Shape { written_out: false, ..shape }, dy.shape());
-    integrate_as(dy, y0, set, &mut (), shape)
+    fly_as(dy, flight, set, shape)
+}
+
+/// A flight from its start or resumed, stepped to its end with the shape given (a start:
+/// [`super::integrate::integrate_as`]'s steps).
+#[inline(always)]
+fn fly_as<T: Real>(dy: &Dynamics<T>, flight: &Launch<T>, set: &Settings, shape: Shape) -> Landed<T> {
+    let (mut f, set) = flight.flight(dy, set);
+    f.fly_to_end(dy, &set, &mut (), shape);
+    f.landed()
 }
 
 /// The paper's 7-ODE form: two vehicles, the simplified model (`Problem::on`).
