@@ -208,10 +208,11 @@ macro_rules! lane_kernel {
 lane_kernel!(f32, [1 2 3 4 5 6 7 8], []);
 lane_kernel!(f64, [1 2 3 4], [1 2 3 4]);
 
-/// A single flight compiled for one shape: the scalar kernel's loop ([`super::integrate::integrate_as`]) with the
-/// shape a constant, so its vehicle and pair loops are written out ([`Shape::written_out`])
-/// and the branches on the shape vanish. Compiled for the target's baseline instructions (no
-/// vector instructions to gain in one lane).
+/// A single flight (from its start or resumed) compiled for one shape: the scalar kernel's
+/// loop ([`super::integrate::integrate_as`]) with the shape a constant, so its vehicle and
+/// pair loops are written out ([`Shape::written_out`]) and the branches on the shape vanish.
+/// Compiled for the target's baseline instructions (no vector instructions to gain in one
+/// lane).
 #[inline(never)]
 fn one<T: Real, const N: usize, const LTP: bool, const TERRAIN: bool, const PAPER: bool>(
     dy: &Dynamics<T>,
