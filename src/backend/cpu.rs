@@ -107,9 +107,8 @@ pub fn evaluate_f64_batch(pb: &Problem, ps: &[Params]) -> Vec<Outcome> {
 
 /// Flights from their start or resumed (the segments of multiple shooting) in f64 through
 /// the lane kernel, or too few for it ([`through_lanes`]) as single flights, in parallel:
-/// where each ended, as the scalar kernel's `Flight` would
-/// end it, bit for bit. Their steps count as candidate-steps (resumed outcomes start their
-/// count at 0).
+/// where each ended, as the scalar kernel's `Flight` would end it, bit for bit. Their steps
+/// count as candidate-steps (resumed outcomes start their count at 0).
 pub fn integrate_launches_f64(
     dy: &Dynamics<f64>,
     flights: &[Launch<f64>],
