@@ -466,8 +466,7 @@ impl<'a> System<'a> {
         if !self.shares_ok(u) {
             return None;
         }
-        let launches: Vec<Launch<f64>> = (0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))).collect();
-        let ends = self.fly(&launches);
+        let ends = self.fly(&self.launches_at(u, base));
         let parts: Vec<Option<Vec<f64>>> = ends.iter().enumerate().map(|(s, end)| self.rows(s, end)).collect();
         let mut r = Vec::new();
         for (s, p) in parts.into_iter().enumerate() {
@@ -483,6 +482,11 @@ impl<'a> System<'a> {
             r.extend(self.gap_rows(&self.arrivals(&ends, None))?);
         }
         Some(r)
+    }
+
+    /// Every segment's launch at the unknowns u.
+    fn launches_at(&self, u: &[f64], base: &[State<f64>]) -> Vec<Launch<f64>> {
+        (0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))).collect()
     }
 
     /// Each vehicle's arrival time, from the end of the segment it arrives in: `ends`, one per
@@ -553,13 +557,7 @@ impl<'a> System<'a> {
         let ends = self.fly(&launches);
         // The gaps' rows span segments: each column's change in them is its own segment's
         // arrivals against every other segment's at u.
-        let at_u_ends: Vec<End> = if self.gaps.is_empty() {
-            Vec::new()
-        } else {
-            let from_u: Vec<Launch<f64>> =
-                (0..self.segments()).map(|s| self.launch(s, self.start(u, s, base))).collect();
-            self.fly(&from_u)
-        };
+        let at_u_ends: Vec<End> = if self.gaps.is_empty() { Vec::new() } else { self.fly(&self.launches_at(u, base)) };
         let gaps_at_u = if self.gaps.is_empty() { None } else { self.gap_rows(&self.arrivals(&at_u_ends, None)) };
         // Where one side's arrival crossed a node (no arrival in the segment), one-sided.
         let gap_col = |c: usize, s: usize, h: f64| -> Option<Vec<f64>> {
