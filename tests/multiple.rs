@@ -359,3 +359,35 @@ fn a_gap_row_holds_the_arrival_gap_with_the_shares_held_elsewhere() {
         assert!((shot.psi[i] - solved.params.psi[i]).abs() < 1e-7, "{shot:?}\n{:?}", solved.params);
     }
 }
+
+#[test]
+fn the_gap_continuation_follows_the_plan_with_the_gaps_orders_to_the_asked_gap() {
+    // The paper's case 1 (flat ground) planned without a gap arrives ~6 s apart; asked for
+    // 3 s, the continuation in the gap's seconds (`gaps::continue_in_gaps`) follows that plan
+    // from its own gap to 3 s, each step a multiple-shooting solve with the gap's row. Asked
+    // for −3 s (the other order), it does not start: the way would pass through equal
+    // arrival times.
+    use noe::search::gaps::continue_in_gaps;
+    let (free, r) = searched_case1();
+    let own = r.outcome.arrival[1] - r.outcome.arrival[0];
+    assert!(own > 4.0, "arrivals {:?}", &r.outcome.arrival[..2]);
+    let mut pb = free.clone();
+    pb.scenario.requirements.gaps = vec![noe::scenario::Gap { first: 0, then: 1, seconds: 3.0 }];
+    let met = continue_in_gaps(&pb, &r, None);
+    assert_eq!(met.from, vec![own]);
+    assert!(met.not_started.is_none(), "{:?}", met.not_started);
+    assert_eq!(met.reached, 1.0);
+    let a = met.answer.expect("the continuation reaches the asked gap");
+    let o = &a.outcome;
+    // The last solve meets its rows to 1e-9 ft at 80–90 ft/s: the gap to ~1e-11 s; the
+    // answer's single shot (flat ground flies it again) to the same within 1e-8 s.
+    let gap = o.arrival[1] - o.arrival[0];
+    assert!((gap - 3.0).abs() < 1e-8, "gap {gap} s (own {own} s)");
+    for i in 0..2 {
+        assert!(o.miss[i] < 1e-6, "vehicle {i}: miss {}", o.miss[i]);
+    }
+    assert!(noe::search::feasible(&pb, o), "{o:?}");
+    pb.scenario.requirements.gaps[0].seconds = -3.0;
+    let other = continue_in_gaps(&pb, &r, None);
+    assert!(other.answer.is_none() && other.not_started.is_some(), "reached {}", other.reached);
+}

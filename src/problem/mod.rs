@@ -186,6 +186,28 @@ impl Problem {
         q
     }
 
+    /// This problem with its arrival gaps replaced by the orders they imply (each gap's pair
+    /// arrives in the gap's order, at any interval): the plan the continuation in their
+    /// seconds starts from (`search::gaps`).
+    pub fn gaps_as_orders(&self) -> Self {
+        let mut q = self.clone();
+        let rq = &mut q.scenario.requirements;
+        for g in std::mem::take(&mut rq.gaps) {
+            let (early, late) = if g.seconds >= 0.0 { (g.first, g.then) } else { (g.then, g.first) };
+            rq.orders.push(crate::scenario::Order { early, late });
+        }
+        q
+    }
+
+    /// This problem with its arrival gaps asked at `seconds` instead (one per gap, in order).
+    pub fn with_gap_seconds(&self, seconds: &[f64]) -> Self {
+        let mut q = self.clone();
+        for (g, &s) in q.scenario.requirements.gaps.iter_mut().zip(seconds) {
+            g.seconds = s;
+        }
+        q
+    }
+
     /// This problem with another repulsion weight W (continuation), over the same grid. The
     /// start geometry is taken again: L0 holds the collision term, so the parameters map to
     /// H(0) = 0 at this W.

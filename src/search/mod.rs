@@ -17,6 +17,7 @@ pub mod cloud;
 pub mod continuation;
 pub mod descent;
 pub mod ga;
+pub mod gaps;
 pub mod genes;
 pub mod multiple;
 pub mod objective;
@@ -380,8 +381,50 @@ fn screen_hits(coarse: &Problem, xs: &[Vec<f64>], select: Select) -> (Vec<(f64, 
 
 /// Runs the GA and the screen ([`basins`]) and the polish, then where nothing is feasible
 /// the homotopies; deterministic for a seed on a backend. With `rough_first` the roughness
-/// homotopy runs first, and the rest only where it finds no feasible answer.
+/// homotopy runs first, and the rest only where it finds no feasible answer. Where nothing
+/// met the scenario's arrival gaps, the plan with their orders instead is followed to them
+/// (`gaps::continue_in_gaps`).
 pub fn plan(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    seeds: &[Vec<f64>],
+    progress: impl FnMut(Progress) + Send,
+) -> Result<Plan> {
+    let mut p = plan_as_asked(pb, ev, opts, seeds, progress)?;
+    if p.feasible || !opts.homotopy || pb.scenario.requirements.gaps.is_empty() || opts.past_deadline() {
+        return Ok(p);
+    }
+    let clock = std::time::Instant::now();
+    let free = plan_as_asked(&pb.gaps_as_orders(), ev, opts, seeds, |_| {})?;
+    p.evaluations += free.evaluations;
+    let why = if free.feasible {
+        let met = gaps::continue_in_gaps(pb, &free, opts.deadline);
+        p.evaluations += met.evaluations;
+        let own: Vec<String> = met.from.iter().map(|g| format!("{g:.2}")).collect();
+        let own = own.join(", ");
+        match (met.answer, met.not_started) {
+            (Some(a), _) => {
+                (p.params, p.outcome, p.nodes, p.feasible) = (a.params, a.outcome, a.nodes, true);
+                p.smoothing_reached = free.smoothing_reached;
+                format!("no search met the arrival gaps; they were met by a continuation in their seconds from the plan with their orders only (its own gaps: {own} s)")
+            }
+            (None, Some(why)) => format!("no continuation in the gaps' seconds: {why} (its own gaps: {own} s)"),
+            (None, None) => format!(
+                "the continuation in the gaps' seconds from the plan with their orders only (its own gaps: {own} s) stopped {:.0} % of the way",
+                100.0 * met.reached
+            ),
+        }
+    } else {
+        "no continuation in the gaps' seconds: the plan with their orders only is infeasible too".to_string()
+    };
+    p.stopped.push(why);
+    p.phases.homotopy += clock.elapsed().as_secs_f64();
+    Ok(p)
+}
+
+/// [`plan`] without the continuation in the gaps' seconds.
+fn plan_as_asked(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,

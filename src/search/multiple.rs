@@ -133,20 +133,31 @@ impl Nodes {
     /// The flight through the nodes, each segment from its node's state (the layout checked
     /// where the nodes were read: `output::replay`).
     fn fly<R: Recorder<f64>>(&self, pb: &Problem, params: &Params, rec: &mut R) -> Outcome {
-        let sol = Solution {
+        let sol = self.layout(params, Outcome::new(params.n));
+        let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false, None);
+        let u = sys.unknowns_of(&sol);
+        sys.chain(&u, &sol.nodes, rec)
+    }
+
+    /// A solution's layout through these nodes, its shares free, with `outcome` as its
+    /// flight.
+    fn layout(&self, params: &Params, outcome: Outcome) -> Solution {
+        Solution {
             params: *params,
             times: self.times.clone(),
             nodes: self.states.iter().map(|v| std::array::from_fn(|j| v[j])).collect(),
             flying: self.flying.iter().map(|f| std::array::from_fn(|i| f.get(i).copied().unwrap_or(false))).collect(),
-            outcome: Outcome::new(params.n),
+            outcome,
             residual: f64::NAN,
             jacobian: None,
-            free_shares: false,
+            free_shares: true,
             together: None,
-        };
-        let sys = System::new(pb, params, sol.times.clone(), sol.flying.clone(), false, None);
-        let u = sys.unknowns_of(&sol);
-        sys.chain(&u, &sol.nodes, rec)
+        }
+    }
+
+    /// The solution these nodes are of, flown over `pb` (a solve from a plan's answer).
+    pub fn solution(&self, pb: &Problem, params: &Params) -> Solution {
+        self.layout(params, self.outcome(pb, params))
     }
 }
 
@@ -461,7 +472,9 @@ impl<'a> System<'a> {
     }
 
     /// The weighted residual vector: each segment's rows minus the next node's weighted
-    /// unknowns.
+    /// unknowns; `None` where a segment ended otherwise than the layout says or its rows are
+    /// another layout's (a Newton step taking those panicked in the LU solve: two held-out
+    /// one-target gap cases over the Cumberland tile).
     fn residual(&self, u: &[f64], base: &[State<f64>]) -> Option<Vec<f64>> {
         if !self.shares_ok(u) {
             return None;
@@ -481,7 +494,9 @@ impl<'a> System<'a> {
         if !self.gaps.is_empty() {
             r.extend(self.gap_rows(&self.arrivals(&ends, None))?);
         }
-        Some(r)
+        // Rows of another layout (with gaps, a vehicle that gives way arriving last in its
+        // segment drops a row) are no residual of this square system.
+        (r.len() == self.unknowns).then_some(r)
     }
 
     /// Every segment's launch at the unknowns u.
@@ -602,6 +617,10 @@ impl<'a> System<'a> {
         let mut jac = DMatrix::<f64>::zeros(rows, self.unknowns);
         for (c, col) in cols.into_iter().enumerate() {
             let (s, v) = col?;
+            // A column whose segment gives another layout's rows (see `residual`).
+            if v.len() != layout[s + 1] - layout[s] {
+                return None;
+            }
             for (k, x) in v.into_iter().enumerate() {
                 jac[(layout[s] + k, c)] = x;
             }
@@ -714,9 +733,6 @@ impl Solution {
         let segs = sys.segments() as u64;
         *evals += 1;
         let mut r = sys.residual(&u, base)?;
-        if r.len() != sys.unknowns {
-            return None;
-        }
         let mut at_jacobian: Vec<f64> = Vec::new();
         // The step u + scale·du is taken where its residual is below `gain` times the
         // current one.
