@@ -5,11 +5,12 @@
 //! then the best of them polished in f64 on the CPU along the hitting set (`polish`: Newton
 //! steps on its charts; every seed a few rounds, the best two to the end). The answer is
 //! chosen among the polished candidates as `--select` says; continuations in the terrain's
-//! roughness (multiple shooting, `multiple`) and in W are the fallback when none is
-//! feasible. Over real terrain the roughness one runs before the polish for two vehicles,
-//! and past two where the screen hits fewer candidates than twice the seeds the polish takes
-//! (the polish then runs only from hits that may descend below its answer), and before the
-//! whole search where a vehicle's alone route needed it (`plan`).
+//! roughness (multiple shooting, `multiple`), in the arrival gaps' seconds (`gaps`) and in W
+//! are the fallback when none is feasible. Over real terrain the roughness one runs before
+//! the polish for two vehicles, and past two where the screen hits fewer candidates than
+//! twice the seeds the polish takes (the polish then runs only from hits that may descend
+//! below its answer), and before the whole search where a vehicle's alone route needed it
+//! (`plan`).
 
 pub mod alone;
 pub mod budget;
@@ -349,6 +350,36 @@ pub fn basins(
     Ok(found)
 }
 
+/// Where no plan met the scenario's arrival gaps: the plan with only the orders they imply,
+/// followed to them (`gaps::continue_in_gaps`). The answer, with the finest σ that plan's
+/// roughness homotopy reached (where it ran); the evaluations; a note for `stopped`.
+#[allow(clippy::type_complexity)]
+fn meet_gaps(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    seeds: &[Vec<f64>],
+) -> Result<(Option<(roughness::Answer, Option<Option<f64>>)>, u64, String)> {
+    let free = plan(&pb.gaps_as_orders(), ev, opts, seeds, |_| {})?;
+    if !free.feasible {
+        let note = "no continuation in the gaps' seconds: the plan with their orders only is infeasible too";
+        return Ok((None, free.evaluations, note.into()));
+    }
+    let met = gaps::continue_in_gaps(pb, &free, opts.deadline);
+    let own: Vec<String> = met.from.iter().map(|g| format!("{g:.2}")).collect();
+    let own = own.join(", ");
+    let evaluations = free.evaluations + met.evaluations;
+    let note = match (&met.answer, &met.not_started) {
+        (Some(_), _) => format!("no search met the arrival gaps; they were met by a continuation in their seconds from the plan with their orders only (its own gaps: {own} s)"),
+        (None, Some(why)) => format!("no continuation in the gaps' seconds: {why} (its own gaps: {own} s)"),
+        (None, None) => format!(
+            "the continuation in the gaps' seconds from the plan with their orders only (its own gaps: {own} s) stopped {:.0} % of the way",
+            100.0 * met.reached
+        ),
+    };
+    Ok((met.answer.map(|a| (a, free.smoothing_reached)), evaluations, note))
+}
+
 /// Screened candidates polished: past two vehicles fewer (16/n, at least 2), a polish on
 /// the (n − 1)-dimensional hitting set of n vehicles costing more with n.
 fn polish_seeds(n: usize, opts: &Options) -> usize {
@@ -381,50 +412,8 @@ fn screen_hits(coarse: &Problem, xs: &[Vec<f64>], select: Select) -> (Vec<(f64, 
 
 /// Runs the GA and the screen ([`basins`]) and the polish, then where nothing is feasible
 /// the homotopies; deterministic for a seed on a backend. With `rough_first` the roughness
-/// homotopy runs first, and the rest only where it finds no feasible answer. Where nothing
-/// met the scenario's arrival gaps, the plan with their orders instead is followed to them
-/// (`gaps::continue_in_gaps`).
+/// homotopy runs first, and the rest only where it finds no feasible answer.
 pub fn plan(
-    pb: &Problem,
-    ev: &mut Evaluator,
-    opts: &Options,
-    seeds: &[Vec<f64>],
-    progress: impl FnMut(Progress) + Send,
-) -> Result<Plan> {
-    let mut p = plan_as_asked(pb, ev, opts, seeds, progress)?;
-    if p.feasible || !opts.homotopy || pb.scenario.requirements.gaps.is_empty() || opts.past_deadline() {
-        return Ok(p);
-    }
-    let clock = std::time::Instant::now();
-    let free = plan_as_asked(&pb.gaps_as_orders(), ev, opts, seeds, |_| {})?;
-    p.evaluations += free.evaluations;
-    let why = if free.feasible {
-        let met = gaps::continue_in_gaps(pb, &free, opts.deadline);
-        p.evaluations += met.evaluations;
-        let own: Vec<String> = met.from.iter().map(|g| format!("{g:.2}")).collect();
-        let own = own.join(", ");
-        match (met.answer, met.not_started) {
-            (Some(a), _) => {
-                (p.params, p.outcome, p.nodes, p.feasible) = (a.params, a.outcome, a.nodes, true);
-                p.smoothing_reached = free.smoothing_reached;
-                format!("no search met the arrival gaps; they were met by a continuation in their seconds from the plan with their orders only (its own gaps: {own} s)")
-            }
-            (None, Some(why)) => format!("no continuation in the gaps' seconds: {why} (its own gaps: {own} s)"),
-            (None, None) => format!(
-                "the continuation in the gaps' seconds from the plan with their orders only (its own gaps: {own} s) stopped {:.0} % of the way",
-                100.0 * met.reached
-            ),
-        }
-    } else {
-        "no continuation in the gaps' seconds: the plan with their orders only is infeasible too".to_string()
-    };
-    p.stopped.push(why);
-    p.phases.homotopy += clock.elapsed().as_secs_f64();
-    Ok(p)
-}
-
-/// [`plan`] without the continuation in the gaps' seconds.
-fn plan_as_asked(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
@@ -724,6 +713,17 @@ fn plan_direct(
         Some(Some(sigma)) if sigma > 0.0 => Some(sigma),
         _ => None,
     };
+    // Where nothing met the arrival gaps, the plan with only their orders is followed to them
+    // (`gaps`), before the W continuation (over the Cumberland tile's one-target case with a
+    // 2-s gap that continuation spent seconds for nothing).
+    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.scenario.requirements.gaps.is_empty() {
+        let (met, e, note) = meet_gaps(pb, ev, opts, seeds)?;
+        evaluations += e;
+        stopped.push(note);
+        if let Some((a, reached)) = met {
+            (params, outcome, nodes, smoothing_reached) = (a.params, a.outcome, a.nodes, reached);
+        }
+    }
     if let Some(sigma) = short_of.filter(|_| opts.homotopy && !feasible(pb, &outcome)) {
         stopped.push(format!(
             "the W continuation was not run: the roughness homotopy stopped at σ = {sigma:.1} {} of extra smoothing, short of the scenario's terrain, which single shooting does not fly",
@@ -731,9 +731,10 @@ fn plan_direct(
         ));
     }
     if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && short_of.is_none() {
-        if let Some((p, o, e)) = continuation::continue_in_w(pb, ev, &inner, seeds)? {
+        let (answer, e) = continuation::continue_in_w(pb, ev, &inner, seeds)?;
+        evaluations += e;
+        if let Some((p, o)) = answer {
             (params, outcome, nodes) = (p, o, None);
-            evaluations += e;
         }
     }
     lap(&mut phases.homotopy, &mut since);
