@@ -330,6 +330,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         prune: !a.no_prune,
         homotopy: true,
         rough_first: false,
+        w_continuation: true,
     };
     // Each vehicle's value function (fast marching): its decoupled optimum seeds the GA.
     let t_fmm = Instant::now();

@@ -649,6 +649,7 @@ fn case3_on_real_terrain_is_solved_by_both_models() {
             prune: true,
             homotopy: true,
             rough_first: false,
+            w_continuation: true,
         };
         let seeds: Vec<Vec<f64>> =
             noe::problem::value::decoupled_genes(&pb, &noe::problem::value::fields(&pb)).into_iter().collect();

@@ -231,6 +231,7 @@ fn the_early_stop_gives_the_same_ga_with_fewer_steps() {
                     prune,
                     homotopy: false,
                     rough_first: false,
+                    w_continuation: true,
                 };
                 let mut coarse = pb.clone();
                 coarse.settings.dt *= 8.0;

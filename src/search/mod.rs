@@ -86,6 +86,9 @@ pub struct Options {
     /// search (which runs after it only where it finds nothing): set where a vehicle's
     /// alone route needed that homotopy, so no single shot flies it over this terrain.
     pub rough_first: bool,
+    /// Whether an infeasible search ends with the W continuation (with `homotopy`); off in
+    /// the plan the gaps' continuation starts from (`gaps`), which is a fallback already.
+    pub w_continuation: bool,
 }
 
 impl Options {
@@ -360,7 +363,10 @@ fn meet_gaps(
     opts: &Options,
     seeds: &[Vec<f64>],
 ) -> Result<(Option<(roughness::Answer, Option<Option<f64>>)>, u64, String)> {
-    let free = plan(&pb.gaps_as_orders(), ev, opts, seeds, |_| {})?;
+    // Without a W continuation of its own: where the search and the roughness homotopy find
+    // no ordered plan, the W continuation below runs on the scenario itself (a one-target
+    // case whose gap is 58 s from its alone arrivals: 92.6 s to infeasible with it).
+    let free = plan(&pb.gaps_as_orders(), ev, &Options { w_continuation: false, ..*opts }, seeds, |_| {})?;
     if !free.feasible {
         let note = "no continuation in the gaps' seconds: the plan with their orders only is infeasible too";
         return Ok((None, free.evaluations, note.into()));
@@ -730,7 +736,7 @@ fn plan_direct(
             pb.scenario.units
         ));
     }
-    if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && short_of.is_none() {
+    if opts.homotopy && opts.w_continuation && !feasible(pb, &outcome) && !opts.past_deadline() && short_of.is_none() {
         let (answer, e) = continuation::continue_in_w(pb, ev, &inner, seeds)?;
         evaluations += e;
         if let Some((p, o)) = answer {

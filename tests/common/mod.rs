@@ -158,5 +158,6 @@ pub fn search_options(
         prune: true,
         homotopy,
         rough_first: false,
+        w_continuation: true,
     }
 }
