@@ -24,20 +24,20 @@ const SHORTEST_STEP: f64 = 1.0 / 64.0;
 pub struct Met {
     /// The answer over the scenario with its gaps, where the continuation got there.
     pub answer: Option<Answer>,
-    /// The gap-free plan's own gaps (seconds, one per scenario gap).
+    /// The ordered plan's own gaps (seconds, one per scenario gap).
     pub from: Vec<f64>,
-    /// How far it got, 0 (the gap-free plan) to 1 (the asked gaps).
+    /// How far it got, 0 (the ordered plan) to 1 (the asked gaps).
     pub reached: f64,
     pub evaluations: u64,
     /// Why it did not start, where it did not.
     pub not_started: Option<String>,
 }
 
-/// From `free` (a feasible plan of `pb` with its gaps as orders) to `pb`'s gaps, stopping at the
-/// deadline.
-pub fn continue_in_gaps(pb: &Problem, free: &Plan, deadline: Option<std::time::Instant>) -> Met {
+/// From `ordered` (a feasible plan of `pb` with its gaps as orders) to `pb`'s gaps, stopping
+/// at the deadline.
+pub fn continue_in_gaps(pb: &Problem, ordered: &Plan, deadline: Option<std::time::Instant>) -> Met {
     let gaps = &pb.scenario.requirements.gaps;
-    let o = &free.outcome;
+    let o = &ordered.outcome;
     let from: Vec<f64> = gaps.iter().map(|g| o.arrival[g.then] - o.arrival[g.first]).collect();
     let asked: Vec<f64> = gaps.iter().map(|g| g.seconds).collect();
     let mut met = Met { answer: None, from: from.clone(), reached: 0.0, evaluations: 0, not_started: None };
@@ -55,9 +55,9 @@ pub fn continue_in_gaps(pb: &Problem, free: &Plan, deadline: Option<std::time::I
         pb.with_gap_seconds(&seconds)
     };
     let start = at(0.0);
-    let layout = match &free.nodes {
-        Some(nodes) => Some(nodes.solution(&start, &free.params)),
-        None => Solution::along(&start, &free.params, CELLS_PER_SEGMENT),
+    let layout = match &ordered.nodes {
+        Some(nodes) => Some(nodes.solution(&start, &ordered.params)),
+        None => Solution::along(&start, &ordered.params, CELLS_PER_SEGMENT),
     };
     let Some(mut sol) = layout.and_then(|l| l.solve(&start, &mut met.evaluations)) else {
         met.not_started = Some("the plan with the gaps' orders did not solve with their rows".into());
@@ -82,13 +82,7 @@ pub fn continue_in_gaps(pb: &Problem, free: &Plan, deadline: Option<std::time::I
     if lam < 1.0 {
         return met;
     }
-    // Where the parameters' single shot flies the same extremal, the answer needs no nodes.
-    let single = sol.single_shot(pb);
-    let answer = if feasible(pb, &single) {
-        Answer { params: sol.params, outcome: single, nodes: None }
-    } else {
-        Answer { params: sol.params, outcome: sol.outcome.clone(), nodes: Some(sol.nodes()) }
-    };
+    let answer = Answer::of(pb, sol);
     met.answer = feasible(pb, &answer.outcome).then_some(answer);
     met
 }

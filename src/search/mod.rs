@@ -366,15 +366,15 @@ fn meet_gaps(
     // Without a W continuation of its own: where the search and the roughness homotopy find
     // no ordered plan, the W continuation below runs on the scenario itself (a one-target
     // case whose gap is 58 s from its alone arrivals: 92.6 s to infeasible with it).
-    let free = plan(&pb.gaps_as_orders(), ev, &Options { w_continuation: false, ..*opts }, seeds, |_| {})?;
-    if !free.feasible {
+    let ordered = plan(&pb.gaps_as_orders(), ev, &Options { w_continuation: false, ..*opts }, seeds, |_| {})?;
+    if !ordered.feasible {
         let note = "no continuation in the gaps' seconds: the plan with their orders only is infeasible too";
-        return Ok((None, free.evaluations, note.into()));
+        return Ok((None, ordered.evaluations, note.into()));
     }
-    let met = gaps::continue_in_gaps(pb, &free, opts.deadline);
+    let met = gaps::continue_in_gaps(pb, &ordered, opts.deadline);
     let own: Vec<String> = met.from.iter().map(|g| format!("{g:.2}")).collect();
     let own = own.join(", ");
-    let evaluations = free.evaluations + met.evaluations;
+    let evaluations = ordered.evaluations + met.evaluations;
     let note = match (&met.answer, &met.not_started) {
         (Some(_), _) => format!("no search met the arrival gaps; they were met by a continuation in their seconds from the plan with their orders only (its own gaps: {own} s)"),
         (None, Some(why)) => format!("no continuation in the gaps' seconds: {why} (its own gaps: {own} s)"),
@@ -383,7 +383,7 @@ fn meet_gaps(
             100.0 * met.reached
         ),
     };
-    Ok((met.answer.map(|a| (a, free.smoothing_reached)), evaluations, note))
+    Ok((met.answer.map(|a| (a, ordered.smoothing_reached)), evaluations, note))
 }
 
 /// Screened candidates polished: past two vehicles fewer (16/n, at least 2), a polish on
@@ -720,8 +720,7 @@ fn plan_direct(
         _ => None,
     };
     // Where nothing met the arrival gaps, the plan with only their orders is followed to them
-    // (`gaps`), before the W continuation (over the Cumberland tile's one-target case with a
-    // 2-s gap that continuation spent seconds for nothing).
+    // (`gaps`); the W continuation runs where that finds nothing.
     if opts.homotopy && !feasible(pb, &outcome) && !opts.past_deadline() && !pb.scenario.requirements.gaps.is_empty() {
         let (met, e, note) = meet_gaps(pb, ev, opts, seeds)?;
         evaluations += e;

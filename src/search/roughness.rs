@@ -62,6 +62,21 @@ pub struct Answer {
     pub nodes: Option<multiple::Nodes>,
 }
 
+impl Answer {
+    /// A multiple-shooting solution over `pb` as an answer: without nodes where the
+    /// parameters' single shot flies a feasible extremal (smooth enough ground), else with
+    /// them.
+    pub fn of(pb: &Problem, sol: Solution) -> Answer {
+        let single = sol.single_shot(pb);
+        if feasible(pb, &single) {
+            Answer { params: sol.params, outcome: single, nodes: None }
+        } else {
+            let nodes = Some(sol.nodes());
+            Answer { params: sol.params, outcome: sol.outcome, nodes }
+        }
+    }
+}
+
 /// What the homotopy reached.
 pub struct Smoothed {
     /// The answer over the scenario's terrain, when the homotopy got there.
@@ -263,14 +278,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     if !sol.free_shares {
         sol = shares::descend(pb, &sol, opts.deadline, &mut evaluations);
     }
-    // Where the parameters' single shot flies the same extremal (smooth enough ground), the
-    // answer needs no nodes.
-    let single = sol.single_shot(pb);
-    let answer = if feasible(pb, &single) {
-        Answer { params: sol.params, outcome: single, nodes: None }
-    } else {
-        Answer { params: sol.params, outcome: sol.outcome, nodes: Some(sol.nodes()) }
-    };
+    let answer = Answer::of(pb, sol);
     let ok = feasible(pb, &answer.outcome);
     Ok(Smoothed { answer: ok.then_some(answer), reached: Some(0.0), evaluations })
 }
