@@ -7,8 +7,7 @@
 //! chosen among the polished candidates as `--select` says; continuations in the terrain's
 //! roughness (multiple shooting, `multiple`), in the arrival gaps' seconds (`gaps`) and in W
 //! are the fallback when none is feasible. Over real terrain the roughness one runs before
-//! the polish for two vehicles, and past two where the screen hits fewer candidates than
-//! twice the seeds the polish takes (the polish then runs only from hits that may descend
+//! the polish for two vehicles or more (the polish then runs only from hits that may descend
 //! below its answer), and before the whole search where a vehicle's alone route needed it
 //! (`plan`).
 
@@ -497,19 +496,19 @@ fn plan_direct(
     // may descend below it too, by up to 5 % in the polishes traced, but none of the sparse
     // screens' did).
     //
-    // For two vehicles the homotopy runs beside the search whatever the screen hit, its answer
-    // one more candidate: over real tiles single shooting's basins need not include the best
-    // (gabon-crossing and cumberland-crossing: 2.6 % and 16 % lower with it; README, "Value
-    // functions"). Its start screens the route seeds with no GA of its own
-    // (`roughness::Start::Seeded`), the same on every seed: beside a sparse screen too, where a
-    // GA there left the seeds of the three-vehicle N00E011 crossing 0.05 % apart (seeds 4 and
-    // 7; README, "Value functions"). Past two vehicles its solves cost more (the dted
-    // three-vehicle crossing: 19 s more for the same J), so it runs there where the screen is
-    // sparse only.
+    // Over real terrain the homotopy runs beside the search whatever the screen hit, its
+    // answer one more candidate: single shooting's basins need not include the best
+    // (gabon-crossing and cumberland-crossing: 2.6 % and 16 % lower with it; held-out
+    // three-vehicle crossings: 0.1–2.4 %, and seeds that disagreed then agree; README, "Value
+    // functions"), nor need the homotopy's (two held-out three-vehicle crossings: 0.6 % and
+    // 1.2 % above single shooting's), so neither alone. Its start screens the route seeds
+    // with no GA of its own (`roughness::Start::Seeded`), the same on every seed: beside a
+    // sparse screen too, where a GA there left the seeds of the three-vehicle N00E011
+    // crossing 0.05 % apart (seeds 4 and 7; README, "Value functions").
     let mut smoothing_reached = None;
     let inner = Options { homotopy: false, ..*opts };
     let sparse = sparse(n, found.on_manifold.len(), polish_seeds);
-    let beside = n == 2;
+    let beside = n >= 2;
     let mut homotopy_answer: Option<roughness::Answer> = None;
     if homotopy_may_run && (sparse || beside) && !opts.past_deadline() {
         let r = roughness::continue_in_roughness(pb, ev, &inner, roughness::Start::Seeded)?;
