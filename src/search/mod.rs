@@ -508,7 +508,8 @@ fn plan_direct(
     let mut smoothing_reached = None;
     let inner = Options { homotopy: false, ..*opts };
     let sparse = sparse(n, found.on_manifold.len(), polish_seeds);
-    let beside = n >= 2;
+    // One vehicle (an alone path): only where its heading scan hit nothing.
+    let beside = n > 1;
     let mut homotopy_answer: Option<roughness::Answer> = None;
     if homotopy_may_run && (sparse || beside) && !opts.past_deadline() {
         let r = roughness::continue_in_roughness(pb, ev, &inner, roughness::Start::Seeded)?;
