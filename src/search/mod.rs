@@ -472,9 +472,13 @@ fn plan_direct(
     let clock = std::time::Instant::now();
     let n = pb.scenario.vehicles.len();
     // Where the roughness homotopy runs on a sparse screen (below), that screen skips the
-    // seeds when the GA's picks hit sparsely.
+    // seeds when the GA's picks hit sparsely, for one or two vehicles. Past two the seeds are
+    // screened whatever the picks hit: whether they are is then the same on every seed, and
+    // their hits over the scenario's terrain hold basins the homotopy's do not (two held-out
+    // three-vehicle crossings, on the seeds whose picks hit sparsely: 0.57 % and 0.2 % above
+    // the other seeds' J without them; README, "Value functions").
     let homotopy_may_run = opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat;
-    let mut found = basins(pb, ev, opts, seeds, homotopy_may_run, &mut progress)?;
+    let mut found = basins(pb, ev, opts, seeds, homotopy_may_run && n <= 2, &mut progress)?;
     let (mut evaluations, mut stopped, mut phases) =
         (found.evaluations, std::mem::take(&mut found.stopped), found.phases);
     let lap = |into: &mut f64, since: &mut f64| {
