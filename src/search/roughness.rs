@@ -38,6 +38,16 @@ const REPLANS: usize = 3;
 const STARTS_SOLVED: usize = 2;
 /// Polished starts closer than this in genes (shares and radians) are the same point.
 const SAME_POINT: f64 = 1e-6;
+/// Screened candidates of the coarsest start solved beyond the first STARTS_SOLVED, only
+/// where the extremal followed ends short of the scenario's terrain and the fresh starts
+/// below it find nothing: their distinct extremals are followed down in turn, cheapest
+/// first (see `continue_in_roughness`).
+const ALTERNATE_STARTS: usize = 6;
+/// Two solutions whose J differ by less than this (relative) and whose genes lie within
+/// ALTERNATE_APART are one extremal: solves of one converge to ~1e-9 of J, and distinct
+/// extremals of one start came within 3e-6 of each other (a held-out three-vehicle crossing).
+const SAME_J: f64 = 1e-7;
+const ALTERNATE_APART: f64 = 1e-3;
 
 /// The largest Hamiltonian after an arrival (J's slope in that arrival's time; the cost
 /// density is 1 − K + K f̂ ≥ 1 − K) at which a held solution's shares are freed again. Of the
@@ -75,6 +85,13 @@ impl Answer {
             Answer { params: sol.params, outcome: sol.outcome, nodes }
         }
     }
+}
+
+/// The coarsest start's candidates beside the extremal followed first: its other solutions,
+/// and screened candidates not yet solved.
+struct Followed {
+    others: Vec<Solution>,
+    more: Vec<Vec<f64>>,
 }
 
 /// What the homotopy reached.
@@ -128,32 +145,19 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     let small =
         Options { select: Select::Cost, screen: opts.screen.min(16), population: opts.population.min(1024), ..*opts };
     let mut evaluations = 0;
-    // A start over the terrain smoothed by σ: the screen there of the route seeds, after a GA
-    // from them for `Searched` (`genes::route_seeds_fanned`: with the decoupled candidate
-    // alone, davos at 50 ft found routes 3–11 % above the best, one per seed), the
-    // STARTS_SOLVED best distinct hits polished at the screen's step, each flight cut into
-    // nodes and solved by multiple shooting over the same terrain, with J's transversality
-    // or, where J has no stationary point near it, with its shares held: whether any hit is
-    // feasible, and the cheapest solution (`None` where none is feasible or no solve
-    // converges).
-    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>)> {
+    let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);
+    // Screened candidates (`starts`, genes) over the terrain smoothed by σ, each polished (J
+    // along the hitting set) at the screen's step (Newton on the multiple-shooting system
+    // finds the stationary point nearest its start, not the minimum the polish descends to),
+    // cut into nodes and solved by multiple shooting over the same terrain, with J's
+    // transversality or, where J has no stationary point near it, with its shares held:
+    // whether any hit is feasible, and the feasible solutions in the order polished.
+    let solve_starts = |sigma: f64, starts: &[Vec<f64>], evaluations: &mut u64| -> Result<(bool, Vec<Solution>)> {
         let smoothed = at(sigma)?;
-        // The screen's step, at which the best candidates are polished too.
         let coarse = small.at_ga_step(&smoothed);
-        let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
-        let found = match start {
-            Start::Searched => basins(&smoothed, ev, &small, &seeds, false, &mut |_| {})?,
-            Start::Seeded => Basins::screened(&coarse, seeds, Select::Cost),
-        };
-        *evaluations += found.evaluations;
-        let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);
-        // The best distinct screened candidates, polished (J along the hitting set) at the
-        // screen's step: Newton on the multiple-shooting system finds the stationary point
-        // nearest its start, not the minimum the polish descends to.
         let polished: Vec<_> = {
             use rayon::prelude::*;
-            found
-                .starts(STARTS_SOLVED)
+            starts
                 .par_iter()
                 .map(|g| polish(&coarse, &from_genes(g), Select::Cost, Budget::rounds(ROUNDS), small.deadline))
                 .collect()
@@ -196,27 +200,64 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 })
                 .collect()
         };
-        let (mut any_feasible, mut best) = (false, None::<Solution>);
-        // In the order polished, so the cheaper of equal answers is the same on any thread
-        // count.
+        let mut any_feasible = false;
+        let mut feasible_solutions = Vec::new();
         for (hit_feasible, s, evals) in solved {
             *evaluations += evals;
             any_feasible |= hit_feasible;
-            if let Some(s) = s {
-                if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
-                    best = Some(s);
-                }
+            feasible_solutions.extend(s);
+        }
+        Ok((any_feasible, feasible_solutions))
+    };
+    // A start over the terrain smoothed by σ: the screen there of the route seeds, after a GA
+    // from them for `Searched` (`genes::route_seeds_fanned`: with the decoupled candidate
+    // alone, davos at 50 ft found routes 3–11 % above the best, one per seed), the
+    // STARTS_SOLVED best distinct hits solved (`solve_starts`): whether any hit is feasible,
+    // the cheapest solution (`None` where none is feasible or no solve converges), and the
+    // others with the next ALTERNATE_STARTS distinct candidates of the screen (the
+    // alternates of [`Followed`]).
+    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>, Followed)> {
+        let smoothed = at(sigma)?;
+        // The screen's step, at which the best candidates are polished too.
+        let coarse = small.at_ga_step(&smoothed);
+        let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
+        let found = match start {
+            Start::Searched => basins(&smoothed, ev, &small, &seeds, false, &mut |_| {})?,
+            Start::Seeded => Basins::screened(&coarse, seeds, Select::Cost),
+        };
+        *evaluations += found.evaluations;
+        let mut starts = found.starts(STARTS_SOLVED + ALTERNATE_STARTS);
+        let more = starts.split_off(STARTS_SOLVED.min(starts.len()));
+        let (any_feasible, solutions) = solve_starts(sigma, &starts, evaluations)?;
+        // In the order polished, so the cheaper of equal answers is the same on any thread
+        // count.
+        let mut best = None::<Solution>;
+        let mut others = Vec::new();
+        for s in solutions {
+            if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
+                others.extend(best.replace(s));
+            } else {
+                others.push(s);
             }
         }
-        Ok((any_feasible, best))
+        Ok((any_feasible, best, Followed { others, more }))
     };
-    let mut sigma = coarsest(pb);
+    let same_extremal = |a: &Solution, b: &Solution| {
+        (cost(a) - cost(b)).abs() < SAME_J * cost(a) && distance(&genes(&a.params), &genes(&b.params)) < ALTERNATE_APART
+    };
+    let top = coarsest(pb);
+    let mut sigma = top;
     // Where a coarsest hit is feasible but no solve from it converges, that σ is still the
     // finest a feasible extremal was found at.
-    let mut sol = match start_at(sigma, &mut evaluations)? {
-        (_, Some(s)) => s,
-        (feasible, None) => return Ok(Smoothed { answer: None, reached: feasible.then_some(sigma), evaluations }),
+    let (mut sol, mut first) = match start_at(sigma, &mut evaluations)? {
+        (_, Some(s), rest) => (s, rest),
+        (feasible, None, _) => return Ok(Smoothed { answer: None, reached: feasible.then_some(sigma), evaluations }),
     };
+    // The coarsest start's extremals followed so far, and those left to follow (cheapest
+    // last, popped first), solved only once the first one ends short.
+    let mut followed = vec![sol.clone()];
+    let mut alternates: Option<Vec<Solution>> = None;
+    let mut finest = sigma;
     // Multiple shooting down in σ, each solve from the last answer's nodes. The step: to
     // q·σ, q = 1/2 at first; a failure retries midway (q → (1 + q)/2) and a success after
     // one undoes one such retry, so the steps settle where the solves converge. Where the
@@ -259,9 +300,31 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                         continue;
                     }
                     replans += 1;
-                    if let (_, Some(s)) = start_at(below, &mut evaluations)? {
+                    if let (_, Some(s), _) = start_at(below, &mut evaluations)? {
                         (sol, sigma, q, restarted) = (s, below, 0.5, true);
                         break;
+                    }
+                }
+                // Where the fresh starts find nothing either, the coarsest start's next distinct
+                // extremal is followed down (a held-out three-vehicle N00E011 crossing: the
+                // cheapest folded near σ = 420 ft, where no route seed hit below 315 ft even
+                // with a GA, and the next two reached the DEM).
+                if !restarted {
+                    finest = finest.min(sigma);
+                    if alternates.is_none() {
+                        let (_, more) = solve_starts(top, &std::mem::take(&mut first.more), &mut evaluations)?;
+                        let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
+                        sols.extend(more);
+                        sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+                        alternates = Some(sols);
+                    }
+                    let queue = alternates.as_mut().expect("alternates solved");
+                    while let Some(next) = queue.pop() {
+                        if followed.iter().all(|f| !same_extremal(f, &next)) {
+                            followed.push(next.clone());
+                            (sol, sigma, q, restarted) = (next, top, 0.5, true);
+                            break;
+                        }
                     }
                 }
                 if !restarted {
@@ -271,7 +334,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         }
     }
     if sigma > 0.0 {
-        return Ok(Smoothed { answer: None, reached: Some(sigma), evaluations });
+        return Ok(Smoothed { answer: None, reached: Some(finest.min(sigma)), evaluations });
     }
     // Shares still held over the scenario's terrain: J had no stationary point near the
     // extremal followed, and descends along the hitting set from it (`shares`).
