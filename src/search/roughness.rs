@@ -8,7 +8,8 @@
 //! polished), then halve the smoothing, solving by multiple shooting (`multiple`) from the
 //! previous answer's nodes at every step (a failed halving is retried midway between the
 //! last σ reached and the failed one; where the extremal followed ends, a fresh search over
-//! the terrain of half that σ starts a new one), down to the scenario's own terrain, where an
+//! the terrain of half that σ starts a new one, and where that finds nothing the coarsest
+//! start's next distinct extremal is followed), down to the scenario's own terrain, where an
 //! answer whose shares stayed held descends J along the hitting set (`shares`). Single
 //! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
 //! halving from there failed at every σ); multiple shooting gets it to the DEM.
@@ -87,11 +88,11 @@ impl Answer {
     }
 }
 
-/// The coarsest start's candidates beside the extremal followed first: its other solutions,
-/// and screened candidates not yet solved.
-struct Followed {
+/// A start's candidates beside the solution it returns: its other feasible solutions, and
+/// screened candidates not yet solved.
+struct StartRest {
     others: Vec<Solution>,
-    more: Vec<Vec<f64>>,
+    unsolved: Vec<Vec<f64>>,
 }
 
 /// What the homotopy reached.
@@ -214,9 +215,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // alone, davos at 50 ft found routes 3–11 % above the best, one per seed), the
     // STARTS_SOLVED best distinct hits solved (`solve_starts`): whether any hit is feasible,
     // the cheapest solution (`None` where none is feasible or no solve converges), and the
-    // others with the next ALTERNATE_STARTS distinct candidates of the screen (the
-    // alternates of [`Followed`]).
-    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>, Followed)> {
+    // others with the next ALTERNATE_STARTS distinct candidates of the screen.
+    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>, StartRest)> {
         let smoothed = at(sigma)?;
         // The screen's step, at which the best candidates are polished too.
         let coarse = small.at_ga_step(&smoothed);
@@ -227,7 +227,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         };
         *evaluations += found.evaluations;
         let mut starts = found.starts(STARTS_SOLVED + ALTERNATE_STARTS);
-        let more = starts.split_off(STARTS_SOLVED.min(starts.len()));
+        let unsolved = starts.split_off(STARTS_SOLVED.min(starts.len()));
         let (any_feasible, solutions) = solve_starts(sigma, &starts, evaluations)?;
         // In the order polished, so the cheaper of equal answers is the same on any thread
         // count.
@@ -240,7 +240,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 others.push(s);
             }
         }
-        Ok((any_feasible, best, Followed { others, more }))
+        Ok((any_feasible, best, StartRest { others, unsolved }))
     };
     let same_extremal = |a: &Solution, b: &Solution| {
         (cost(a) - cost(b)).abs() < SAME_J * cost(a) && distance(&genes(&a.params), &genes(&b.params)) < ALTERNATE_APART
@@ -312,7 +312,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 if !restarted {
                     finest = finest.min(sigma);
                     if alternates.is_none() {
-                        let (_, more) = solve_starts(top, &std::mem::take(&mut first.more), &mut evaluations)?;
+                        let (_, more) = solve_starts(top, &std::mem::take(&mut first.unsolved), &mut evaluations)?;
                         let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
                         sols.extend(more);
                         sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
