@@ -147,15 +147,14 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         Options { select: Select::Cost, screen: opts.screen.min(16), population: opts.population.min(1024), ..*opts };
     let mut evaluations = 0;
     let cost = |s: &Solution| selected_cost(&s.outcome, Select::Cost);
-    // Screened candidates (`starts`, genes) over the terrain smoothed by σ, each polished (J
-    // along the hitting set) at the screen's step (Newton on the multiple-shooting system
-    // finds the stationary point nearest its start, not the minimum the polish descends to),
-    // cut into nodes and solved by multiple shooting over the same terrain, with J's
-    // transversality or, where J has no stationary point near it, with its shares held:
-    // whether any hit is feasible, and the feasible solutions in the order polished.
-    let solve_starts = |sigma: f64, starts: &[Vec<f64>], evaluations: &mut u64| -> Result<(bool, Vec<Solution>)> {
-        let smoothed = at(sigma)?;
-        let coarse = small.at_ga_step(&smoothed);
+    // Screened candidates (`starts`, genes) over `smoothed` (the terrain smoothed by σ), each
+    // polished (J along the hitting set) at the screen's step (Newton on the multiple-shooting
+    // system finds the stationary point nearest its start, not the minimum the polish
+    // descends to), cut into nodes and solved by multiple shooting over the same terrain,
+    // with J's transversality or, where J has no stationary point near it, with its shares
+    // held: whether any hit is feasible, and the feasible solutions in the order polished.
+    let solve_starts = |smoothed: &Problem, starts: &[Vec<f64>], evaluations: &mut u64| -> (bool, Vec<Solution>) {
+        let coarse = small.at_ga_step(smoothed);
         let polished: Vec<_> = {
             use rayon::prelude::*;
             starts
@@ -208,7 +207,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
             any_feasible |= hit_feasible;
             feasible_solutions.extend(s);
         }
-        Ok((any_feasible, feasible_solutions))
+        (any_feasible, feasible_solutions)
     };
     // A start over the terrain smoothed by σ: the screen there of the route seeds, after a GA
     // from them for `Searched` (`genes::route_seeds_fanned`: with the decoupled candidate
@@ -228,7 +227,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         *evaluations += found.evaluations;
         let mut starts = found.starts(STARTS_SOLVED + ALTERNATE_STARTS);
         let unsolved = starts.split_off(STARTS_SOLVED.min(starts.len()));
-        let (any_feasible, solutions) = solve_starts(sigma, &starts, evaluations)?;
+        let (any_feasible, solutions) = solve_starts(&smoothed, &starts, evaluations);
         // In the order polished, so the cheaper of equal answers is the same on any thread
         // count.
         let mut best = None::<Solution>;
@@ -312,7 +311,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 if !restarted {
                     finest = finest.min(sigma);
                     if alternates.is_none() {
-                        let (_, more) = solve_starts(top, &std::mem::take(&mut first.unsolved), &mut evaluations)?;
+                        let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut first.unsolved), &mut evaluations);
                         let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
                         sols.extend(more);
                         sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
