@@ -8,8 +8,9 @@
 //! polished), then halve the smoothing, solving by multiple shooting (`multiple`) from the
 //! previous answer's nodes at every step (a failed halving is retried midway between the
 //! last σ reached and the failed one; where the extremal followed ends, a fresh search over
-//! the terrain of half that σ starts a new one, and where that finds nothing the coarsest
-//! start's next distinct extremal is followed), down to the scenario's own terrain, where an
+//! the terrain of half that σ starts a new one, where that finds nothing the coarsest
+//! start's next distinct extremal is followed, and where those end short too the fresh starts
+//! search with GAs of fixed seeds), down to the scenario's own terrain, where an
 //! answer whose shares stayed held descends J along the hitting set (`shares`). Single
 //! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
 //! halving from there failed at every σ); multiple shooting gets it to the DEM.
@@ -44,6 +45,12 @@ const SAME_POINT: f64 = 1e-6;
 /// below it find nothing: their distinct extremals are followed down in turn, cheapest
 /// first (see `continue_in_roughness`).
 const ALTERNATE_STARTS: usize = 6;
+/// The GA seeds of the starts searched where the route seeds have nothing left (see
+/// `continue_in_roughness`): fixed, so the homotopy follows the same extremal on every
+/// `--seed`; the cheapest of their solutions is followed (two held-out four-vehicle
+/// crossings: one GA's start solved J 245.6 and the other's 289.8 on one, 181.5 and 172.5 on
+/// the other).
+const SEARCH_SEEDS: [u64; 2] = [1, 2];
 /// Two solutions whose J differ by less than this (relative) and whose genes lie within
 /// ALTERNATE_APART are one extremal: solves of one converge to ~1e-9 of J, and distinct
 /// extremals of one start came within 3e-6 of each other (a held-out three-vehicle crossing).
@@ -215,32 +222,33 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // STARTS_SOLVED best distinct hits solved (`solve_starts`): whether any hit is feasible,
     // the cheapest solution (`None` where none is feasible or no solve converges), and the
     // others with the next ALTERNATE_STARTS distinct candidates of the screen.
-    let mut start_at = |sigma: f64, evaluations: &mut u64| -> Result<(bool, Option<Solution>, StartRest)> {
-        let smoothed = at(sigma)?;
-        // The screen's step, at which the best candidates are polished too.
-        let coarse = small.at_ga_step(&smoothed);
-        let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
-        let found = match start {
-            Start::Searched => basins(&smoothed, ev, &small, &seeds, false, &mut |_| {})?,
-            Start::Seeded => Basins::screened(&coarse, seeds, Select::Cost),
-        };
-        *evaluations += found.evaluations;
-        let mut starts = found.starts(STARTS_SOLVED + ALTERNATE_STARTS);
-        let unsolved = starts.split_off(STARTS_SOLVED.min(starts.len()));
-        let (any_feasible, solutions) = solve_starts(&smoothed, &starts, evaluations);
-        // In the order polished, so the cheaper of equal answers is the same on any thread
-        // count.
-        let mut best = None::<Solution>;
-        let mut others = Vec::new();
-        for s in solutions {
-            if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
-                others.extend(best.replace(s));
-            } else {
-                others.push(s);
+    let mut start_at =
+        |sigma: f64, evaluations: &mut u64, ga_seed: Option<u64>| -> Result<(bool, Option<Solution>, StartRest)> {
+            let smoothed = at(sigma)?;
+            // The screen's step, at which the best candidates are polished too.
+            let coarse = small.at_ga_step(&smoothed);
+            let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
+            let found = match ga_seed {
+                Some(seed) => basins(&smoothed, ev, &Options { seed, ..small }, &seeds, false, &mut |_| {})?,
+                None => Basins::screened(&coarse, seeds, Select::Cost),
+            };
+            *evaluations += found.evaluations;
+            let mut starts = found.starts(STARTS_SOLVED + ALTERNATE_STARTS);
+            let unsolved = starts.split_off(STARTS_SOLVED.min(starts.len()));
+            let (any_feasible, solutions) = solve_starts(&smoothed, &starts, evaluations);
+            // In the order polished, so the cheaper of equal answers is the same on any thread
+            // count.
+            let mut best = None::<Solution>;
+            let mut others = Vec::new();
+            for s in solutions {
+                if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
+                    others.extend(best.replace(s));
+                } else {
+                    others.push(s);
+                }
             }
-        }
-        Ok((any_feasible, best, StartRest { others, unsolved }))
-    };
+            Ok((any_feasible, best, StartRest { others, unsolved }))
+        };
     let same_extremal = |a: &Solution, b: &Solution| {
         (cost(a) - cost(b)).abs() < SAME_J * cost(a) && distance(&genes(&a.params), &genes(&b.params)) < ALTERNATE_APART
     };
@@ -248,7 +256,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     let mut sigma = top;
     // Where a coarsest hit is feasible but no solve from it converges, that σ is still the
     // finest a feasible extremal was found at.
-    let (mut sol, mut first) = match start_at(sigma, &mut evaluations)? {
+    let ga_seed = (start == Start::Searched).then_some(opts.seed);
+    let (mut sol, mut first) = match start_at(sigma, &mut evaluations, ga_seed)? {
         (_, Some(s), rest) => (s, rest),
         (feasible, None, _) => return Ok(Smoothed { answer: None, reached: feasible.then_some(sigma), evaluations }),
     };
@@ -267,6 +276,9 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // failed solves, 1.7 s: README, "Value functions".)
     let mut q = 0.5;
     let mut replans = 0;
+    // Whether the fresh starts search with a GA (SEARCH_SEEDS): once the route seeds' starts
+    // and the coarsest start's alternates have nothing left.
+    let mut searching = false;
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
@@ -292,23 +304,44 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
             // Stuck: a fresh start at half the σ reached, or where it solves nothing at three
             // quarters of it (over the scenario's own terrain the search has failed already).
             None => {
+                // A fresh start at half of `from`, or where it solves nothing at three
+                // quarters of it; searched, the cheapest solution of the SEARCH_SEEDS' GAs.
+                let mut fresh = |from: f64,
+                                 searched: bool,
+                                 replans: &mut usize,
+                                 evaluations: &mut u64|
+                 -> Result<Option<(Solution, f64)>> {
+                    for f in [0.5, 0.75] {
+                        let below = if from * f < 0.25 * cell { 0.0 } else { from * f };
+                        if below == 0.0 || *replans == REPLANS {
+                            continue;
+                        }
+                        *replans += 1;
+                        let mut best = None::<Solution>;
+                        let seeds: &[Option<u64>] =
+                            if searched { &[Some(SEARCH_SEEDS[0]), Some(SEARCH_SEEDS[1])] } else { &[ga_seed] };
+                        for &seed in seeds {
+                            if let (_, Some(s), _) = start_at(below, evaluations, seed)? {
+                                if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
+                                    best = Some(s);
+                                }
+                            }
+                        }
+                        if let Some(s) = best {
+                            return Ok(Some((s, below)));
+                        }
+                    }
+                    Ok(None)
+                };
                 let mut restarted = false;
-                for f in [0.5, 0.75] {
-                    let below = next_sigma(f);
-                    if below == 0.0 || replans == REPLANS {
-                        continue;
-                    }
-                    replans += 1;
-                    if let (_, Some(s), _) = start_at(below, &mut evaluations)? {
-                        (sol, sigma, q, restarted) = (s, below, 0.5, true);
-                        break;
-                    }
+                if let Some((s, below)) = fresh(sigma, searching, &mut replans, &mut evaluations)? {
+                    (sol, sigma, q, restarted) = (s, below, 0.5, true);
                 }
                 // Where the fresh starts find nothing either, the coarsest start's next distinct
                 // extremal is followed down (a held-out three-vehicle N00E011 crossing: the
                 // cheapest folded near σ = 420 ft, where no route seed hit below 315 ft even
                 // with a GA, and the next two reached the DEM).
-                if !restarted {
+                if !restarted && !searching {
                     finest = finest.min(sigma);
                     if alternates.is_none() {
                         let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut first.unsolved), &mut evaluations);
@@ -324,6 +357,18 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                             (sol, sigma, q, restarted) = (next, top, 0.5, true);
                             break;
                         }
+                    }
+                }
+                // Where those find nothing either, the fresh starts search with a GA from the
+                // finest σ reached (two held-out four-vehicle crossings: one stalled at 506 ft
+                // with no alternate and no route seed hitting below it, the other's three
+                // extremals stalled at 172–614 ft; both then reached the DEM).
+                if !restarted && !searching {
+                    searching = true;
+                    replans = 0;
+                    finest = finest.min(sigma);
+                    if let Some((s, below)) = fresh(finest, true, &mut replans, &mut evaluations)? {
+                        (sol, sigma, q, restarted) = (s, below, 0.5, true);
                     }
                 }
                 if !restarted {
