@@ -217,11 +217,11 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         (any_feasible, feasible_solutions)
     };
     // A start over the terrain smoothed by σ: the screen there of the route seeds, after a GA
-    // from them for `Searched` (`genes::route_seeds_fanned`: with the decoupled candidate
-    // alone, davos at 50 ft found routes 3–11 % above the best, one per seed), the
-    // STARTS_SOLVED best distinct hits solved (`solve_starts`): whether any hit is feasible,
-    // the cheapest solution (`None` where none is feasible or no solve converges), and the
-    // others with the next ALTERNATE_STARTS distinct candidates of the screen.
+    // from them of the seed `ga_seed` where given (`genes::route_seeds_fanned`: with the
+    // decoupled candidate alone, davos at 50 ft found routes 3–11 % above the best, one per
+    // seed), the STARTS_SOLVED best distinct hits solved (`solve_starts`): whether any hit is
+    // feasible, the cheapest solution (`None` where none is feasible or no solve converges),
+    // and the others with the next ALTERNATE_STARTS distinct candidates of the screen.
     let mut start_at =
         |sigma: f64, evaluations: &mut u64, ga_seed: Option<u64>| -> Result<(bool, Option<Solution>, StartRest)> {
             let smoothed = at(sigma)?;
@@ -318,9 +318,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                         }
                         *replans += 1;
                         let mut best = None::<Solution>;
-                        let seeds: &[Option<u64>] =
-                            if searched { &[Some(SEARCH_SEEDS[0]), Some(SEARCH_SEEDS[1])] } else { &[ga_seed] };
-                        for &seed in seeds {
+                        let seeds = if searched { SEARCH_SEEDS.map(Some).to_vec() } else { vec![ga_seed] };
+                        for seed in seeds {
                             if let (_, Some(s), _) = start_at(below, evaluations, seed)? {
                                 if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
                                     best = Some(s);
