@@ -276,14 +276,41 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // failed solves, 1.7 s: README, "Value functions".)
     let mut q = 0.5;
     let mut replans = 0;
+    // f·σ, or the scenario's terrain (0) below a quarter cell.
+    let below = |sigma: f64, f: f64| if sigma * f < 0.25 * cell { 0.0 } else { sigma * f };
+    // A fresh start at half of `from`, or where it solves nothing at three quarters of it
+    // (over the scenario's own terrain the search has failed already), up to REPLANS of them;
+    // `searched`: the cheaper solution of the SEARCH_SEEDS' GAs there.
+    let mut fresh =
+        |from: f64, searched: bool, replans: &mut usize, evaluations: &mut u64| -> Result<Option<(Solution, f64)>> {
+            for f in [0.5, 0.75] {
+                let at_sigma = below(from, f);
+                if at_sigma == 0.0 || *replans == REPLANS {
+                    continue;
+                }
+                *replans += 1;
+                let mut best = None::<Solution>;
+                let seeds = if searched { SEARCH_SEEDS.map(Some).to_vec() } else { vec![ga_seed] };
+                for seed in seeds {
+                    if let (_, Some(s), _) = start_at(at_sigma, evaluations, seed)? {
+                        if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
+                            best = Some(s);
+                        }
+                    }
+                }
+                if let Some(s) = best {
+                    return Ok(Some((s, at_sigma)));
+                }
+            }
+            Ok(None)
+        };
     // Whether the fresh starts search with a GA (SEARCH_SEEDS): once the route seeds' starts
     // and the coarsest start's alternates have nothing left.
     let mut searching = false;
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
-        let next_sigma = |f: f64| if sigma * f < 0.25 * cell { 0.0 } else { sigma * f };
-        let target = next_sigma(q);
+        let target = below(sigma, q);
         let there = at(target)?;
         match sol.solve(&there, &mut evaluations) {
             Some(next) => {
@@ -301,40 +328,11 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 q = (2.0 * q - 1.0).max(0.5);
             }
             None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
-            // Stuck: a fresh start at half the σ reached, or where it solves nothing at three
-            // quarters of it (over the scenario's own terrain the search has failed already).
+            // Stuck: a fresh start below the σ reached (`fresh`).
             None => {
-                // A fresh start at half of `from`, or where it solves nothing at three
-                // quarters of it; searched, the cheapest solution of the SEARCH_SEEDS' GAs.
-                let mut fresh = |from: f64,
-                                 searched: bool,
-                                 replans: &mut usize,
-                                 evaluations: &mut u64|
-                 -> Result<Option<(Solution, f64)>> {
-                    for f in [0.5, 0.75] {
-                        let below = if from * f < 0.25 * cell { 0.0 } else { from * f };
-                        if below == 0.0 || *replans == REPLANS {
-                            continue;
-                        }
-                        *replans += 1;
-                        let mut best = None::<Solution>;
-                        let seeds = if searched { SEARCH_SEEDS.map(Some).to_vec() } else { vec![ga_seed] };
-                        for seed in seeds {
-                            if let (_, Some(s), _) = start_at(below, evaluations, seed)? {
-                                if best.as_ref().is_none_or(|b| cost(&s) < cost(b)) {
-                                    best = Some(s);
-                                }
-                            }
-                        }
-                        if let Some(s) = best {
-                            return Ok(Some((s, below)));
-                        }
-                    }
-                    Ok(None)
-                };
                 let mut restarted = false;
-                if let Some((s, below)) = fresh(sigma, searching, &mut replans, &mut evaluations)? {
-                    (sol, sigma, q, restarted) = (s, below, 0.5, true);
+                if let Some((s, at_sigma)) = fresh(sigma, searching, &mut replans, &mut evaluations)? {
+                    (sol, sigma, q, restarted) = (s, at_sigma, 0.5, true);
                 }
                 // Where the fresh starts find nothing either, the coarsest start's next distinct
                 // extremal is followed down (a held-out three-vehicle N00E011 crossing: the
@@ -365,9 +363,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
                 if !restarted && !searching {
                     searching = true;
                     replans = 0;
-                    finest = finest.min(sigma);
-                    if let Some((s, below)) = fresh(finest, true, &mut replans, &mut evaluations)? {
-                        (sol, sigma, q, restarted) = (s, below, 0.5, true);
+                    if let Some((s, at_sigma)) = fresh(finest, true, &mut replans, &mut evaluations)? {
+                        (sol, sigma, q, restarted) = (s, at_sigma, 0.5, true);
                     }
                 }
                 if !restarted {
