@@ -3,14 +3,15 @@
 
 The search's measures (issue 17: every seed feasible with one J, seconds a plan) are checked on
 cases no setting was tuned on. This draws them reproducibly: the draw's seed fixes every case.
-Case k has three vehicles for even k and four for odd k; the tiles take turns. Each vehicle
+Case k has three vehicles for even k and four for odd k (`--vehicles N`: N in every case); the
+tiles take turns. Each vehicle
 crosses a circle of radius R (6500-9000 ft; at most 7500 and 6500 ft on the two small tiles)
 to the far side, its line shifted by up to 1500 ft, so every route passes near the middle.
 Model, K (0.3-0.6), h_scale (500 or 1000 ft) and speeds (100-140 ft/s) are drawn; W is the
 paper's 810000 and h_ref the region's lowest height.
 
 Usage, from the project root (python3 only, no packages):
-  bench/held_out.py SEED OUT_DIR [COUNT=10]
+  bench/held_out.py SEED OUT_DIR [COUNT=10] [--vehicles N]
   for f in OUT_DIR/*.toml; do ./target/release/noe plan $f --quiet --seed 1 --out /tmp/x-$(basename $f .toml); done
 """
 
@@ -30,12 +31,12 @@ TILES = [
 ]
 
 
-def draw(seed, out, count, terrain):
+def draw(seed, out, count, terrain, vehicles_each=None):
     rng = random.Random(seed)
     os.makedirs(out, exist_ok=True)
     for k in range(count):
         tile, lat, lon, spacing = TILES[(k + seed) % len(TILES)]
-        n = 3 if k % 2 == 0 else 4
+        n = vehicles_each or (3 if k % 2 == 0 else 4)
         radius = rng.uniform(6500, 9000)
         if tile.startswith("asc"):
             origin = (36.25 + rng.uniform(0.0, 0.03), -84.30 + rng.uniform(0.0, 0.03))
@@ -105,5 +106,7 @@ if __name__ == "__main__":
     ap.add_argument("count", type=int, nargs="?", default=10)
     ap.add_argument("--terrain", default=os.path.normpath(os.path.join(here, "../../shared/terrain")),
                     help="the shared terrain folder (default: ../shared/terrain beside the project)")
+    ap.add_argument("--vehicles", type=int, choices=range(1, 9), metavar="N",
+                    help="vehicles in every case (1-8; default: 3 and 4 in turn)")
     a = ap.parse_args()
-    draw(a.seed, a.out, a.count, os.path.abspath(a.terrain))
+    draw(a.seed, a.out, a.count, os.path.abspath(a.terrain), a.vehicles)

@@ -314,32 +314,6 @@ fn the_lockstep_screen_shoots_as_each_shot_alone() {
     }
 }
 
-/// The staged screen (`search::basins` with `sparse_skips_seeds`): where the GA's picks hit
-/// too sparsely the seeds are left unscreened, and screening them afterwards
-/// (`Basins::screen_seeds`) gives the hits, their order and the evaluations of one screen of
-/// all. Eight picks (the screen takes at least `polish` of them) against a sparse threshold of
-/// 16 hits (twice the polish's 8) force the skip.
-#[test]
-fn a_screen_that_skips_the_seeds_gives_one_screens_hits_once_they_are_screened() {
-    use noe::backend::{BackendKind, Evaluator, Precision};
-    use noe::problem::value;
-    use noe::search::{basins, genes::route_seeds_fanned, Select};
-    let pb = common::from_text(common::HILLS_LTP, Default::default());
-    let seeds = route_seeds_fanned(&pb, &value::fields(&pb));
-    let opts = common::search_options(1, 512, 4, Select::Cost, 8, 4, true);
-    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
-    let all = basins(&pb, &mut ev, &opts, &seeds, false, &mut |_| {}).unwrap();
-    let mut staged = basins(&pb, &mut ev, &opts, &seeds, true, &mut |_| {}).unwrap();
-    assert_eq!(all.seeds_unscreened, 0);
-    assert_eq!(staged.seeds_unscreened, seeds.len(), "the picks hit {} times", staged.on_manifold.len());
-    assert!(staged.evaluations < all.evaluations);
-    staged.screen_seeds(&opts.at_ga_step(&pb), Select::Cost);
-    assert_eq!(staged.seeds_unscreened, 0);
-    assert!(all.on_manifold.len() > staged.picked.len() - seeds.len(), "the seeds hit over the hills");
-    assert_eq!(all.on_manifold, staged.on_manifold);
-    assert_eq!(all.evaluations, staged.evaluations);
-}
-
 /// `shoot::walk` follows the hitting manifold: from a hit towards another hit of the same
 /// branch (the first one's shares moved by 0.01 and shot back), each step shot from the last
 /// hit, it ends on that second hit (to 1e-6: each shot lands within its tolerance of the

@@ -201,26 +201,9 @@ pub struct Basins {
     pub history: Vec<f64>,
     pub stopped: Vec<String>,
     pub phases: Phases,
-    /// The first this many of `picked` (the seeds) were not screened: the picks hit
-    /// sparsely ([`basins`]' `sparse_skips_seeds`).
-    pub seeds_unscreened: usize,
 }
 
 impl Basins {
-    /// Screens the seeds [`basins`] left unscreened (at `coarse`, the GA's step), their hits
-    /// merged into `on_manifold`, in the order of one screen of all.
-    pub fn screen_seeds(&mut self, coarse: &Problem, select: Select) {
-        if self.seeds_unscreened == 0 {
-            return;
-        }
-        let (mut all, e) = screen_hits(coarse, &self.picked[..self.seeds_unscreened], select);
-        self.evaluations += e;
-        all.append(&mut self.on_manifold);
-        all.sort_by(|a, b| a.0.total_cmp(&b.0));
-        self.on_manifold = all;
-        self.seeds_unscreened = 0;
-    }
-
     /// Up to `k` distinct starts for a polish: the best distinct shot points, then (when
     /// shots failed) the GA's picks.
     pub fn starts(&self, k: usize) -> Vec<Vec<f64>> {
@@ -248,22 +231,18 @@ impl Basins {
             history: Vec::new(),
             stopped: Vec::new(),
             phases: Phases::default(),
-            seeds_unscreened: 0,
         }
     }
 }
 
 /// Runs the GA (its first island started from `seeds`, genes such as
 /// [`crate::problem::value::decoupled_genes`]) and the screen; deterministic for a seed on a
-/// backend. With `sparse_skips_seeds` (where the roughness homotopy runs on a sparse
-/// screen) the seeds are screened only where the GA's picks hit enough
-/// ([`Basins::seeds_unscreened`] says when not).
+/// backend.
 pub fn basins(
     pb: &Problem,
     ev: &mut Evaluator,
     opts: &Options,
     seeds: &[Vec<f64>],
-    sparse_skips_seeds: bool,
     progress: &mut (impl FnMut(Progress) + Send),
 ) -> Result<Basins> {
     let coarse = opts.at_ga_step(pb);
@@ -289,13 +268,11 @@ pub fn basins(
     };
     lap(&mut phases.ga, &mut since);
     let stopped: Vec<String> = stopped.into_iter().collect();
-    // The seeds themselves are screened, whatever the GA made of them (unless the picks hit
-    // sparsely, below). Screening: up to `screen` distinct candidates (each island's best,
+    // The seeds themselves are screened, whatever the GA made of them (below). Screening: up to `screen` distinct candidates (each island's best,
     // then the next best of the islands in turn, none within 0.05 of another) are shot onto
     // the hitting manifold at the GA's dt and ranked by the selected cost there, the measure
     // the answer is chosen by; near the hitting set the GA's ranking still mixes misses with
     // cost.
-    let seeds_count = seeds_in.len();
     let mut picked: Vec<Vec<f64>> = seeds_in;
     let mut cursor = vec![0usize; ranked.len()];
     // One vehicle: every basin of the scan (up to SCAN_SCREENED; its shots are cheap). Past
@@ -319,34 +296,18 @@ pub fn basins(
             }
         }
     }
-    // With `sparse_skips_seeds` the GA's picks are screened first, and where they hit too
-    // sparsely (`sparse`) the seeds are left unscreened: the roughness homotopy runs then,
-    // and its start screens the route seeds over the smoothed terrain, where they hit (the
-    // held-out three-vehicle N00E011 crossing at K 0.4: 1 of its 161 seeds hit over its
-    // terrain, 73 of the 133 route seeds over the coarsest; README, "Value functions"); the
-    // plan screens them after all where the homotopy finds nothing. Each shot is
-    // independent, so where the picks hit enough the hits are those of one screen of all.
-    let mut found = Basins {
-        on_manifold: Vec::new(),
-        picked,
-        evaluations,
-        pruned,
-        history,
-        stopped,
-        phases,
-        seeds_unscreened: seeds_count,
-    };
+    // The seeds are screened whatever the picks hit, so whether they are is the same on every
+    // seed: their hits over the scenario's terrain hold basins the homotopy's do not (until
+    // 2026-12-25 one or two vehicles skipped them where the picks hit sparsely; a held-out
+    // two-vehicle Cumberland crossing then gave 289.998888 on seed 1, where a pick hit below
+    // the homotopy's answer, and the homotopy's 293.205182 on seeds 2-6; with the seeds
+    // 286.361493 on both seeds tried; README, "Value functions").
+    let mut found = Basins { on_manifold: Vec::new(), picked, evaluations, pruned, history, stopped, phases };
     if opts.past_deadline() {
         found.stopped.push("screen skipped by --time-limit".into());
     } else {
-        // The picks first, then the seeds (merged as one screen of all would rank them)
-        // unless they are skipped.
-        let (hits, e) = screen_hits(&coarse, &found.picked[seeds_count..], opts.select);
+        let (hits, e) = screen_hits(&coarse, &found.picked, opts.select);
         (found.on_manifold, found.evaluations) = (hits, found.evaluations + e);
-        let skip = sparse_skips_seeds && n > 1 && sparse(n, found.on_manifold.len(), polish_seeds(n, opts));
-        if !skip {
-            found.screen_seeds(&coarse, opts.select);
-        }
     }
     lap(&mut found.phases.screen, &mut since);
     Ok(found)
@@ -471,14 +432,8 @@ fn plan_direct(
 ) -> Result<Plan> {
     let clock = std::time::Instant::now();
     let n = pb.scenario.vehicles.len();
-    // Where the roughness homotopy runs on a sparse screen (below), that screen skips the
-    // seeds when the GA's picks hit sparsely, for one or two vehicles. Past two the seeds are
-    // screened whatever the picks hit: whether they are is then the same on every seed, and
-    // their hits over the scenario's terrain hold basins the homotopy's do not (two held-out
-    // three-vehicle crossings, on the seeds whose picks hit sparsely: 0.57 % and 0.2 % above
-    // the other seeds' J without them; README, "Value functions").
     let homotopy_may_run = opts.homotopy && rough_reached.is_none() && !pb.terrain.is_flat;
-    let mut found = basins(pb, ev, opts, seeds, homotopy_may_run && n <= 2, &mut progress)?;
+    let mut found = basins(pb, ev, opts, seeds, &mut progress)?;
     let (mut evaluations, mut stopped, mut phases) =
         (found.evaluations, std::mem::take(&mut found.stopped), found.phases);
     let lap = |into: &mut f64, since: &mut f64| {
@@ -528,7 +483,6 @@ fn plan_direct(
             let bar = objective(pb, &a.outcome, opts.select) * (1.0 + margin);
             found.on_manifold.retain(|(c, _)| *c < bar);
             found.picked.clear();
-            found.seeds_unscreened = 0;
             if found.on_manifold.is_empty() {
                 return Ok(Plan {
                     params: a.params,
@@ -547,14 +501,6 @@ fn plan_direct(
         }
     }
     let rough = opts.at_ga_step(pb);
-    // Where the homotopy found nothing feasible, the seeds the screen skipped are screened
-    // after all.
-    if found.seeds_unscreened > 0 && !opts.past_deadline() {
-        let before = found.evaluations;
-        found.screen_seeds(&rough, opts.select);
-        evaluations += found.evaluations - before;
-        lap(&mut phases.screen, &mut since);
-    }
     let starts = found.starts(polish_seeds);
     // The polish in two stages: every seed is shot and takes SCOUT_ROUNDS rounds, which show
     // its basin; the FINISHED best of them by score go on, up to ROUNDS (for two vehicles

@@ -11,7 +11,9 @@
 //! the terrain of half that σ starts a new one, where that finds nothing the coarsest
 //! start's next distinct extremal is followed, and where those end short too the fresh starts
 //! search with GAs of fixed seeds), down to the scenario's own terrain, where an
-//! answer whose shares stayed held descends J along the hitting set (`shares`). Single
+//! answer whose shares stayed held descends J along the hitting set (`shares`); for one or
+//! two vehicles the coarsest start's other extremals are then followed down too, and the
+//! cheapest answer taken. Single
 //! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
 //! halving from there failed at every σ); multiple shooting gets it to the DEM.
 
@@ -56,6 +58,18 @@ const SEARCH_SEEDS: [u64; 2] = [1, 2];
 /// extremals of one start came within 3e-6 of each other (a held-out three-vehicle crossing).
 const SAME_J: f64 = 1e-7;
 const ALTERNATE_APART: f64 = 1e-3;
+
+/// How far (relative) above the best answer's J over the scenario's terrain the J of another
+/// extremal of the coarsest start may be while it is followed down (see
+/// `continue_in_roughness`): along the extremals traced, J moved by up to 1.8 % between the
+/// coarsest σ and the scenario's terrain (a held-out two-vehicle N44W072 crossing: 210.45 to
+/// 206.61); davos' three others started 2.1-4.8 % above its answer and ended 2.7-6.5 % above.
+const FOLLOW_MARGIN: f64 = 0.02;
+/// The most vehicles for which the coarsest start's other extremals are followed down once
+/// one reached the scenario's terrain (see `continue_in_roughness`): for one and two a
+/// follow costs a second or two, past two ten or more (a held-out three-vehicle N44W072
+/// crossing: J 0.075 % lower, the homotopy 16.4 → 29.7 s).
+const OTHERS_FOLLOWED_UP_TO: usize = 2;
 
 /// The largest Hamiltonian after an arrival (J's slope in that arrival's time; the cost
 /// density is 1 − K + K f̂ ≥ 1 − K) at which a held solution's shares are freed again. Of the
@@ -229,7 +243,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
             let coarse = small.at_ga_step(&smoothed);
             let seeds = route_seeds_fanned(&smoothed, &value::fields(&smoothed));
             let found = match ga_seed {
-                Some(seed) => basins(&smoothed, ev, &Options { seed, ..small }, &seeds, false, &mut |_| {})?,
+                Some(seed) => basins(&smoothed, ev, &Options { seed, ..small }, &seeds, &mut |_| {})?,
                 None => Basins::screened(&coarse, seeds, Select::Cost),
             };
             *evaluations += found.evaluations;
@@ -304,26 +318,30 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
             }
             Ok(None)
         };
+    // A step from `sol` at σ to f·σ (`below`): the solution there and that σ, where the solve
+    // converges.
+    let step = |sol: &Solution, sigma: f64, f: f64, evaluations: &mut u64| -> Result<Option<(Solution, f64)>> {
+        let target = below(sigma, f);
+        let there = at(target)?;
+        let Some(next) = sol.solve(&there, evaluations) else { return Ok(None) };
+        // Shares held where J had no stationary point near: freed again where one may be, the
+        // Hamiltonians after the arrivals small (davos at 50 ft: J 192.184 held to σ = 0,
+        // 192.175 freed). One vehicle's layouts are never held (above).
+        let next = match next.free_shares {
+            true => next,
+            false if near_stationary(&next) => next.with_free_shares(true).solve(&there, evaluations).unwrap_or(next),
+            false => next,
+        };
+        Ok(Some((next, target)))
+    };
     // Whether the fresh starts search with a GA (SEARCH_SEEDS): once the route seeds' starts
     // and the coarsest start's alternates have nothing left.
     let mut searching = false;
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
-        let target = below(sigma, q);
-        let there = at(target)?;
-        match sol.solve(&there, &mut evaluations) {
-            Some(next) => {
-                // Shares held where J had no stationary point near: freed again where one may
-                // be, the Hamiltonians after the arrivals small (davos at 50 ft: J 192.184
-                // held to σ = 0, 192.175 freed). One vehicle's layouts are never held (above).
-                let next = match next.free_shares {
-                    true => next,
-                    false if near_stationary(&next) => {
-                        next.with_free_shares(true).solve(&there, &mut evaluations).unwrap_or(next)
-                    }
-                    false => next,
-                };
+        match step(&sol, sigma, q, &mut evaluations)? {
+            Some((next, target)) => {
                 (sol, sigma) = (next, target);
                 q = (2.0 * q - 1.0).max(0.5);
             }
@@ -376,12 +394,65 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     if sigma > 0.0 {
         return Ok(Smoothed { answer: None, reached: Some(finest.min(sigma)), evaluations });
     }
-    // Shares still held over the scenario's terrain: J had no stationary point near the
-    // extremal followed, and descends along the hitting set from it (`shares`).
-    if !sol.free_shares {
-        sol = shares::descend(pb, &sol, opts.deadline, &mut evaluations);
+    // An extremal over the scenario's terrain as an answer, where feasible. Shares still held
+    // there: J had no stationary point near it, and descends along the hitting set from it
+    // (`shares`).
+    let finish = |sol: Solution, evaluations: &mut u64| -> Option<Answer> {
+        let sol = if sol.free_shares { sol } else { shares::descend(pb, &sol, opts.deadline, evaluations) };
+        let answer = Answer::of(pb, sol);
+        feasible(pb, &answer.outcome).then_some(answer)
+    };
+    let mut answer = finish(sol, &mut evaluations);
+    // Up to OTHERS_FOLLOWED_UP_TO vehicles, the coarsest start's other distinct extremals
+    // followed down too, cheapest first, each by the steps alone (one that stalls is left: no
+    // fresh starts), while its J stays within FOLLOW_MARGIN of the best answer's, and the
+    // cheapest answer taken: J's order at the coarsest σ is not its order over the scenario's
+    // terrain (a held-out two-vehicle N44W072 crossing: the extremal followed, J 211.95 at the
+    // coarsest, ended at 213.62, and one at 210.45 there at 206.61, 2.5 % below every seed's
+    // answer before).
+    let cost_of = |a: &Answer| selected_cost(&a.outcome, Select::Cost);
+    let hopeless = |s: &Solution, answer: &Option<Answer>| {
+        answer.as_ref().is_some_and(|a| cost(s) > (1.0 + FOLLOW_MARGIN) * cost_of(a))
+    };
+    let mut rest = match alternates {
+        _ if pb.scenario.vehicles.len() > OTHERS_FOLLOWED_UP_TO => Vec::new(),
+        Some(queue) => queue,
+        None => {
+            let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut first.unsolved), &mut evaluations);
+            let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
+            sols.extend(more);
+            sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+            sols
+        }
+    };
+    while let Some(next) = rest.pop() {
+        if opts.past_deadline() {
+            break;
+        }
+        if followed.iter().any(|f| same_extremal(f, &next)) || hopeless(&next, &answer) {
+            continue;
+        }
+        followed.push(next.clone());
+        let (mut sol, mut sigma, mut q, mut tries) = (next, top, 0.5, 0);
+        while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() && !hopeless(&sol, &answer) {
+            tries += 1;
+            match step(&sol, sigma, q, &mut evaluations)? {
+                Some((next, target)) => {
+                    (sol, sigma) = (next, target);
+                    q = (2.0 * q - 1.0).max(0.5);
+                }
+                None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
+                None => break,
+            }
+        }
+        if sigma > 0.0 {
+            continue;
+        }
+        if let Some(a) = finish(sol, &mut evaluations) {
+            if answer.as_ref().is_none_or(|b| cost_of(&a) < cost_of(b)) {
+                answer = Some(a);
+            }
+        }
     }
-    let answer = Answer::of(pb, sol);
-    let ok = feasible(pb, &answer.outcome);
-    Ok(Smoothed { answer: ok.then_some(answer), reached: Some(0.0), evaluations })
+    Ok(Smoothed { answer, reached: Some(0.0), evaluations })
 }
