@@ -318,12 +318,19 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
             }
             Ok(None)
         };
-    // A step from `sol` at σ to f·σ (`below`): the solution there and that σ, where the solve
-    // converges.
-    let step = |sol: &Solution, sigma: f64, f: f64, evaluations: &mut u64| -> Result<Option<(Solution, f64)>> {
-        let target = below(sigma, f);
+    // One try of the continuation from `sol` at σ: the solve at q·σ (`below`), taken where it
+    // converges (q then eased back towards 1/2), else q moved halfway to 1. `true` where the
+    // extremal followed ends: the step failed with q within 2 % of 1.
+    let advance = |sol: &mut Solution, sigma: &mut f64, q: &mut f64, evaluations: &mut u64| -> Result<bool> {
+        let target = below(*sigma, *q);
         let there = at(target)?;
-        let Some(next) = sol.solve(&there, evaluations) else { return Ok(None) };
+        let Some(next) = sol.solve(&there, evaluations) else {
+            let stuck = 1.0 - *q < 0.02;
+            if !stuck {
+                *q = 0.5 * (1.0 + *q);
+            }
+            return Ok(stuck);
+        };
         // Shares held where J had no stationary point near: freed again where one may be, the
         // Hamiltonians after the arrivals small (davos at 50 ft: J 192.184 held to σ = 0,
         // 192.175 freed). One vehicle's layouts are never held (above).
@@ -332,7 +339,9 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
             false if near_stationary(&next) => next.with_free_shares(true).solve(&there, evaluations).unwrap_or(next),
             false => next,
         };
-        Ok(Some((next, target)))
+        (*sol, *sigma) = (next, target);
+        *q = (2.0 * *q - 1.0).max(0.5);
+        Ok(false)
     };
     // Whether the fresh starts search with a GA (SEARCH_SEEDS): once the route seeds' starts
     // and the coarsest start's alternates have nothing left.
@@ -340,54 +349,47 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     let mut tries = 0;
     while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() {
         tries += 1;
-        match step(&sol, sigma, q, &mut evaluations)? {
-            Some((next, target)) => {
-                (sol, sigma) = (next, target);
-                q = (2.0 * q - 1.0).max(0.5);
+        // Stuck: a fresh start below the σ reached (`fresh`).
+        if advance(&mut sol, &mut sigma, &mut q, &mut evaluations)? {
+            let mut restarted = false;
+            if let Some((s, at_sigma)) = fresh(sigma, searching, &mut replans, &mut evaluations)? {
+                (sol, sigma, q, restarted) = (s, at_sigma, 0.5, true);
             }
-            None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
-            // Stuck: a fresh start below the σ reached (`fresh`).
-            None => {
-                let mut restarted = false;
-                if let Some((s, at_sigma)) = fresh(sigma, searching, &mut replans, &mut evaluations)? {
+            // Where the fresh starts find nothing either, the coarsest start's next distinct
+            // extremal is followed down (a held-out three-vehicle N00E011 crossing: the
+            // cheapest folded near σ = 420 ft, where no route seed hit below 315 ft even
+            // with a GA, and the next two reached the DEM).
+            if !restarted && !searching {
+                finest = finest.min(sigma);
+                if alternates.is_none() {
+                    let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut first.unsolved), &mut evaluations);
+                    let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
+                    sols.extend(more);
+                    sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+                    alternates = Some(sols);
+                }
+                let queue = alternates.as_mut().expect("alternates solved");
+                while let Some(next) = queue.pop() {
+                    if followed.iter().all(|f| !same_extremal(f, &next)) {
+                        followed.push(next.clone());
+                        (sol, sigma, q, restarted) = (next, top, 0.5, true);
+                        break;
+                    }
+                }
+            }
+            // Where those find nothing either, the fresh starts search with a GA from the
+            // finest σ reached (two held-out four-vehicle crossings: one stalled at 506 ft
+            // with no alternate and no route seed hitting below it, the other's three
+            // extremals stalled at 172–614 ft; both then reached the DEM).
+            if !restarted && !searching {
+                searching = true;
+                replans = 0;
+                if let Some((s, at_sigma)) = fresh(finest, true, &mut replans, &mut evaluations)? {
                     (sol, sigma, q, restarted) = (s, at_sigma, 0.5, true);
                 }
-                // Where the fresh starts find nothing either, the coarsest start's next distinct
-                // extremal is followed down (a held-out three-vehicle N00E011 crossing: the
-                // cheapest folded near σ = 420 ft, where no route seed hit below 315 ft even
-                // with a GA, and the next two reached the DEM).
-                if !restarted && !searching {
-                    finest = finest.min(sigma);
-                    if alternates.is_none() {
-                        let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut first.unsolved), &mut evaluations);
-                        let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
-                        sols.extend(more);
-                        sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
-                        alternates = Some(sols);
-                    }
-                    let queue = alternates.as_mut().expect("alternates solved");
-                    while let Some(next) = queue.pop() {
-                        if followed.iter().all(|f| !same_extremal(f, &next)) {
-                            followed.push(next.clone());
-                            (sol, sigma, q, restarted) = (next, top, 0.5, true);
-                            break;
-                        }
-                    }
-                }
-                // Where those find nothing either, the fresh starts search with a GA from the
-                // finest σ reached (two held-out four-vehicle crossings: one stalled at 506 ft
-                // with no alternate and no route seed hitting below it, the other's three
-                // extremals stalled at 172–614 ft; both then reached the DEM).
-                if !restarted && !searching {
-                    searching = true;
-                    replans = 0;
-                    if let Some((s, at_sigma)) = fresh(finest, true, &mut replans, &mut evaluations)? {
-                        (sol, sigma, q, restarted) = (s, at_sigma, 0.5, true);
-                    }
-                }
-                if !restarted {
-                    break;
-                }
+            }
+            if !restarted {
+                break;
             }
         }
     }
@@ -436,13 +438,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         let (mut sol, mut sigma, mut q, mut tries) = (next, top, 0.5, 0);
         while sigma > 0.0 && tries < MAX_STEPS && !opts.past_deadline() && !hopeless(&sol, &answer) {
             tries += 1;
-            match step(&sol, sigma, q, &mut evaluations)? {
-                Some((next, target)) => {
-                    (sol, sigma) = (next, target);
-                    q = (2.0 * q - 1.0).max(0.5);
-                }
-                None if 1.0 - q >= 0.02 => q = 0.5 * (1.0 + q),
-                None => break,
+            if advance(&mut sol, &mut sigma, &mut q, &mut evaluations)? {
+                break;
             }
         }
         if sigma > 0.0 {
