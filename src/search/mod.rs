@@ -268,8 +268,9 @@ pub fn basins(
     };
     lap(&mut phases.ga, &mut since);
     let stopped: Vec<String> = stopped.into_iter().collect();
-    // The seeds themselves are screened, whatever the GA made of them (below). Screening: up to `screen` distinct candidates (each island's best,
-    // then the next best of the islands in turn, none within 0.05 of another) are shot onto
+    // The seeds themselves are screened, whatever the GA made of them (below). Screening: up
+    // to `screen` distinct candidates (each island's best, then the next best of the islands
+    // in turn, none within 0.05 of another) are shot onto
     // the hitting manifold at the GA's dt and ranked by the selected cost there, the measure
     // the answer is chosen by; near the hitting set the GA's ranking still mixes misses with
     // cost.

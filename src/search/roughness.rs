@@ -13,9 +13,9 @@
 //! search with GAs of fixed seeds), down to the scenario's own terrain, where an
 //! answer whose shares stayed held descends J along the hitting set (`shares`); for one or
 //! two vehicles the coarsest start's other extremals are then followed down too, and the
-//! cheapest answer taken. Single
-//! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
-//! halving from there failed at every σ); multiple shooting gets it to the DEM.
+//! cheapest answer taken. Single shooting from the previous answer's parameters got davos to
+//! 341 ft of extra smoothing (the halving from there failed at every σ); multiple shooting
+//! gets it to the DEM.
 
 use std::sync::Arc;
 
@@ -275,6 +275,15 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         (_, Some(s), rest) => (s, rest),
         (feasible, None, _) => return Ok(Smoothed { answer: None, reached: feasible.then_some(sigma), evaluations }),
     };
+    // The coarsest start's other solutions with its unsolved candidates solved: the extremals
+    // left to follow, cheapest last (popped first).
+    let alternates_of = |rest: &mut StartRest, evaluations: &mut u64| -> Result<Vec<Solution>> {
+        let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut rest.unsolved), evaluations);
+        let mut sols: Vec<Solution> = std::mem::take(&mut rest.others);
+        sols.extend(more);
+        sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+        Ok(sols)
+    };
     // The coarsest start's extremals followed so far, and those left to follow (cheapest
     // last, popped first), solved only once the first one ends short.
     let mut followed = vec![sol.clone()];
@@ -362,11 +371,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
             if !restarted && !searching {
                 finest = finest.min(sigma);
                 if alternates.is_none() {
-                    let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut first.unsolved), &mut evaluations);
-                    let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
-                    sols.extend(more);
-                    sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
-                    alternates = Some(sols);
+                    alternates = Some(alternates_of(&mut first, &mut evaluations)?);
                 }
                 let queue = alternates.as_mut().expect("alternates solved");
                 while let Some(next) = queue.pop() {
@@ -419,13 +424,7 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     let mut rest = match alternates {
         _ if pb.scenario.vehicles.len() > OTHERS_FOLLOWED_UP_TO => Vec::new(),
         Some(queue) => queue,
-        None => {
-            let (_, more) = solve_starts(&at(top)?, &std::mem::take(&mut first.unsolved), &mut evaluations);
-            let mut sols: Vec<Solution> = std::mem::take(&mut first.others);
-            sols.extend(more);
-            sols.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
-            sols
-        }
+        None => alternates_of(&mut first, &mut evaluations)?,
     };
     while let Some(next) = rest.pop() {
         if opts.past_deadline() {
