@@ -208,7 +208,7 @@ fn a_basin_the_scenario_dt_loses_is_solved_there_by_nodes() {
     let near = polish(&rough, &start, Select::Cost, Budget::rounds(40), None);
     assert!(noe::search::feasible(&rough, &near.outcome), "{:?}", near.outcome);
     let mut evals = 0;
-    let s = noe::search::at_dt_by_nodes(&pb, &rough, &near.params, Select::Cost, &mut evals)
+    let s = noe::search::at_dt_by_nodes(&pb, &rough, &near.params, Select::Cost, None, &mut evals)
         .expect("the nodes solve at dt");
     assert!(noe::search::feasible(&pb, &s.outcome), "{:?}", s.outcome);
     assert!(!s.times.is_empty(), "an answer by nodes");
@@ -264,7 +264,7 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
     let off = walk(0.01, &mut evals).or_else(|| walk(-0.01, &mut evals)).expect("held solves 0.05 away");
     let j_off = off.outcome.c1 + off.outcome.c2;
     assert!(j_off > j_min * (1.0 + 1e-3), "J {j_off} held 0.05 away, {j_min} at the minimum");
-    let down = noe::search::shares::descend(&pb, &off, None, &mut evals);
+    let down = noe::search::shares::descend(&pb, &off, Select::Cost, None, &mut evals);
     let j = down.outcome.c1 + down.outcome.c2;
     // The Newton finish solves the transversality row (H after the first arrival = 0 to the
     // residual's 1e-9), the search's minimum: J flat there to second order, so the polish's
@@ -276,6 +276,78 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
     for i in 0..2 {
         assert!(down.outcome.miss[i] < 1e-6, "vehicle {i}: miss {}", down.outcome.miss[i]);
     }
+}
+
+#[test]
+fn where_the_polish_sticks_over_rough_ground_the_descent_by_nodes_goes_on() {
+    // A held-out two-vehicle crossing of the Cumberland DEM (`bench/held_out.py 2417 DIR
+    // --vehicles 2`, h2417-01): a hit of the screen at the GA's step where a miss moves by
+    // ~2e8 ft per radian of a heading (1e-9 rad of ψ2 moves vehicle 2's by 0.19 ft). The
+    // single-shooting polish of c1 takes no step from it (neither side of its gradient's
+    // 1e-6 step shoots back onto the hitting curve) and says so; `--select paper` answered
+    // with that point until 2026-12-25, c1 281.745918, above the c1 of the `cost` answer's
+    // own point (281.330686). Cut into nodes and descended by held solves
+    // (`search::shares`), c1 comes down to 280.971198, the minimum the polish reaches from
+    // that `cost` point (280.971189: the descent stops at share steps of 1e-3, 9e-6 above
+    // it). Deterministic on the CPU: the bound, 1e-5, covers a compiler's last bits.
+    let Some(dem) = common::shared_terrain("asc/jacksboro_fault_dem.asc", "the stuck polish's descent") else {
+        return;
+    };
+    let text = format!(
+        r#"name = "h2417-01"
+units = "ft"
+model = "simplified"
+[cost]
+K = 0.42
+W = 810000.0
+h_ref = "min"
+h_scale = 500.0
+[integration]
+dt = 0.02
+t_max = 400.0
+[requirements]
+min_separation = 30.0
+miss = 1.0
+[terrain]
+kind = "file"
+file = "{}"
+origin = [36.2590, -84.2826]
+spacing = 150.0
+margin = 4000.0
+crs = "EPSG:4326"
+[[vehicles]]
+name = "1"
+start = [2099, 10071]
+target = [11280, 3308]
+speed = 101.0
+[[vehicles]]
+name = "2"
+start = [2534, 423]
+target = [10845, 12956]
+speed = 121.0
+"#,
+        dem.display()
+    );
+    let pb = common::from_text(&text, Default::default());
+    let rough = noe::search::at_step_factor(&pb, 8);
+    let hit = noe::search::genes::from_genes(&[0.6567655948510966, -1.073310595692183, 2.0390821772224976]);
+    let stuck = polish(&rough, &hit, Select::Paper, Budget::rounds(noe::search::polish::ROUNDS), None);
+    assert!(stuck.stuck, "the polish moved: c1 {}", stuck.outcome.c1);
+    assert_eq!(stuck.params.psi[..2], hit.psi[..2], "a stuck polish stays where it started");
+    // At dt its single shot misses (so the plan solves it there by nodes, as
+    // `search::at_dt_by_nodes` does): held, the old answer; descended, the new one.
+    let at_dt = evaluate_f64(&pb, &hit);
+    assert!(!noe::search::feasible(&pb, &at_dt), "{at_dt:?}");
+    let mut evals = 0;
+    let held = Solution::along(&rough, &hit, CELLS_PER_SEGMENT)
+        .expect("a layout")
+        .with_free_shares(false)
+        .solve_with(&pb, &mut evals, noe::search::multiple::Effort::FROM_GUESS)
+        .expect("the held solve converges");
+    assert!((held.outcome.c1 - 281.745918).abs() < 1e-5, "held c1 {}", held.outcome.c1);
+    let down = noe::search::at_dt_by_nodes(&pb, &rough, &hit, Select::Paper, None, &mut evals).expect("a solve");
+    assert!(noe::search::feasible(&pb, &down.outcome), "{:?}", down.outcome);
+    assert!((down.outcome.c1 - 280.971198).abs() < 1e-5, "descended c1 {} (from {})", down.outcome.c1, held.outcome.c1);
 }
 
 /// The paper's case 1 (two vehicles crossing over flat ground) and the search's answer there

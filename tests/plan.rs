@@ -354,7 +354,8 @@ fn a_sparse_screen_over_rough_ground_keeps_the_roughness_homotopys_lower_optimum
     // the polish's 8 seeds. The polish of those hits ended at c1 32.203714 (J 37.2819 on
     // `cost`); the roughness homotopy (which for two vehicles runs whatever the screen hit)
     // finds c1 32.189148 / J 37.090486 with its shares held, which the share descent
-    // (`search::shares`, since 2026-12-23) takes to c1 32.172770; no hit costs less than that
+    // (`search::shares`, since 2026-12-23) takes to c1 32.172770, J's minimum; for `paper` the
+    // plan descends c1 from there (since 2026-12-25) to 32.172754; no hit costs less than that
     // at the screen, so the sparse screen's hits are not polished and that answer stands. The
     // plan is deterministic for the seed on the CPU; the bound, 4.2e-6, covers the
     // reference's rounding (5e-7) and a compiler's last bits, and is 1/7000 of the gap
@@ -404,7 +405,7 @@ speed = 120.0
     let c1 = r["c1"].as_f64().unwrap();
     assert_eq!(r["feasible"], true, "{r:#}");
     assert!(r["smoothing_reached"].is_object(), "the homotopy did not run: {:#}", r["smoothing_reached"]);
-    assert!((c1 - 32.172770).abs() < 4.2e-6, "c1 {c1} (the polish of the hits: 32.203714)");
+    assert!((c1 - 32.172754).abs() < 4.2e-6, "c1 {c1} (the polish of the hits: 32.203714; J's minimum: 32.172770)");
 }
 
 #[test]

@@ -128,12 +128,17 @@ fn down_the_steps(pb: &Problem, p: &Params, factor: u32) -> (Params, u64) {
 /// its shares held (the misses and matching conditions only: the shares of the minimum at
 /// the GA's step, whose cost differs from the minimum at dt's to second order), then for
 /// `--select cost` with the shares freed (J's transversality) where that solves and costs
-/// less. `None` where no feasible solve converges.
+/// less, for `paper` with c1 descended from it (`shares::descend`: the point at the GA's
+/// step may be one where single shooting stuck, c1 not at its minimum; a held-out
+/// two-vehicle Cumberland crossing's `paper` answer was such a held solve, c1 281.745918,
+/// until 2026-12-25, and the descent takes it to 280.971198). `None` where no feasible solve
+/// converges.
 pub fn at_dt_by_nodes(
     pb: &Problem,
     rough: &Problem,
     p: &Params,
     select: Select,
+    deadline: Option<std::time::Instant>,
     evals: &mut u64,
 ) -> Option<multiple::Solution> {
     let cut = multiple::Solution::along(rough, p, multiple::CELLS_PER_SEGMENT)?;
@@ -141,13 +146,103 @@ pub fn at_dt_by_nodes(
     if !feasible(pb, &held.outcome) {
         return None;
     }
+    if pb.scenario.vehicles.len() < 2 {
+        return Some(held);
+    }
+    if select == Select::Paper {
+        return Some(shares::descend(pb, &held, select, deadline, evals));
+    }
     let cost = |s: &multiple::Solution| objective::selected_cost(&s.outcome, select);
-    let freed = (select == Select::Cost && pb.scenario.vehicles.len() > 1)
-        .then(|| held.with_free_shares(true).solve(pb, evals))
-        .flatten()
-        .filter(|s| feasible(pb, &s.outcome) && cost(s) < cost(&held));
+    let freed =
+        held.with_free_shares(true).solve(pb, evals).filter(|s| feasible(pb, &s.outcome) && cost(s) < cost(&held));
     Some(freed.unwrap_or(held))
 }
+
+/// The roughness homotopy's answer as `--select` wants it. That homotopy solves for J's
+/// minimum along the hitting set whatever `--select` (multiple shooting solves J's
+/// transversality), so for `paper` its extremal is polished along the hitting set to c1's
+/// minimum: by single shooting at the GA's step, then at the scenario's dt (as the screen's
+/// hits are; directly at dt where the GA's step misses it), and by multiple shooting
+/// ([`descended_by_nodes`]) where only its nodes fly it or that polish sticks; taken where
+/// feasible and of lower c1. Until 2026-12-25 it was taken as it came: two held-out
+/// two-vehicle crossings' `paper` answers were the homotopy's J-minimum, c1 200.743496 and
+/// 149.539178, where c1 descends to 200.348157 and 149.531903 along their hitting sets.
+fn as_selected(pb: &Problem, opts: &Options, a: roughness::Answer, evaluations: &mut u64) -> roughness::Answer {
+    if opts.select != Select::Paper || opts.past_deadline() {
+        return a;
+    }
+    let single = a.nodes.is_none().then(|| {
+        let rough = opts.at_ga_step(pb);
+        let near = polish(&rough, &a.params, Select::Paper, Budget::rounds(ROUNDS), opts.deadline);
+        *evaluations += near.evaluations;
+        let (from, budget) = if feasible(&rough, &near.outcome) && !near.stuck && opts.ga_coarsen > 1 {
+            (near.params, Budget::from_minimum())
+        } else {
+            (a.params, Budget::rounds(ROUNDS))
+        };
+        let fine = polish(pb, &from, Select::Paper, budget, opts.deadline);
+        *evaluations += fine.evaluations;
+        fine
+    });
+    let descended = match single {
+        Some(fine) if !fine.stuck => {
+            Some(roughness::Answer { params: fine.params, outcome: fine.outcome, nodes: None })
+        }
+        _ => {
+            let sol = match &a.nodes {
+                Some(nodes) => Some(nodes.solution(pb, &a.params)),
+                None => multiple::Solution::along(pb, &a.params, multiple::CELLS_PER_SEGMENT),
+            };
+            sol.and_then(|s| descended_by_nodes(pb, s, opts, evaluations))
+        }
+    };
+    match descended {
+        Some(d) if feasible(pb, &d.outcome) && d.outcome.c1 < a.outcome.c1 => d,
+        _ => a,
+    }
+}
+
+/// The selected cost descended along the hitting set by multiple shooting from `start` (a
+/// layout over `pb`, `multiple::Solution::along` or an answer's nodes): solved with its shares
+/// held, then `shares::descend`. For a point where the single-shooting polish sticks
+/// (`polish::Polished::stuck`): over rough ground a shot's misses move by up to 1e8 ft per
+/// radian, and the polish there takes no step, but segments of a few cells each are
+/// near-linear again (a held-out two-vehicle Cumberland crossing's `paper` answer was a
+/// stuck hit, c1 281.745918, which this takes to 280.971198; its `cost` answer's own point
+/// was at c1 281.330686). `None` where the held solve does not converge to a feasible
+/// extremal.
+fn descended_by_nodes(
+    pb: &Problem,
+    start: multiple::Solution,
+    opts: &Options,
+    evaluations: &mut u64,
+) -> Option<roughness::Answer> {
+    let held = start.with_free_shares(false).solve_with(pb, evaluations, multiple::Effort::FROM_GUESS)?;
+    if !feasible(pb, &held.outcome) {
+        return None;
+    }
+    let sol = shares::descend(pb, &held, opts.select, opts.deadline, evaluations);
+    Some(roughness::Answer::of(pb, sol)).filter(|a| feasible(pb, &a.outcome))
+}
+
+/// A finished polish at the scenario's dt as an answer: where it stuck, descended by
+/// multiple shooting instead ([`descended_by_nodes`]) where that is lower.
+fn unstuck(pb: &Problem, opts: &Options, p: Params, o: Outcome, stuck: bool, evaluations: &mut u64) -> PolishedPoint {
+    let score = |o: &Outcome| objective(pb, o, opts.select);
+    let descended = (stuck && feasible(pb, &o) && !pb.terrain.is_flat && !opts.past_deadline())
+        .then(|| multiple::Solution::along(pb, &p, multiple::CELLS_PER_SEGMENT))
+        .flatten()
+        .and_then(|s| descended_by_nodes(pb, s, opts, evaluations))
+        .filter(|a| score(&a.outcome) < score(&o));
+    match descended {
+        Some(a) => (a.params, a.outcome, a.nodes),
+        None => (p, o, None),
+    }
+}
+
+/// A polished point: its parameters, its flight, and its nodes where only multiple shooting
+/// flies it.
+type PolishedPoint = (Params, Outcome, Option<multiple::Nodes>);
 
 /// Where the work stands, for a progress bar.
 pub enum Progress {
@@ -396,16 +491,20 @@ pub fn plan(
     let seconds = clock.elapsed().as_secs_f64();
     let why = "the roughness homotopy ran first: a vehicle's alone route needed it (no single shot flies it over this terrain)";
     if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
+        let mut evaluations = r.evaluations;
+        let a = as_selected(pb, opts, a, &mut evaluations);
+        // Its seconds, where it polished (`paper`).
+        let polish = if evaluations > r.evaluations { clock.elapsed().as_secs_f64() - seconds } else { 0.0 };
         return Ok(Plan {
             params: a.params,
             outcome: a.outcome,
             feasible: true,
-            evaluations: r.evaluations,
+            evaluations,
             pruned: 0,
             history: Vec::new(),
             stopped: vec![format!("{why}; the single-shooting search was not run")],
             smoothing_reached: Some(r.reached),
-            phases: Phases { homotopy: seconds, ..Phases::default() },
+            phases: Phases { homotopy: seconds, polish, ..Phases::default() },
             nodes: a.nodes,
         });
     }
@@ -477,6 +576,11 @@ fn plan_direct(
         smoothing_reached = Some(r.reached);
         lap(&mut phases.homotopy, &mut since);
         if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
+            let spent = evaluations;
+            let a = as_selected(pb, opts, a, &mut evaluations);
+            if evaluations > spent {
+                lap(&mut phases.polish, &mut since);
+            }
             // Only the hits that may descend below the homotopy's answer are polished (not the
             // GA's picks that missed): beside a screen that hit enough, those within
             // DESCENT_MARGIN above it.
@@ -526,7 +630,7 @@ fn plan_direct(
     let total = starts.len() + finished + if two_steps { at_dt } else { 0 };
     progress(Progress::Polish(0, total));
     let done = std::sync::Mutex::new((0usize, &mut progress));
-    let run = |at: &Problem, seeds: &[Params], budget: Budget| -> Vec<(Params, Outcome, u64)> {
+    let run = |at: &Problem, seeds: &[Params], budget: Budget| -> Vec<(Params, Outcome, u64, bool)> {
         use rayon::prelude::*;
         seeds
             .par_iter()
@@ -536,7 +640,7 @@ fn plan_direct(
                 d.0 += 1;
                 let k = d.0;
                 (d.1)(Progress::Polish(k, total));
-                (r.params, r.outcome, r.evaluations)
+                (r.params, r.outcome, r.evaluations, r.stuck)
             })
             .collect()
     };
@@ -551,10 +655,7 @@ fn plan_direct(
         }
     }
     evaluations += scouted.iter().map(|s| s.2).sum::<u64>();
-    // A polished point: its parameters, its flight, and its nodes where only multiple
-    // shooting flies it.
-    type Polished = (Params, Outcome, Option<multiple::Nodes>);
-    let chosen: Vec<Polished> = if two_steps {
+    let chosen: Vec<PolishedPoint> = if two_steps {
         let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
         evaluations += near.iter().map(|s| s.2).sum::<u64>();
         // The GA's step ranks the finished basins as the scenario's dt does (held-out
@@ -570,10 +671,11 @@ fn plan_direct(
         evaluations += fine.iter().map(|s| s.2).sum::<u64>();
         let mut chosen = Vec::new();
         let mut best_at_dt = f64::INFINITY;
-        for (&i, (p, o, _)) in best_near.iter().zip(fine) {
+        for (&i, (p, o, _, stuck)) in best_near.iter().zip(fine) {
             if feasible(pb, &o) {
-                best_at_dt = best_at_dt.min(score(&o));
-                chosen.push((p, o, None));
+                let answer = unstuck(pb, opts, p, o, stuck, &mut evaluations);
+                best_at_dt = best_at_dt.min(score(&answer.1));
+                chosen.push(answer);
                 continue;
             }
             // A lost point that cannot beat an answer already found at dt (its cost at the
@@ -594,7 +696,7 @@ fn plan_direct(
             // halved down to dt, each time shooting from the last hit, and that point polished at
             // dt (the held-out three-vehicle gabon crossing: a 12.9-ft miss Gauss–Newton at dt did
             // not close).
-            if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].0, opts.select, &mut evaluations) {
+            if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].0, opts.select, opts.deadline, &mut evaluations) {
                 chosen.push((s.params, s.outcome.clone(), Some(s.nodes())));
                 continue;
             }
@@ -622,10 +724,10 @@ fn plan_direct(
         evaluations += more.iter().map(|s| s.2).sum::<u64>();
         // At the scenario's own dt every scout is an answer too; a finished polish that ends
         // worse than its scout keeps the scout.
-        let mut chosen: Vec<Polished> = scouted.iter().map(|s| (s.0, s.1.clone(), None)).collect();
-        for (&k, (p, o, _)) in go_on.iter().zip(more) {
+        let mut chosen: Vec<PolishedPoint> = scouted.iter().map(|s| (s.0, s.1.clone(), None)).collect();
+        for (&k, (p, o, _, stuck)) in go_on.iter().zip(more) {
             if score(&o) <= score(&chosen[k].1) {
-                chosen[k] = (p, o, None);
+                chosen[k] = unstuck(pb, opts, p, o, stuck, &mut evaluations);
             }
         }
         chosen
@@ -634,7 +736,7 @@ fn plan_direct(
     let chosen = chosen.into_iter().chain(homotopy_answer.map(|a| (a.params, a.outcome, a.nodes)));
     // With the two steps only finished points are answers: they carry the scenario's dt (a
     // scout at the GA's step need not hit at it).
-    let mut best: Option<(f64, Polished)> = None;
+    let mut best: Option<(f64, PolishedPoint)> = None;
     for (p, o, at) in chosen {
         let s = score(&o);
         if best.as_ref().is_none_or(|b| s < b.0) {
@@ -658,6 +760,7 @@ fn plan_direct(
         evaluations += r.evaluations;
         smoothing_reached = Some(r.reached);
         if let Some(a) = r.answer {
+            let a = if feasible(pb, &a.outcome) { as_selected(pb, opts, a, &mut evaluations) } else { a };
             (params, outcome, nodes) = (a.params, a.outcome, a.nodes);
         }
     }

@@ -204,6 +204,8 @@ struct OnManifold<'a> {
     /// The evaluations this round may take ([`Budget::hard`] less those already spent).
     limit: u64,
     best: &'a RefCell<Option<(f64, Hit)>>,
+    /// Set where a gradient found neither side of some step on the manifold.
+    no_slope: &'a Cell<bool>,
 }
 
 /// Cost of a trial that left the manifold or the box: the line search treats it as a wall.
@@ -282,7 +284,10 @@ impl Gradient for OnManifold<'_> {
                 (true, true) => (fa - fb) / (2.0 * h),
                 (true, false) => (fa - self.cost(z)?) / h,
                 (false, true) => (self.cost(z)? - fb) / h,
-                (false, false) => 0.0,
+                (false, false) => {
+                    self.no_slope.set(true);
+                    0.0
+                }
             };
         }
         Ok(g)
@@ -410,6 +415,12 @@ pub struct Polished {
     pub params: Params,
     pub outcome: Outcome,
     pub evaluations: u64,
+    /// Where single shooting could not polish: the start's shot failed, or the last round
+    /// found no slope, neither side of its gradient's step shooting back onto the manifold
+    /// (over rough ground a miss's sensitivity reaches 1e8 ft per radian, so nothing
+    /// 1e-6 along the chart is within reach of its chord steps). The point is not a minimum
+    /// there, only where this polish stopped.
+    pub stuck: bool,
 }
 
 /// Shoots a candidate onto the hitting manifold and minimises the selected cost along it
@@ -424,9 +435,10 @@ pub fn polish(
 ) -> Polished {
     let mut evals = 0u64;
     let mut active = Active::default();
-    let unpolished = |evals| Polished { params: *p, outcome: evaluate_f64(pb, p), evaluations: evals + 1 };
+    let unpolished = |evals| Polished { params: *p, outcome: evaluate_f64(pb, p), evaluations: evals + 1, stuck: true };
     let Some(mut at) = shoot_to(pb, &genes(p), active, 30, &mut evals) else { return unpolished(evals) };
     let mut radius = NEWTON_RADIUS;
+    let mut stuck = false;
     for _round in 0..budget.rounds {
         if evals > budget.evaluations || deadline.is_some_and(|d| std::time::Instant::now() >= d) {
             break;
@@ -444,12 +456,15 @@ pub fn polish(
         let counted = Cell::new(0);
         let best = RefCell::new(None);
         let f0 = selected_cost(&at.outcome, select);
-        let problem = OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best };
+        let no_slope = Cell::new(false);
+        let problem =
+            OnManifold { pb, select, active, chart, evals: &counted, limit, best: &best, no_slope: &no_slope };
         let g = problem.gradient(&vec![0.0; problem.chart.dims()]).unwrap_or_default();
         let slope = g.iter().map(|v| v * v).sum::<f64>().sqrt();
         // Stationary along the manifold (to the noise of the central differences): done.
         if !(slope > GTOL * f0.abs().max(1.0)) {
             evals += counted.get();
+            stuck = no_slope.get();
             break;
         }
         newton_step(&problem, f0, &g, &mut radius);
@@ -471,5 +486,5 @@ pub fn polish(
             at = h;
         }
     }
-    Polished { params: from_genes(&at.x), outcome: at.outcome, evaluations: evals }
+    Polished { params: from_genes(&at.x), outcome: at.outcome, evaluations: evals, stuck }
 }

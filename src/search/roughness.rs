@@ -405,7 +405,8 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // there: J had no stationary point near it, and descends along the hitting set from it
     // (`shares`).
     let finish = |sol: Solution, evaluations: &mut u64| -> Option<Answer> {
-        let sol = if sol.free_shares { sol } else { shares::descend(pb, &sol, opts.deadline, evaluations) };
+        let sol =
+            if sol.free_shares { sol } else { shares::descend(pb, &sol, Select::Cost, opts.deadline, evaluations) };
         let answer = Answer::of(pb, sol);
         feasible(pb, &answer.outcome).then_some(answer)
     };

@@ -15,6 +15,11 @@
 //! transversality Newton finishes from the lowest point, and where it does not, the solve with
 //! the two arrivals nearest in time meeting (J's minimum on the kink there: on the held-out
 //! three-vehicle N00E011 crossing at K 0.4 the descent stopped 1.2 s short of it).
+//!
+//! The cost descended is `--select`'s: the roughness homotopy descends J (it follows J's
+//! minimum), the plan descends c1 too, where its single-shooting polish sticks
+//! (`polish::Polished::stuck`) and from the homotopy's answer for `paper`. c1 has no
+//! transversality row, so its descent ends at the lowest point or at the meeting.
 
 use std::time::Instant;
 
@@ -62,28 +67,25 @@ fn predicted(from: &Solution, tangents: &[Tangent], shift: &[f64]) -> Solution {
     s
 }
 
-/// A solution's J (whatever `--select`: the homotopy follows J's minimum).
-fn cost(s: &Solution) -> f64 {
-    selected_cost(&s.outcome, Select::Cost)
-}
-
-/// A held solve from `start`: its J and the solution; `None` off the open simplex, where the
-/// solve fails or where the solution is infeasible.
-fn held(pb: &Problem, start: Solution, evals: &mut u64) -> Option<(f64, Solution)> {
+/// A held solve from `start`: its cost and the solution; `None` off the open simplex, where
+/// the solve fails or where the solution is infeasible.
+fn held(pb: &Problem, start: Solution, select: Select, evals: &mut u64) -> Option<(f64, Solution)> {
     if !in_box(&genes(&start.params)) {
         return None;
     }
     let solved = start.solve_with(pb, evals, Effort::STEP)?;
-    feasible(pb, &solved.outcome).then(|| (cost(&solved), solved))
+    feasible(pb, &solved.outcome).then(|| (selected_cost(&solved.outcome, select), solved))
 }
 
-/// J's one-sided finite-difference gradient in the first n − 1 shares at `at` (J there `j`)
+/// The cost's one-sided finite-difference gradient in the first n − 1 shares at `at` (the
+/// cost there `j`)
 /// and the tangent along each (the side of +GRADIENT_STEP, else of −); `None` where neither
 /// side solves for some share.
 fn gradient(
     pb: &Problem,
     at: &Solution,
     j: f64,
+    select: Select,
     solves: &mut usize,
     evals: &mut u64,
 ) -> Option<(Vec<f64>, Vec<Tangent>)> {
@@ -96,7 +98,7 @@ fn gradient(
             let mut shift = vec![0.0; n - 1];
             shift[k] = d;
             *solves += 1;
-            if let Some((c, s)) = held(pb, predicted(at, &[], &shift), evals) {
+            if let Some((c, s)) = held(pb, predicted(at, &[], &shift), select, evals) {
                 side = Some((d, c, s));
                 break;
             }
@@ -111,12 +113,14 @@ fn gradient(
     Some((g, tangents))
 }
 
-/// J descended along the hitting set from `sol` (feasible, shares held or free) over `pb`:
-/// the lowest feasible solution reached, with free shares where the transversality Newton
-/// converges from it, else with the two arrivals nearest in time meeting where that solves
-/// lower ([`meeting`]); `sol` itself where nothing is lower. Past `deadline` (`--time-limit`)
-/// it takes no further solve and answers with the lowest point so far.
-pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &mut u64) -> Solution {
+/// `select`'s cost descended along the hitting set from `sol` (feasible, shares held or free)
+/// over `pb`: the lowest feasible solution reached, for `cost` with free shares where the
+/// transversality Newton converges from it, else with the two arrivals nearest in time
+/// meeting where that solves lower ([`meeting`]); `sol` itself where nothing is lower. Past
+/// `deadline` (`--time-limit`) it takes no further solve and answers with the lowest point so
+/// far.
+pub fn descend(pb: &Problem, sol: &Solution, select: Select, deadline: Option<Instant>, evals: &mut u64) -> Solution {
+    let cost = |s: &Solution| selected_cost(&s.outcome, select);
     let past = || deadline.is_some_and(|d| Instant::now() >= d);
     let n = pb.scenario.vehicles.len();
     // With arrival gaps every solve takes the shares as unknowns (`multiple`: each gap's row
@@ -133,7 +137,7 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
     // Whether a step solved but J fell by less than its slope's tenth: a minimum lies near.
     let mut bracketed = false;
     'descent: while solves + n - 1 < MAX_SOLVES && !past() {
-        let Some((g, tangents)) = gradient(pb, &at, j, &mut solves, evals) else { break };
+        let Some((g, tangents)) = gradient(pb, &at, j, select, &mut solves, evals) else { break };
         let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
         if !(norm > 0.0) {
             break;
@@ -144,7 +148,7 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
         while solves < MAX_SOLVES && step >= SMALLEST_STEP && !past() {
             let shift: Vec<f64> = g.iter().map(|d| -step * d / norm).collect();
             solves += 1;
-            match held(pb, predicted(&at, &tangents, &shift), evals) {
+            match held(pb, predicted(&at, &tangents, &shift), select, evals) {
                 Some((c, next)) if j - c > 0.1 * step * norm => {
                     (at, j) = (next, c);
                     step = (2.0 * step).min(LARGEST_STEP);
@@ -158,7 +162,7 @@ pub fn descend(pb: &Problem, sol: &Solution, deadline: Option<Instant>, evals: &
         break;
     }
     // The transversality Newton from the lowest point, where J rose again beyond it.
-    let free = (bracketed && !past())
+    let free = (bracketed && select == Select::Cost && !past())
         .then(|| at.with_free_shares(true).solve_with(pb, evals, Effort::FROM_GUESS))
         .flatten()
         .filter(|f| feasible(pb, &f.outcome) && cost(f) <= j);
