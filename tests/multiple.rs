@@ -280,55 +280,21 @@ fn from_a_held_extremal_the_share_descent_comes_down_to_the_searchs_minimum() {
 
 #[test]
 fn where_the_polish_sticks_over_rough_ground_the_descent_by_nodes_goes_on() {
-    // A held-out two-vehicle crossing of the Cumberland DEM (`bench/held_out.py 2417 DIR
-    // --vehicles 2`, h2417-01): a hit of the screen at the GA's step where a miss moves by
-    // ~2e8 ft per radian of a heading (1e-9 rad of ψ2 moves vehicle 2's by 0.19 ft). The
-    // single-shooting polish of c1 takes no step from it (neither side of its gradient's
-    // 1e-6 step shoots back onto the hitting curve) and says so; `--select paper` answered
-    // with that point until 2026-12-25, c1 281.745918, above the c1 of the `cost` answer's
-    // own point (281.330686). Cut into nodes and descended by held solves
+    // A held-out two-vehicle crossing of the Cumberland DEM (tests/scenarios/h2417-01.toml,
+    // from `bench/held_out.py 2417 DIR --vehicles 2`): a hit of the screen at the GA's step
+    // where a miss moves by ~2e8 ft per radian of a heading (1e-9 rad of ψ2 moves vehicle
+    // 2's by 0.19 ft). The single-shooting polish of c1 takes no step from it (neither side
+    // of its gradient's 1e-6 step shoots back onto the hitting curve) and says so; `--select
+    // paper` answered with that point until 2026-12-25, c1 281.745918, above the c1 of the
+    // `cost` answer's own point (281.330686). Cut into nodes and descended by held solves
     // (`search::shares`), c1 comes down to 280.971198, the minimum the polish reaches from
     // that `cost` point (280.971189: the descent stops at share steps of 1e-3, 9e-6 above
     // it). Deterministic on the CPU: the bound, 1e-5, covers a compiler's last bits.
-    let Some(dem) = common::shared_terrain("asc/jacksboro_fault_dem.asc", "the stuck polish's descent") else {
+    if common::shared_terrain("asc/jacksboro_fault_dem.asc", "the stuck polish's descent").is_none() {
         return;
-    };
-    let text = format!(
-        r#"name = "h2417-01"
-units = "ft"
-model = "simplified"
-[cost]
-K = 0.42
-W = 810000.0
-h_ref = "min"
-h_scale = 500.0
-[integration]
-dt = 0.02
-t_max = 400.0
-[requirements]
-min_separation = 30.0
-miss = 1.0
-[terrain]
-kind = "file"
-file = "{}"
-origin = [36.2590, -84.2826]
-spacing = 150.0
-margin = 4000.0
-crs = "EPSG:4326"
-[[vehicles]]
-name = "1"
-start = [2099, 10071]
-target = [11280, 3308]
-speed = 101.0
-[[vehicles]]
-name = "2"
-start = [2534, 423]
-target = [10845, 12956]
-speed = 121.0
-"#,
-        dem.display()
-    );
-    let pb = common::from_text(&text, Default::default());
+    }
+    let scenario = common::root().join("tests/scenarios/h2417-01.toml");
+    let pb = noe::problem::Problem::load(&scenario, Default::default()).unwrap_or_else(|e| panic!("{e}"));
     let rough = noe::search::at_step_factor(&pb, 8);
     let hit = noe::search::genes::from_genes(&[0.6567655948510966, -1.073310595692183, 2.0390821772224976]);
     let stuck = polish(&rough, &hit, Select::Paper, Budget::rounds(noe::search::polish::ROUNDS), None);

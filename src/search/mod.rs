@@ -142,19 +142,19 @@ pub fn at_dt_by_nodes(
     evals: &mut u64,
 ) -> Option<multiple::Solution> {
     let cut = multiple::Solution::along(rough, p, multiple::CELLS_PER_SEGMENT)?;
+    let n = pb.scenario.vehicles.len();
+    if select == Select::Paper && n > 1 {
+        return descended_by_nodes(pb, cut, select, deadline, evals);
+    }
     let held = cut.with_free_shares(false).solve_with(pb, evals, multiple::Effort::FROM_GUESS)?;
     if !feasible(pb, &held.outcome) {
         return None;
     }
-    if pb.scenario.vehicles.len() < 2 {
-        return Some(held);
-    }
-    if select == Select::Paper {
-        return Some(shares::descend(pb, &held, select, deadline, evals));
-    }
     let cost = |s: &multiple::Solution| objective::selected_cost(&s.outcome, select);
-    let freed =
-        held.with_free_shares(true).solve(pb, evals).filter(|s| feasible(pb, &s.outcome) && cost(s) < cost(&held));
+    let freed = (select == Select::Cost && n > 1)
+        .then(|| held.with_free_shares(true).solve(pb, evals))
+        .flatten()
+        .filter(|s| feasible(pb, &s.outcome) && cost(s) < cost(&held));
     Some(freed.unwrap_or(held))
 }
 
@@ -193,7 +193,8 @@ fn as_selected(pb: &Problem, opts: &Options, a: roughness::Answer, evaluations: 
                 Some(nodes) => Some(nodes.solution(pb, &a.params)),
                 None => multiple::Solution::along(pb, &a.params, multiple::CELLS_PER_SEGMENT),
             };
-            sol.and_then(|s| descended_by_nodes(pb, s, opts, evaluations))
+            sol.and_then(|s| descended_by_nodes(pb, s, Select::Paper, opts.deadline, evaluations))
+                .map(|s| roughness::Answer::of(pb, s))
         }
     };
     match descended {
@@ -214,15 +215,15 @@ fn as_selected(pb: &Problem, opts: &Options, a: roughness::Answer, evaluations: 
 fn descended_by_nodes(
     pb: &Problem,
     start: multiple::Solution,
-    opts: &Options,
+    select: Select,
+    deadline: Option<std::time::Instant>,
     evaluations: &mut u64,
-) -> Option<roughness::Answer> {
+) -> Option<multiple::Solution> {
     let held = start.with_free_shares(false).solve_with(pb, evaluations, multiple::Effort::FROM_GUESS)?;
     if !feasible(pb, &held.outcome) {
         return None;
     }
-    let sol = shares::descend(pb, &held, opts.select, opts.deadline, evaluations);
-    Some(roughness::Answer::of(pb, sol)).filter(|a| feasible(pb, &a.outcome))
+    Some(shares::descend(pb, &held, select, deadline, evaluations))
 }
 
 /// A finished polish at the scenario's dt as an answer: where it stuck, descended by
@@ -232,8 +233,9 @@ fn unstuck(pb: &Problem, opts: &Options, p: Params, o: Outcome, stuck: bool, eva
     let descended = (stuck && feasible(pb, &o) && !pb.terrain.is_flat && !opts.past_deadline())
         .then(|| multiple::Solution::along(pb, &p, multiple::CELLS_PER_SEGMENT))
         .flatten()
-        .and_then(|s| descended_by_nodes(pb, s, opts, evaluations))
-        .filter(|a| score(&a.outcome) < score(&o));
+        .and_then(|s| descended_by_nodes(pb, s, opts.select, opts.deadline, evaluations))
+        .map(|s| roughness::Answer::of(pb, s))
+        .filter(|a| feasible(pb, &a.outcome) && score(&a.outcome) < score(&o));
     match descended {
         Some(a) => (a.params, a.outcome, a.nodes),
         None => (p, o, None),
