@@ -34,6 +34,7 @@ use crate::problem::{Params, Problem};
 use genes::{distance, from_genes};
 pub use objective::{feasible, objective, Select};
 use polish::{polish, Budget, ROUNDS};
+use roughness::Answer;
 use shoot::screen_all;
 
 /// Rounds of the polish every seed takes before the best go on (see `plan`).
@@ -167,7 +168,7 @@ pub fn at_dt_by_nodes(
 /// feasible and of lower c1. Until 2026-12-25 it was taken as it came: two held-out
 /// two-vehicle crossings' `paper` answers were the homotopy's J-minimum, c1 200.743496 and
 /// 149.539178, where c1 descends to 200.348157 and 149.531903 along their hitting sets.
-fn as_selected(pb: &Problem, opts: &Options, a: roughness::Answer, evaluations: &mut u64) -> roughness::Answer {
+fn as_selected(pb: &Problem, opts: &Options, a: Answer, evaluations: &mut u64) -> Answer {
     if opts.select != Select::Paper || opts.past_deadline() {
         return a;
     }
@@ -185,16 +186,14 @@ fn as_selected(pb: &Problem, opts: &Options, a: roughness::Answer, evaluations: 
         fine
     });
     let descended = match single {
-        Some(fine) if !fine.stuck => {
-            Some(roughness::Answer { params: fine.params, outcome: fine.outcome, nodes: None })
-        }
+        Some(fine) if !fine.stuck => Some(Answer { params: fine.params, outcome: fine.outcome, nodes: None }),
         _ => {
             let sol = match &a.nodes {
                 Some(nodes) => Some(nodes.solution(pb, &a.params)),
                 None => multiple::Solution::along(pb, &a.params, multiple::CELLS_PER_SEGMENT),
             };
             sol.and_then(|s| descended_by_nodes(pb, s, Select::Paper, opts.deadline, evaluations))
-                .map(|s| roughness::Answer::of(pb, s))
+                .map(|s| Answer::of(pb, s))
         }
     };
     match descended {
@@ -228,23 +227,16 @@ fn descended_by_nodes(
 
 /// A finished polish at the scenario's dt as an answer: where it stuck, descended by
 /// multiple shooting instead ([`descended_by_nodes`]) where that is lower.
-fn unstuck(pb: &Problem, opts: &Options, p: Params, o: Outcome, stuck: bool, evaluations: &mut u64) -> PolishedPoint {
+fn unstuck(pb: &Problem, opts: &Options, p: Params, o: Outcome, stuck: bool, evaluations: &mut u64) -> Answer {
     let score = |o: &Outcome| objective(pb, o, opts.select);
     let descended = (stuck && feasible(pb, &o) && !pb.terrain.is_flat && !opts.past_deadline())
         .then(|| multiple::Solution::along(pb, &p, multiple::CELLS_PER_SEGMENT))
         .flatten()
         .and_then(|s| descended_by_nodes(pb, s, opts.select, opts.deadline, evaluations))
-        .map(|s| roughness::Answer::of(pb, s))
+        .map(|s| Answer::of(pb, s))
         .filter(|a| feasible(pb, &a.outcome) && score(&a.outcome) < score(&o));
-    match descended {
-        Some(a) => (a.params, a.outcome, a.nodes),
-        None => (p, o, None),
-    }
+    descended.unwrap_or(Answer { params: p, outcome: o, nodes: None })
 }
-
-/// A polished point: its parameters, its flight, and its nodes where only multiple shooting
-/// flies it.
-type PolishedPoint = (Params, Outcome, Option<multiple::Nodes>);
 
 /// Where the work stands, for a progress bar.
 pub enum Progress {
@@ -420,7 +412,7 @@ fn meet_gaps(
     ev: &mut Evaluator,
     opts: &Options,
     seeds: &[Vec<f64>],
-) -> Result<(Option<(roughness::Answer, Option<Option<f64>>)>, u64, String)> {
+) -> Result<(Option<(Answer, Option<Option<f64>>)>, u64, String)> {
     // Without a W continuation of its own: where the search and the roughness homotopy find
     // no ordered plan, the W continuation below runs on the scenario itself (a one-target
     // case whose gap is 58 s from its alone arrivals: 92.6 s to infeasible with it).
@@ -571,7 +563,7 @@ fn plan_direct(
     let sparse = sparse(n, found.on_manifold.len(), polish_seeds);
     // One vehicle (an alone path): only where its heading scan hit nothing.
     let beside = n > 1;
-    let mut homotopy_answer: Option<roughness::Answer> = None;
+    let mut homotopy_answer: Option<Answer> = None;
     if homotopy_may_run && (sparse || beside) && !opts.past_deadline() {
         let r = roughness::continue_in_roughness(pb, ev, &inner, roughness::Start::Seeded)?;
         evaluations += r.evaluations;
@@ -657,7 +649,7 @@ fn plan_direct(
         }
     }
     evaluations += scouted.iter().map(|s| s.2).sum::<u64>();
-    let chosen: Vec<PolishedPoint> = if two_steps {
+    let chosen: Vec<Answer> = if two_steps {
         let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
         evaluations += near.iter().map(|s| s.2).sum::<u64>();
         // The GA's step ranks the finished basins as the scenario's dt does (held-out
@@ -676,7 +668,7 @@ fn plan_direct(
         for (&i, (p, o, _, stuck)) in best_near.iter().zip(fine) {
             if feasible(pb, &o) {
                 let answer = unstuck(pb, opts, p, o, stuck, &mut evaluations);
-                best_at_dt = best_at_dt.min(score(&answer.1));
+                best_at_dt = best_at_dt.min(score(&answer.outcome));
                 chosen.push(answer);
                 continue;
             }
@@ -685,7 +677,7 @@ fn plan_direct(
             // left lost: the rescue below costs seconds (coordinated-arrival's second point).
             // Past the --time-limit deadline no rescue starts either.
             if score_at(&rough, &near[i].1) > best_at_dt * (1.0 + 1e-3) || opts.past_deadline() {
-                chosen.push((p, o, None));
+                chosen.push(Answer { params: p, outcome: o, nodes: None });
                 continue;
             }
             // The scenario's dt lost the point the GA's step converged to (its shot from there no
@@ -699,26 +691,26 @@ fn plan_direct(
             // dt (the held-out three-vehicle gabon crossing: a 12.9-ft miss Gauss–Newton at dt did
             // not close).
             if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].0, opts.select, opts.deadline, &mut evaluations) {
-                chosen.push((s.params, s.outcome.clone(), Some(s.nodes())));
+                chosen.push(Answer { params: s.params, outcome: s.outcome.clone(), nodes: Some(s.nodes()) });
                 continue;
             }
             let targets = shoot::Active::default();
             let walked = shoot::shoot_to(pb, &genes::genes(&scouted[go_on[i]].0), targets, 30, &mut evaluations)
                 .map(|hit| shoot::walk(pb, hit, &genes::genes(&near[i].0), WALK_STEPS, targets, &mut evaluations));
-            let mut tries = vec![(p, o, None)];
+            let mut tries = vec![Answer { params: p, outcome: o, nodes: None }];
             if let Some(hit) = walked {
                 let r = polish(pb, &from_genes(&hit.x), opts.select, Budget::rescue(), opts.deadline);
                 evaluations += r.evaluations;
-                tries.push((r.params, r.outcome, None));
+                tries.push(Answer { params: r.params, outcome: r.outcome, nodes: None });
             }
-            if !tries.iter().any(|t| feasible(pb, &t.1)) {
+            if !tries.iter().any(|t| feasible(pb, &t.outcome)) {
                 let (stepped, e) = down_the_steps(pb, &near[i].0, opts.ga_coarsen);
                 evaluations += e;
                 let r = polish(pb, &stepped, opts.select, Budget::rounds(ROUNDS), opts.deadline);
                 evaluations += r.evaluations;
-                tries.push((r.params, r.outcome, None));
+                tries.push(Answer { params: r.params, outcome: r.outcome, nodes: None });
             }
-            chosen.extend(tries.into_iter().min_by(|a, b| score(&a.1).total_cmp(&score(&b.1))));
+            chosen.extend(tries.into_iter().min_by(|a, b| score(&a.outcome).total_cmp(&score(&b.outcome))));
         }
         chosen
     } else {
@@ -726,26 +718,27 @@ fn plan_direct(
         evaluations += more.iter().map(|s| s.2).sum::<u64>();
         // At the scenario's own dt every scout is an answer too; a finished polish that ends
         // worse than its scout keeps the scout.
-        let mut chosen: Vec<PolishedPoint> = scouted.iter().map(|s| (s.0, s.1.clone(), None)).collect();
+        let mut chosen: Vec<Answer> =
+            scouted.iter().map(|s| Answer { params: s.0, outcome: s.1.clone(), nodes: None }).collect();
         for (&k, (p, o, _, stuck)) in go_on.iter().zip(more) {
-            if score(&o) <= score(&chosen[k].1) {
+            if score(&o) <= score(&chosen[k].outcome) {
                 chosen[k] = unstuck(pb, opts, p, o, stuck, &mut evaluations);
             }
         }
         chosen
     };
     drop(done);
-    let chosen = chosen.into_iter().chain(homotopy_answer.map(|a| (a.params, a.outcome, a.nodes)));
+    let chosen = chosen.into_iter().chain(homotopy_answer);
     // With the two steps only finished points are answers: they carry the scenario's dt (a
     // scout at the GA's step need not hit at it).
-    let mut best: Option<(f64, PolishedPoint)> = None;
-    for (p, o, at) in chosen {
-        let s = score(&o);
+    let mut best: Option<(f64, Answer)> = None;
+    for a in chosen {
+        let s = score(&a.outcome);
         if best.as_ref().is_none_or(|b| s < b.0) {
-            best = Some((s, (p, o, at)));
+            best = Some((s, a));
         }
     }
-    let (_, (mut params, mut outcome, mut nodes)) = best.expect("at least one candidate");
+    let (_, Answer { mut params, mut outcome, mut nodes }) = best.expect("at least one candidate");
     if opts.past_deadline() {
         stopped.push("the polish was cut short by --time-limit: the answer is the best found so far".into());
     }
