@@ -200,6 +200,48 @@ fn four_aircraft_reach_h_zero_after_every_arrival_where_the_optimum_is_smooth() 
     assert!((j - 79.236894).abs() < 1e-4, "J = {j}");
 }
 
+/// Past two vehicles over terrain, with `--select cost`, the plan starts with the roughness
+/// homotopy (its start screens the route seeds, no GA of its own) and, where that reaches the
+/// scenario's terrain, runs no single-shooting search: a held-out three-vehicle crossing of
+/// the Cumberland DEM (tests/scenarios/h2415-08.toml, from `bench/held_out.py 2415`) gives
+/// one answer, bit for bit, on two seeds, the J the search and the homotopy beside it gave
+/// until 2026-12-25 (410.441997 on seeds 1 and 2), and `result.json` says which search ran.
+/// Deterministic on the CPU: the bound, 1e-5, covers a compiler's last bits.
+#[test]
+fn past_two_vehicles_over_terrain_the_homotopy_answers_first_the_same_on_every_seed() {
+    if common::shared_terrain("asc/jacksboro_fault_dem.asc", "the three-vehicle homotopy-first plan").is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let sc = common::root().join("tests/scenarios/h2415-08.toml");
+    let mut answers = Vec::new();
+    for seed in ["1", "2"] {
+        let out = d.path().join(seed);
+        let o = plan(&[
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--seed",
+            seed,
+            "--select",
+            "cost",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r = result(&out);
+        assert_eq!(r["feasible"], true, "seed {seed}");
+        assert_eq!(r["smoothing_reached"]["on_scenario_terrain"], true, "seed {seed}");
+        let stopped = r["stopped"].to_string();
+        assert!(stopped.contains("ran first (past two vehicles") && stopped.contains("not run"), "{stopped}");
+        let j = r["J"].as_f64().unwrap();
+        assert!((j - 410.441997).abs() < 1e-5, "seed {seed}: J = {j}");
+        answers.push((j, r["params"].clone(), r["evaluations"].clone()));
+    }
+    assert_eq!(answers[0], answers[1], "seeds 1 and 2");
+}
+
 /// The GA's early stop changes no ranking: with it and without it every generation ranks the
 /// same candidates the same way (each objective above the previous generation's threshold
 /// ranks last either way), so the islands, the history and everything after them are equal;

@@ -467,8 +467,9 @@ fn screen_hits(coarse: &Problem, xs: &[Vec<f64>], select: Select) -> (Vec<(f64, 
 }
 
 /// Runs the GA and the screen ([`basins`]) and the polish, then where nothing is feasible
-/// the homotopies; deterministic for a seed on a backend. With `rough_first` the roughness
-/// homotopy runs first, and the rest only where it finds no feasible answer.
+/// the homotopies; deterministic for a seed on a backend. Over terrain with `rough_first`, or
+/// past two vehicles with `--select cost`, the roughness homotopy runs first, and the rest
+/// only where it finds no feasible answer.
 pub fn plan(
     pb: &Problem,
     ev: &mut Evaluator,
@@ -476,14 +477,28 @@ pub fn plan(
     seeds: &[Vec<f64>],
     progress: impl FnMut(Progress) + Send,
 ) -> Result<Plan> {
-    if !(opts.homotopy && opts.rough_first && !pb.terrain.is_flat) {
+    // Past two vehicles over terrain, for `cost`: the homotopy (every extremal of its
+    // coarsest start followed down) gave the plan's J, or one below it, on 25 of the 26
+    // held-out three- and four-vehicle crossings where it reached the scenario's terrain
+    // (draws 2415, 2416, 2420; 0.7 % above single shooting's on the other), while the GA, the
+    // screen and the polish beside it took 5-42 s of their 15-147 s (README, "Value
+    // functions"). Its start has no GA of its own, so its answer is the same on every seed.
+    // Not for `paper`: the homotopy follows J's minimum, a start for c1's descent only, and
+    // single shooting's c1 polish finds basins it does not (a held-out four-vehicle N00E011
+    // crossing: c1 212.19 against 217.52).
+    let past_two = pb.scenario.vehicles.len() > 2 && opts.select == Select::Cost;
+    if !(opts.homotopy && (opts.rough_first || past_two) && !pb.terrain.is_flat) {
         return plan_direct(pb, ev, opts, seeds, progress, None);
     }
     let clock = std::time::Instant::now();
     // No GA of its own: where it finds nothing, the search below runs one.
     let r = roughness::continue_in_roughness(pb, ev, &Options { homotopy: false, ..*opts }, roughness::Start::Seeded)?;
     let seconds = clock.elapsed().as_secs_f64();
-    let why = "the roughness homotopy ran first: a vehicle's alone route needed it (no single shot flies it over this terrain)";
+    let why = if opts.rough_first {
+        "the roughness homotopy ran first: a vehicle's alone route needed it (no single shot flies it over this terrain)"
+    } else {
+        "the roughness homotopy ran first (past two vehicles over real terrain, --select cost)"
+    };
     if let Some(a) = r.answer.filter(|a| feasible(pb, &a.outcome)) {
         let mut evaluations = r.evaluations;
         let a = as_selected(pb, opts, a, &mut evaluations);
@@ -506,7 +521,8 @@ pub fn plan(
     p.evaluations += r.evaluations;
     p.phases.homotopy += seconds;
     p.stopped.push(format!("{why} and found no feasible answer"));
-    if !p.feasible && p.smoothing_reached.is_none() {
+    // What it reached, as where it runs beside the search.
+    if p.smoothing_reached.is_none() {
         p.smoothing_reached = Some(r.reached);
     }
     Ok(p)

@@ -1,21 +1,20 @@
 //! The homotopy in the terrain's roughness (for when the search finds no hitting extremal
-//! over the scenario's terrain or few, and for two vehicles beside it: `search::plan`). The
-//! costate equations integrate the terrain's gradient (LTP: its Hessian too), so over rough
-//! ground single shooting over a long flight is chaotic and the hitting set is too small to
-//! sample. Over the same terrain smoothed at a coarse scale it is wide: solve there (the
-//! screen of that terrain's value-function seeds and their alternative routes, and where the
-//! homotopy is the last resort a GA from them first, [`Start`]; the best candidates
-//! polished), then halve the smoothing, solving by multiple shooting (`multiple`) from the
-//! previous answer's nodes at every step (a failed halving is retried midway between the
-//! last σ reached and the failed one; where the extremal followed ends, a fresh search over
-//! the terrain of half that σ starts a new one, where that finds nothing the coarsest
-//! start's next distinct extremal is followed, and where those end short too the fresh starts
-//! search with GAs of fixed seeds), down to the scenario's own terrain, where an
-//! answer whose shares stayed held descends J along the hitting set (`shares`); for one or
-//! two vehicles the coarsest start's other extremals are then followed down too, and the
-//! cheapest answer taken. Single shooting from the previous answer's parameters got davos to
-//! 341 ft of extra smoothing (the halving from there failed at every σ); multiple shooting
-//! gets it to the DEM.
+//! over the scenario's terrain or few, for two vehicles beside it, and past two before it:
+//! `search::plan`). The costate equations integrate the terrain's gradient (LTP: its Hessian
+//! too), so over rough ground single shooting over a long flight is chaotic and the hitting
+//! set is too small to sample. Over the same terrain smoothed at a coarse scale it is wide:
+//! solve there (the screen of that terrain's value-function seeds and their alternative
+//! routes, and where the homotopy is the last resort a GA from them first, [`Start`]; the
+//! best candidates polished), then halve the smoothing, solving by multiple shooting
+//! (`multiple`) from the previous answer's nodes at every step (a failed halving is retried
+//! midway between the last σ reached and the failed one; where the extremal followed ends, a
+//! fresh search over the terrain of half that σ starts a new one, where that finds nothing
+//! the coarsest start's next distinct extremal is followed, and where those end short too the
+//! fresh starts search with GAs of fixed seeds), down to the scenario's own terrain, where an
+//! answer whose shares stayed held descends J along the hitting set (`shares`); the coarsest
+//! start's other extremals are then followed down too, and the cheapest answer taken. Single
+//! shooting from the previous answer's parameters got davos to 341 ft of extra smoothing (the
+//! halving from there failed at every σ); multiple shooting gets it to the DEM.
 
 use std::sync::Arc;
 
@@ -65,11 +64,6 @@ const ALTERNATE_APART: f64 = 1e-3;
 /// coarsest σ and the scenario's terrain (a held-out two-vehicle N44W072 crossing: 210.45 to
 /// 206.61); davos' three others started 2.1-4.8 % above its answer and ended 2.7-6.5 % above.
 const FOLLOW_MARGIN: f64 = 0.02;
-/// The most vehicles for which the coarsest start's other extremals are followed down once
-/// one reached the scenario's terrain (see `continue_in_roughness`): for one and two a
-/// follow costs a second or two, past two ten or more (a held-out three-vehicle N44W072
-/// crossing: J 0.075 % lower, the homotopy 16.4 → 29.7 s).
-const OTHERS_FOLLOWED_UP_TO: usize = 2;
 
 /// The largest Hamiltonian after an arrival (J's slope in that arrival's time; the cost
 /// density is 1 − K + K f̂ ≥ 1 − K) at which a held solution's shares are freed again. Of the
@@ -411,19 +405,20 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
         feasible(pb, &answer.outcome).then_some(answer)
     };
     let mut answer = finish(sol, &mut evaluations);
-    // Up to OTHERS_FOLLOWED_UP_TO vehicles, the coarsest start's other distinct extremals
-    // followed down too, cheapest first, each by the steps alone (one that stalls is left: no
-    // fresh starts), while its J stays within FOLLOW_MARGIN of the best answer's, and the
-    // cheapest answer taken: J's order at the coarsest σ is not its order over the scenario's
-    // terrain (a held-out two-vehicle N44W072 crossing: the extremal followed, J 211.95 at the
-    // coarsest, ended at 213.62, and one at 210.45 there at 206.61, 2.5 % below every seed's
-    // answer before).
+    // The coarsest start's other distinct extremals followed down too, cheapest first, each
+    // by the steps alone (one that stalls is left: no fresh starts), while its J stays within
+    // FOLLOW_MARGIN of the best answer's, and the cheapest answer taken: J's order at the
+    // coarsest σ is not its order over the scenario's terrain (a held-out two-vehicle N44W072
+    // crossing: the extremal followed, J 211.95 at the coarsest, ended at 213.62, and one at
+    // 210.45 there at 206.61, 2.5 % below every seed's answer before; held-out three- and
+    // four-vehicle crossings: 1.3-2.6 % lower on three of 30). Past two vehicles a follow costs
+    // ten seconds or more, paid for by the single-shooting search the plan then skips
+    // (`search::plan`).
     let cost_of = |a: &Answer| selected_cost(&a.outcome, Select::Cost);
     let hopeless = |s: &Solution, answer: &Option<Answer>| {
         answer.as_ref().is_some_and(|a| cost(s) > (1.0 + FOLLOW_MARGIN) * cost_of(a))
     };
     let mut rest = match alternates {
-        _ if pb.scenario.vehicles.len() > OTHERS_FOLLOWED_UP_TO => Vec::new(),
         Some(queue) => queue,
         None => alternates_of(&mut first, &mut evaluations)?,
     };
