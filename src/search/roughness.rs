@@ -411,9 +411,9 @@ pub fn continue_in_roughness(pb: &Problem, ev: &mut Evaluator, opts: &Options, s
     // coarsest σ is not its order over the scenario's terrain (a held-out two-vehicle N44W072
     // crossing: the extremal followed, J 211.95 at the coarsest, ended at 213.62, and one at
     // 210.45 there at 206.61, 2.5 % below every seed's answer before; held-out three- and
-    // four-vehicle crossings: 1.3-2.6 % lower on three of 30). Past two vehicles a follow costs
-    // ten seconds or more, paid for by the single-shooting search the plan then skips
-    // (`search::plan`).
+    // four-vehicle crossings: 0.075-2.6 % lower on four of 30). Past two vehicles a follow
+    // costs ten seconds or more, paid for, with `--select cost`, by the single-shooting search
+    // the plan then skips (`search::plan`).
     let cost_of = |a: &Answer| selected_cost(&a.outcome, Select::Cost);
     let hopeless = |s: &Solution, answer: &Option<Answer>| {
         answer.as_ref().is_some_and(|a| cost(s) > (1.0 + FOLLOW_MARGIN) * cost_of(a))
