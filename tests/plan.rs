@@ -217,18 +217,8 @@ fn past_two_vehicles_over_terrain_the_homotopy_answers_first_the_same_on_every_s
     let mut answers = Vec::new();
     for seed in ["1", "2"] {
         let out = d.path().join(seed);
-        let o = plan(&[
-            sc.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--seed",
-            seed,
-            "--select",
-            "cost",
-        ]);
+        // The GA's size does not matter: it does not run.
+        let o = plan_cpu(&sc, &out, 4096, 12, &["--seed", seed, "--select", "cost"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let r = result(&out);
         assert_eq!(r["feasible"], true, "seed {seed}");
