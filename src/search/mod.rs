@@ -33,7 +33,7 @@ use crate::kernel::Outcome;
 use crate::problem::{Params, Problem};
 use genes::{distance, from_genes};
 pub use objective::{feasible, objective, Select};
-use polish::{polish, Budget, ROUNDS};
+use polish::{polish, Budget, Polished, ROUNDS};
 use roughness::Answer;
 use shoot::screen_all;
 
@@ -640,7 +640,7 @@ fn plan_direct(
     let total = starts.len() + finished + if two_steps { at_dt } else { 0 };
     progress(Progress::Polish(0, total));
     let done = std::sync::Mutex::new((0usize, &mut progress));
-    let run = |at: &Problem, seeds: &[Params], budget: Budget| -> Vec<(Params, Outcome, u64, bool)> {
+    let run = |at: &Problem, seeds: &[Params], budget: Budget| -> Vec<Polished> {
         use rayon::prelude::*;
         seeds
             .par_iter()
@@ -650,38 +650,38 @@ fn plan_direct(
                 d.0 += 1;
                 let k = d.0;
                 (d.1)(Progress::Polish(k, total));
-                (r.params, r.outcome, r.evaluations, r.stuck)
+                r
             })
             .collect()
     };
     let scouted = run(&rough, &starts.iter().map(|g| from_genes(g)).collect::<Vec<_>>(), Budget::rounds(SCOUT_ROUNDS));
     let mut order: Vec<usize> = (0..scouted.len()).collect();
-    order.sort_by(|&a, &b| score_at(&rough, &scouted[a].1).total_cmp(&score_at(&rough, &scouted[b].1)));
+    order.sort_by(|&a, &b| score_at(&rough, &scouted[a].outcome).total_cmp(&score_at(&rough, &scouted[b].outcome)));
     let mut go_on: Vec<usize> = Vec::new();
     for &k in &order {
-        let g = genes::genes(&scouted[k].0);
-        if go_on.len() < finished && go_on.iter().all(|&j| distance(&genes::genes(&scouted[j].0), &g) > 1e-6) {
+        let g = genes::genes(&scouted[k].params);
+        if go_on.len() < finished && go_on.iter().all(|&j| distance(&genes::genes(&scouted[j].params), &g) > 1e-6) {
             go_on.push(k);
         }
     }
-    evaluations += scouted.iter().map(|s| s.2).sum::<u64>();
+    evaluations += scouted.iter().map(|s| s.evaluations).sum::<u64>();
     let chosen: Vec<Answer> = if two_steps {
-        let near = run(&rough, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
-        evaluations += near.iter().map(|s| s.2).sum::<u64>();
+        let near = run(&rough, &go_on.iter().map(|&k| scouted[k].params).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
+        evaluations += near.iter().map(|s| s.evaluations).sum::<u64>();
         // The GA's step ranks the finished basins as the scenario's dt does (held-out
         // three-vehicle gabon crossing: J at 8 × dt within 0.07 of J at dt, 3.4e-4, the
         // basins 1–3 % apart), and a polish at dt costs `ga_coarsen` × as much per
         // evaluation, so only the FINISHED best are polished again at dt.
         let mut best_near: Vec<usize> = (0..near.len()).collect();
-        best_near.sort_by(|&a, &b| score_at(&rough, &near[a].1).total_cmp(&score_at(&rough, &near[b].1)));
+        best_near.sort_by(|&a, &b| score_at(&rough, &near[a].outcome).total_cmp(&score_at(&rough, &near[b].outcome)));
         best_near.truncate(at_dt);
         // A minimum at the GA's step moves at dt by the step's error only: a smaller budget
         // (`Budget::from_minimum`).
-        let fine = run(pb, &best_near.iter().map(|&i| near[i].0).collect::<Vec<_>>(), Budget::from_minimum());
-        evaluations += fine.iter().map(|s| s.2).sum::<u64>();
+        let fine = run(pb, &best_near.iter().map(|&i| near[i].params).collect::<Vec<_>>(), Budget::from_minimum());
+        evaluations += fine.iter().map(|s| s.evaluations).sum::<u64>();
         let mut chosen = Vec::new();
         let mut best_at_dt = f64::INFINITY;
-        for (&i, (p, o, _, stuck)) in best_near.iter().zip(fine) {
+        for (&i, Polished { params: p, outcome: o, stuck, .. }) in best_near.iter().zip(fine) {
             if feasible(pb, &o) {
                 let answer = unstuck(pb, opts, p, o, stuck, &mut evaluations);
                 best_at_dt = best_at_dt.min(score(&answer.outcome));
@@ -692,7 +692,7 @@ fn plan_direct(
             // GA's step above that answer's by more than the step's error, ≲ 1e-4 of it) is
             // left lost: the rescue below costs seconds (coordinated-arrival's second point).
             // Past the --time-limit deadline no rescue starts either.
-            if score_at(&rough, &near[i].1) > best_at_dt * (1.0 + 1e-3) || opts.past_deadline() {
+            if score_at(&rough, &near[i].outcome) > best_at_dt * (1.0 + 1e-3) || opts.past_deadline() {
                 chosen.push(Answer { params: p, outcome: o, nodes: None });
                 continue;
             }
@@ -706,13 +706,13 @@ fn plan_direct(
             // halved down to dt, each time shooting from the last hit, and that point polished at
             // dt (the held-out three-vehicle gabon crossing: a 12.9-ft miss Gauss–Newton at dt did
             // not close).
-            if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].0, opts.select, opts.deadline, &mut evaluations) {
+            if let Some(s) = at_dt_by_nodes(pb, &rough, &near[i].params, opts.select, opts.deadline, &mut evaluations) {
                 chosen.push(Answer { params: s.params, outcome: s.outcome.clone(), nodes: Some(s.nodes()) });
                 continue;
             }
             let targets = shoot::Active::default();
-            let walked = shoot::shoot_to(pb, &genes::genes(&scouted[go_on[i]].0), targets, 30, &mut evaluations)
-                .map(|hit| shoot::walk(pb, hit, &genes::genes(&near[i].0), WALK_STEPS, targets, &mut evaluations));
+            let walked = shoot::shoot_to(pb, &genes::genes(&scouted[go_on[i]].params), targets, 30, &mut evaluations)
+                .map(|hit| shoot::walk(pb, hit, &genes::genes(&near[i].params), WALK_STEPS, targets, &mut evaluations));
             let mut tries = vec![Answer { params: p, outcome: o, nodes: None }];
             if let Some(hit) = walked {
                 let r = polish(pb, &from_genes(&hit.x), opts.select, Budget::rescue(), opts.deadline);
@@ -720,7 +720,7 @@ fn plan_direct(
                 tries.push(Answer { params: r.params, outcome: r.outcome, nodes: None });
             }
             if !tries.iter().any(|t| feasible(pb, &t.outcome)) {
-                let (stepped, e) = down_the_steps(pb, &near[i].0, opts.ga_coarsen);
+                let (stepped, e) = down_the_steps(pb, &near[i].params, opts.ga_coarsen);
                 evaluations += e;
                 let r = polish(pb, &stepped, opts.select, Budget::rounds(ROUNDS), opts.deadline);
                 evaluations += r.evaluations;
@@ -730,13 +730,13 @@ fn plan_direct(
         }
         chosen
     } else {
-        let more = run(pb, &go_on.iter().map(|&k| scouted[k].0).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
-        evaluations += more.iter().map(|s| s.2).sum::<u64>();
+        let more = run(pb, &go_on.iter().map(|&k| scouted[k].params).collect::<Vec<_>>(), Budget::rounds(ROUNDS));
+        evaluations += more.iter().map(|s| s.evaluations).sum::<u64>();
         // At the scenario's own dt every scout is an answer too; a finished polish that ends
         // worse than its scout keeps the scout.
         let mut chosen: Vec<Answer> =
-            scouted.iter().map(|s| Answer { params: s.0, outcome: s.1.clone(), nodes: None }).collect();
-        for (&k, (p, o, _, stuck)) in go_on.iter().zip(more) {
+            scouted.iter().map(|s| Answer { params: s.params, outcome: s.outcome.clone(), nodes: None }).collect();
+        for (&k, Polished { params: p, outcome: o, stuck, .. }) in go_on.iter().zip(more) {
             if score(&o) <= score(&chosen[k].outcome) {
                 chosen[k] = unstuck(pb, opts, p, o, stuck, &mut evaluations);
             }

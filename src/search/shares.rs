@@ -78,9 +78,8 @@ fn held(pb: &Problem, start: Solution, select: Select, evals: &mut u64) -> Optio
 }
 
 /// The cost's one-sided finite-difference gradient in the first n − 1 shares at `at` (the
-/// cost there `j`)
-/// and the tangent along each (the side of +GRADIENT_STEP, else of −); `None` where neither
-/// side solves for some share.
+/// cost there `j`) and the tangent along each (the side of +GRADIENT_STEP, else of −); `None`
+/// where neither side solves for some share.
 fn gradient(
     pb: &Problem,
     at: &Solution,
