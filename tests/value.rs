@@ -214,12 +214,12 @@ fn at_w_zero_the_early_vehicles_share_is_its_masking_density_over_l0() {
 /// heading), some pick shoots onto the hitting set in the basin of the best answer known
 /// (vehicle 1 last: 262.97 at dt, its hits 262.8–263.9 at 8 × dt), below the vehicle-2-last
 /// basin (265.02) that seeds 3–5 of the GA found without the clouds; the picks depend on the
-/// problem only (the same for every `--seed`), one batch of CLOUD flights per base. Over flat
-/// ground, where the bases' shots hit, there are none.
+/// problem only (the same for every `--seed`), one batch of CLOUD flights per base and spread.
+/// Over flat ground, where the bases' shots hit, there are none.
 #[test]
 fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
     use noe::backend::{BackendKind, Evaluator, Precision};
-    use noe::search::cloud::{cloud_seeds, CLOUD, PICKS};
+    use noe::search::cloud::{cloud_seeds, CLOUD, PICKS, SPREADS};
     use noe::search::{at_step_factor, genes::route_bases, shoot::screen_all, Select};
     let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
     let flat = common::load("collision-avoidance", Default::default());
@@ -236,7 +236,7 @@ fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
     let fields = noe::problem::value::fields(&pb);
     let bases = route_bases(&pb, &fields);
     let (picks, evaluations) = cloud_seeds(&coarse, &bases, &mut ev, Select::Cost).unwrap();
-    let clouds = bases.len();
+    let clouds = bases.len() * SPREADS.len();
     assert_eq!(evaluations, (clouds * CLOUD) as u64);
     assert!(!picks.is_empty() && picks.len() <= clouds * PICKS, "{} picks of {clouds} clouds", picks.len());
     let again = cloud_seeds(&coarse, &bases, &mut ev, Select::Cost).unwrap().0;
@@ -247,4 +247,38 @@ fn clouds_about_the_bases_reach_the_best_basin_where_the_miss_is_chaotic() {
         .filter_map(|(hit, _)| hit.map(|(cost, _)| cost))
         .fold(f64::INFINITY, f64::min);
     assert!(best < 264.0, "the clouds' best hit costs {best}: not the vehicle-1-last basin");
+}
+
+/// The wide clouds (`search::cloud::SPREADS`) reach a basin the narrow ones miss: over a
+/// held-out two-vehicle crossing of N44W072 (tests/scenarios/h2418-07.toml), vehicle 1 down a
+/// valley ~1700 ft from its route in the narrow clouds' basins, 0.05 rad of heading from the
+/// bases. With the narrow clouds alone the plan's `paper` c1 was 302.747056 on seeds 1, 3, 4,
+/// 6 and 304.79 or 304.42 on seeds 2, 5, 7, where the GA's picks missed that basin; with both
+/// 302.747056 on each. At the GA's step the narrow picks' best hit has c1 305.97, the
+/// wide ones' 303.18 (an f32 screen: a margin of 1 is ~100 times its rounding).
+#[test]
+fn wide_clouds_reach_a_basin_the_narrow_ones_miss() {
+    use noe::backend::{BackendKind, Evaluator, Precision};
+    use noe::search::cloud::{cloud_seeds, cloud_seeds_at, SPREADS};
+    use noe::search::{at_step_factor, genes::route_bases, shoot::screen_all, Select};
+    if common::shared_terrain("srtm/N44W072.hgt", "the wide-cloud check").is_none() {
+        return;
+    }
+    std::env::set_current_dir(common::root()).unwrap();
+    let pb =
+        noe::problem::Problem::load(&common::root().join("tests/scenarios/h2418-07.toml"), Default::default()).unwrap();
+    let coarse = at_step_factor(&pb, 8);
+    let bases = route_bases(&pb, &noe::problem::value::fields(&pb));
+    let mut ev = Evaluator::open(BackendKind::Cpu, Precision::F32).unwrap();
+    let best = |picks: &[Vec<f64>]| {
+        screen_all(&coarse, picks, Select::Paper)
+            .into_iter()
+            .filter_map(|(hit, _)| hit.map(|(c1, _)| c1))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let narrow = best(&cloud_seeds_at(&coarse, &bases, &mut ev, Select::Paper, &SPREADS[..1]).unwrap().0);
+    let (both, evaluations) = cloud_seeds(&coarse, &bases, &mut ev, Select::Paper).unwrap();
+    assert_eq!(evaluations, (bases.len() * SPREADS.len() * noe::search::cloud::CLOUD) as u64);
+    let both = best(&both);
+    assert!(both < 304.0 && both < narrow - 1.0, "c1 of the best hit: {both} with the wide clouds, {narrow} without");
 }

@@ -2,9 +2,10 @@
 //! the initial values (gabon-crossing: a vehicle's cross-track moves ~2.5e7 ft per radian of
 //! its heading), so a base's own shot lands nowhere and its basin was found only where the
 //! GA's random draws fell into it (gabon-crossing's best basin, vehicle 1 last, on seeds 1-2
-//! of 5). Sampled about each base on a fixed pattern (the same for every `--seed`), ranked by
-//! the GA's objective at the GA's step, the best few distinct points of each cloud are added
-//! to the seeds, so the screen shoots the same near-hits on every seed.
+//! of 5). Sampled about each base on a fixed pattern (the same for every `--seed`), a narrow
+//! cloud and a wide one, ranked by the GA's objective at the GA's step, the best few distinct
+//! points of each cloud are added to the seeds, so the screen shoots the same near-hits on
+//! every seed.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -16,14 +17,18 @@ use crate::error::Result;
 use crate::problem::value::ValueField;
 use crate::problem::Problem;
 
-/// Points sampled about each base.
+/// Points sampled about each base, at each of the [`SPREADS`].
 pub const CLOUD: usize = 256;
 /// The best distinct points of each cloud kept as seeds.
 pub const PICKS: usize = 4;
-/// Half-widths of the cloud: headings (radians) and shares.
-pub const SPREAD_PSI: f64 = 0.05;
-pub const SPREAD_SHARE: f64 = 0.15;
-/// Picks of one cloud at least this far apart (genes' distance).
+/// Half-widths of the clouds about each base: headings (radians), shares. The narrow one
+/// finds basins next to a base (gabon-crossing's, 0.007 rad from it); the wide one those a
+/// neighbouring valley away (a held-out two-vehicle N44W072 crossing, 0.05 rad out: `paper`
+/// seeds 2, 5, 7 of 1-8 missed it). Either alone lost answers the other found (a held-out
+/// Cumberland crossing: J 1.3 % higher with the wide cloud alone; README, "Value
+/// functions").
+pub const SPREADS: [(f64, f64); 2] = [(0.05, 0.15), (0.1, 0.15)];
+/// Picks at least this far apart (genes' distance), those of other clouds too.
 const APART: f64 = 0.01;
 /// The pattern's fixed seed: the clouds do not depend on `--seed`.
 const PATTERN: u64 = 0x5eed_c10d;
@@ -49,54 +54,69 @@ pub fn value_seeds(
     Ok((seeds, evaluations))
 }
 
-/// The best [`PICKS`] distinct points of a cloud about each of the decoupled `bases`
-/// (`genes::route_bases`), evaluated on `ev` at `coarse` (the problem at the GA's step), and
-/// the evaluations spent. Over flat ground (the bases' shots hit) and for one vehicle (the
-/// heading scan sees every basin) none.
+/// The best [`PICKS`] distinct points of each cloud about the decoupled `bases`
+/// (`genes::route_bases`) at each of the [`SPREADS`] ([`cloud_seeds_at`]).
 pub fn cloud_seeds(
     coarse: &Problem,
     bases: &[Vec<f64>],
     ev: &mut Evaluator,
     select: Select,
 ) -> Result<(Vec<Vec<f64>>, u64)> {
+    cloud_seeds_at(coarse, bases, ev, select, &SPREADS)
+}
+
+/// The best [`PICKS`] distinct points (apart from every pick before them) of a cloud about
+/// each of the decoupled `bases` at each of the `spreads` (heading, share), the clouds of
+/// the first spread first, evaluated on `ev` at `coarse` (the problem at the GA's step), and
+/// the evaluations spent. Over flat ground (the bases' shots hit) and for one vehicle (the
+/// heading scan sees every basin) none.
+pub fn cloud_seeds_at(
+    coarse: &Problem,
+    bases: &[Vec<f64>],
+    ev: &mut Evaluator,
+    select: Select,
+    spreads: &[(f64, f64)],
+) -> Result<(Vec<Vec<f64>>, u64)> {
     if coarse.terrain.is_flat || coarse.scenario.vehicles.len() < 2 {
         return Ok((Vec::new(), 0));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(PATTERN);
-    let mut points: Vec<Vec<f64>> = Vec::with_capacity(bases.len() * CLOUD);
-    for b in bases {
-        for _ in 0..CLOUD {
-            let x: Vec<f64> = b
-                .iter()
-                .enumerate()
-                .map(|(k, &v)| {
-                    if is_share(b, k) {
-                        (v + rng.gen_range(-SPREAD_SHARE..SPREAD_SHARE)).clamp(0.01, 0.99)
-                    } else {
-                        v + rng.gen_range(-SPREAD_PSI..SPREAD_PSI)
-                    }
-                })
-                .collect();
-            points.push(x);
+    let mut points: Vec<Vec<f64>> = Vec::with_capacity(spreads.len() * bases.len() * CLOUD);
+    for &(spread_psi, spread_share) in spreads {
+        for b in bases {
+            for _ in 0..CLOUD {
+                let x: Vec<f64> = b
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &v)| {
+                        if is_share(b, k) {
+                            (v + rng.gen_range(-spread_share..spread_share)).clamp(0.01, 0.99)
+                        } else {
+                            v + rng.gen_range(-spread_psi..spread_psi)
+                        }
+                    })
+                    .collect();
+                points.push(x);
+            }
         }
     }
     let params: Vec<_> = points.iter().map(|x| from_genes(x)).collect();
     let outcomes = ev.evaluate(coarse, &params)?;
     let score: Vec<f64> = outcomes.iter().map(|o| objective(coarse, o, select)).collect();
-    let mut picks = Vec::new();
-    for cloud in 0..bases.len() {
+    let mut picks: Vec<Vec<f64>> = Vec::new();
+    for cloud in 0..points.len() / CLOUD {
         let mut order: Vec<usize> = (cloud * CLOUD..(cloud + 1) * CLOUD).collect();
         order.sort_by(|&a, &b| score[a].total_cmp(&score[b]));
-        let mut kept: Vec<Vec<f64>> = Vec::new();
+        let mut kept = 0;
         for i in order {
-            if kept.len() == PICKS || !score[i].is_finite() {
+            if kept == PICKS || !score[i].is_finite() {
                 break;
             }
-            if kept.iter().all(|k| distance(k, &points[i]) > APART) {
-                kept.push(points[i].clone());
+            if picks.iter().all(|k| distance(k, &points[i]) > APART) {
+                picks.push(points[i].clone());
+                kept += 1;
             }
         }
-        picks.extend(kept);
     }
     Ok((picks, points.len() as u64))
 }
