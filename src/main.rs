@@ -368,11 +368,15 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
     bar.set_prefix("GA");
     bar.set_message("");
     let opts = Options { rough_first: alone.iter().any(|(_, r)| r.smoothing_reached.is_some()), ..opts };
-    // The decoupled optima, their alternative routes and the best near-hits of a fixed cloud
-    // about each.
-    let (seeds, cloud_evaluations) =
-        if a.no_value_seeds { (Vec::new(), 0) } else { noe::search::cloud::value_seeds(&pb, &fields, &mut ev, &opts)? };
-    let mut result = optimize::plan(&pb, &mut ev, &opts, &seeds, |p| match p {
+    // The decoupled optima and their alternative routes, and the best near-hits of fixed
+    // clouds about each where the single-shooting search runs.
+    let value_seeds = (!a.no_value_seeds).then(|| noe::search::cloud::ValueSeeds::new(&pb, &fields));
+    let seeds = value_seeds.as_ref().map_or(&[][..], |v| &v.routes[..]);
+    let clouds = |ev: &mut Evaluator| match &value_seeds {
+        Some(v) => v.clouds(&pb, ev, &opts),
+        None => Ok((Vec::new(), 0)),
+    };
+    let result = optimize::plan_seeded(&pb, &mut ev, &opts, seeds, clouds, |p| match p {
         Progress::Generation(g, _, best) => {
             bar.set_position(g as u64);
             bar.set_message(format!("best {best:.4}"));
@@ -387,7 +391,6 @@ fn plan(a: PlanArgs) -> anyhow::Result<ExitCode> {
         }
     })?;
     bar.finish_and_clear();
-    result.evaluations += cloud_evaluations;
     let seconds = t0.elapsed().as_secs_f64();
     let written = report::write_plan(
         &set,

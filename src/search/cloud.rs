@@ -33,25 +33,31 @@ const APART: f64 = 0.01;
 /// The pattern's fixed seed: the clouds do not depend on `--seed`.
 const PATTERN: u64 = 0x5eed_c10d;
 
-/// The plan's seeds from the value functions `fields` of `pb`: each decoupled base
+/// The plan's seeds from the value functions of its problem: each decoupled base
 /// (`genes::route_bases`, computed once: the Early fields' fast marching is in them) with its
-/// alternative routes (`genes::fanned`), then the best near-hits of its cloud
-/// ([`cloud_seeds`]) unless the plan starts with the roughness homotopy (its smoothed terrain
-/// has seeds of its own); and the evaluations the clouds spent.
-pub fn value_seeds(
-    pb: &Problem,
-    fields: &[ValueField],
-    ev: &mut Evaluator,
-    opts: &Options,
-) -> Result<(Vec<Vec<f64>>, u64)> {
-    let bases = route_bases(pb, fields);
-    let mut seeds = fanned(pb, &bases);
-    if opts.rough_first {
-        return Ok((seeds, 0));
+/// alternative routes (`genes::fanned`), and the bases, about which [`ValueSeeds::clouds`]
+/// samples where the single-shooting search runs (`search::plan_seeded`).
+pub struct ValueSeeds {
+    pub routes: Vec<Vec<f64>>,
+    bases: Vec<Vec<f64>>,
+}
+
+impl ValueSeeds {
+    /// The seeds of `pb` from its value functions `fields`.
+    pub fn new(pb: &Problem, fields: &[ValueField]) -> ValueSeeds {
+        let bases = route_bases(pb, fields);
+        ValueSeeds { routes: fanned(pb, &bases), bases }
     }
-    let (picks, evaluations) = cloud_seeds(&opts.at_ga_step(pb), &bases, ev, opts.select)?;
-    seeds.extend(picks);
-    Ok((seeds, evaluations))
+
+    /// The best near-hits of the clouds about the bases ([`cloud_seeds`]), none where the plan
+    /// starts with the roughness homotopy for an alone route's sake (its smoothed terrain has
+    /// seeds of its own), and the evaluations they spent.
+    pub fn clouds(&self, pb: &Problem, ev: &mut Evaluator, opts: &Options) -> Result<(Vec<Vec<f64>>, u64)> {
+        if opts.rough_first {
+            return Ok((Vec::new(), 0));
+        }
+        cloud_seeds(&opts.at_ga_step(pb), &self.bases, ev, opts.select)
+    }
 }
 
 /// The best [`PICKS`] distinct points of each cloud about the decoupled `bases`

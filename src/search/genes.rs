@@ -108,7 +108,7 @@ pub fn route_seeds_fanned(pb: &Problem, fields: &[ValueField]) -> Vec<Vec<f64>> 
 }
 
 /// The bases (`route_bases`) each followed by its alternative routes, every vehicle's fan at
-/// every base, for any vehicle count (the plan's seeds, `cloud::value_seeds`: with a fan once
+/// every base, for any vehicle count (the plan's seeds, `cloud::ValueSeeds`: with a fan once
 /// per distinct heading there the three-vehicle DTED crossing lost its best route). Every
 /// combination of two vehicles' offsets (49 per base) screened 245 seeds where this screens
 /// 65; with the roughness homotopy run beside the search for two vehicles (`plan`) the

@@ -477,6 +477,29 @@ pub fn plan(
     seeds: &[Vec<f64>],
     progress: impl FnMut(Progress) + Send,
 ) -> Result<Plan> {
+    plan_seeded(pb, ev, opts, seeds, |_| Ok((Vec::new(), 0)), progress)
+}
+
+/// [`plan`] with seeds beside `seeds` that `more` makes on the evaluator (the clouds of
+/// `cloud::ValueSeeds`), with the evaluations they take, only where the single-shooting
+/// search runs: a plan that starts with the roughness homotopy and ends there spends none on
+/// them (two clouds of 256 flights at the GA's step about each base: up to 7 bases for three
+/// vehicles, 9 for four).
+pub fn plan_seeded(
+    pb: &Problem,
+    ev: &mut Evaluator,
+    opts: &Options,
+    seeds: &[Vec<f64>],
+    more: impl FnOnce(&mut Evaluator) -> Result<(Vec<Vec<f64>>, u64)>,
+    progress: impl FnMut(Progress) + Send,
+) -> Result<Plan> {
+    let search = |ev: &mut Evaluator, rough_reached: Option<Option<f64>>| -> Result<Plan> {
+        let (more, evaluations) = more(ev)?;
+        let all: Vec<Vec<f64>> = seeds.iter().chain(&more).cloned().collect();
+        let mut p = plan_direct(pb, ev, opts, &all, progress, rough_reached)?;
+        p.evaluations += evaluations;
+        Ok(p)
+    };
     // Past two vehicles over terrain, for `cost`: the homotopy (every extremal of its
     // coarsest start followed down) gave the plan's J, or one below it, on 25 of the 26
     // held-out three- and four-vehicle crossings where it reached the scenario's terrain
@@ -488,7 +511,7 @@ pub fn plan(
     // crossing: c1 212.19 against 217.52).
     let past_two = pb.scenario.vehicles.len() > 2 && opts.select == Select::Cost;
     if !(opts.homotopy && (opts.rough_first || past_two) && !pb.terrain.is_flat) {
-        return plan_direct(pb, ev, opts, seeds, progress, None);
+        return search(ev, None);
     }
     let clock = std::time::Instant::now();
     // No GA of its own: where it finds nothing, the search below runs one.
@@ -517,7 +540,7 @@ pub fn plan(
             nodes: a.nodes,
         });
     }
-    let mut p = plan_direct(pb, ev, opts, seeds, progress, Some(r.reached))?;
+    let mut p = search(ev, Some(r.reached))?;
     p.evaluations += r.evaluations;
     p.phases.homotopy += seconds;
     p.stopped.push(format!("{why} and found no feasible answer"));
